@@ -1,0 +1,32 @@
+"""jaxclutter: batched JAX robotics for manipulation in clutter.
+
+Pure, unjitted, single-instance functions; batch with ``jax.vmap`` and compile with ``jax.jit`` at
+the call site. See :mod:`jaxclutter.robot` for the project-wide conventions.
+"""
+
+from jaxclutter import robots
+from jaxclutter.ik import CLIKConfig, Rollout, clik_rollout, clik_step
+from jaxclutter.kinematics import (
+    damped_pinv,
+    fk,
+    fk_and_jacobian,
+    jacobian,
+    joint_limit_distance,
+    link_poses,
+    manipulability,
+    null_space_projector,
+    quat_error,
+    quat_to_rotation,
+    rotation_to_quat,
+)
+from jaxclutter.robot import Robot
+from jaxclutter.urdf import to_urdf
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Robot", "robots", "to_urdf", "fk", "fk_and_jacobian", "jacobian", "link_poses",
+    "manipulability", "joint_limit_distance", "damped_pinv", "null_space_projector",
+    "quat_error", "quat_to_rotation", "rotation_to_quat", "CLIKConfig", "Rollout",
+    "clik_rollout", "clik_step",
+]

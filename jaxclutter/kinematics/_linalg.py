@@ -1,0 +1,76 @@
+"""Small dense linear algebra unrolled over static sizes.
+
+Batched tiny solves (``jnp.linalg.solve`` on (B, 6, 6)) go through cuSOLVER/LAPACK batched
+kernels that are far slower than the arithmetic they do. For the SPD systems of damped least
+squares (m <= 6) an unrolled Cholesky is a few dozen fused element-wise operations.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+from jaxclutter.robot import Array
+
+
+def cholesky_unrolled(A: Array) -> list[list[Array]]:
+    """Lower Cholesky factor of an SPD (m, m) matrix as nested lists of scalars (unrolled)."""
+    m = A.shape[0]
+    L: list[list[Array]] = [[None] * m for _ in range(m)]  # type: ignore[list-item]
+    for j in range(m):
+        s = A[j, j]
+        for k in range(j):
+            s = s - L[j][k] * L[j][k]
+        ljj = jnp.sqrt(s)
+        L[j][j] = ljj
+        inv = 1.0 / ljj
+        for i in range(j + 1, m):
+            s = A[i, j]
+            for k in range(j):
+                s = s - L[i][k] * L[j][k]
+            L[i][j] = s * inv
+    return L
+
+
+def spd_solve(A: Array, b: Array) -> Array:
+    """Solves ``A x = b`` for SPD ``A`` (m, m) and ``b`` (m,) or (m, k), unrolled Cholesky.
+
+    Args:
+      A: (m, m) symmetric positive definite (e.g. ``J J^T + lambda^2 I``).
+      b: (m,) or (m, k).
+
+    Returns:
+      x: same shape as b.
+    """
+    m = A.shape[0]
+    if m == 1:
+        return b / A[0, 0]
+    if m == 2:
+        det = A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0]
+        x0 = (A[1, 1] * b[0] - A[0, 1] * b[1]) / det
+        x1 = (A[0, 0] * b[1] - A[1, 0] * b[0]) / det
+        return jnp.stack([x0, x1])
+    L = cholesky_unrolled(A)
+    y = []
+    for i in range(m):
+        s = b[i]
+        for k in range(i):
+            s = s - L[i][k] * y[k]
+        y.append(s / L[i][i])
+    x = [None] * m
+    for i in reversed(range(m)):
+        s = y[i]
+        for k in range(i + 1, m):
+            s = s - L[k][i] * x[k]
+        x[i] = s / L[i][i]
+    return jnp.stack(x)
+
+
+def spd_logdet(A: Array) -> Array:
+    """log det of an SPD (m, m) matrix via the unrolled Cholesky factor."""
+    m = A.shape[0]
+    if m == 1:
+        return jnp.log(A[0, 0])
+    if m == 2:
+        return jnp.log(A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0])
+    L = cholesky_unrolled(A)
+    return 2 * sum(jnp.log(L[i][i]) for i in range(m))
