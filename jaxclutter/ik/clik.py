@@ -20,10 +20,11 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jax import lax
 
-from jaxclutter.kinematics._chain import chain_frames, jacobian_from_frames
-from jaxclutter.kinematics._linalg import spd_logdet, spd_solve
+from jaxclutter.kinematics._chain import Frame, jacobian_derivative, jacobian_from_axes, joint_axes
+from jaxclutter.kinematics._linalg import cholesky_solve, cholesky_unrolled, spd_solve
 from jaxclutter.kinematics.orientation import quat_multiply, quat_conjugate, rotation_to_quat
 from jaxclutter.kinematics.redundancy import TASK_ROWS, joint_limit_distance
 from jaxclutter.robot import Array, Robot, check_q
@@ -121,7 +122,8 @@ def check_goal(goal: Array, cfg: CLIKConfig, dtype) -> Array:
     m = GOAL_SIZE[cfg.task]
     if goal.shape != (m,):
         raise ValueError(f"goal must have shape ({m},) for task {cfg.task!r}, got {goal.shape}")
-    if not isinstance(goal, jax.core.Tracer) and not bool(jnp.all(jnp.isfinite(goal))):
+    # NumPy, not jnp: a concrete goal closed over inside jit must not become a traced bool.
+    if not isinstance(goal, jax.core.Tracer) and not np.all(np.isfinite(np.asarray(goal))):
         raise ValueError(f"goal contains NaN or inf: {goal}")
     goal = goal.astype(dtype)
     if cfg.task == "pose":
@@ -130,9 +132,8 @@ def check_goal(goal: Array, cfg: CLIKConfig, dtype) -> Array:
     return goal
 
 
-def _task_error(frames, goal: Array, cfg: CLIKConfig) -> tuple[Array, Array, Array]:
-    """(gain-weighted error (m,), position-error norm, orientation angle)."""
-    e = frames[-1]
+def _task_error(e: Frame, goal: Array, cfg: CLIKConfig) -> tuple[Array, Array, Array]:
+    """(gain-weighted error (m,), position-error norm, orientation angle) at end frame ``e``."""
     if cfg.task == "position2d":
         ep = goal - e.p[:2]
         return cfg.gain * ep, jnp.linalg.norm(ep), jnp.zeros((), ep.dtype)
@@ -147,19 +148,38 @@ def _task_error(frames, goal: Array, cfg: CLIKConfig) -> tuple[Array, Array, Arr
     return jnp.concatenate([cfg.gain * ep, cfg.gain_ori * eo]), jnp.linalg.norm(ep), angle
 
 
-def _secondary_velocity(robot: Robot, q: Array, cfg: CLIKConfig) -> Array:
+class _Kinematics(NamedTuple):
+    """What a step needs at q: end frame, task Jacobian (m, n), manipulability and its gradient."""
+
+    end: Frame
+    J: Array
+    w_m: Array
+    dw_m: Array | None
+
+
+def _kinematics(robot: Robot, q: Array, cfg: CLIKConfig, with_grad: bool) -> _Kinematics:
+    """One pass of the DH recursion, then w_m = sqrt(det(J J^T)), Eq. (2.24), and (optionally) its
+    analytic gradient ``dw_m/dq_j = w_m <(J J^T)^{-1} J, dJ/dq_j>`` from the kinematic Hessian."""
+    end, z, p = joint_axes(robot, q)
+    J_full = jacobian_from_axes(z, p, end.p)
+    J = J_full[TASK_ROWS[cfg.task]]
+    L = cholesky_unrolled(J @ J.T)
+    w_m = jnp.exp(sum(jnp.log(L[i][i]) for i in range(len(L))))
+    dw_m = None
+    if with_grad:
+        H = jacobian_derivative(z, J_full[:3])[TASK_ROWS[cfg.task]]  # (m, n, n)
+        M = cholesky_solve(L, J)  # (J J^T)^{-1} J, (m, n)
+        dw_m = w_m * jnp.einsum("ri,rij->j", M, H)
+    return _Kinematics(end, J, w_m, dw_m)
+
+
+def _secondary_velocity(robot: Robot, q: Array, kin: _Kinematics, cfg: CLIKConfig) -> Array:
     """qd_a = k0 dw/dq, Eq. (2.23), for the configured objective."""
     if cfg.secondary == "none":
         return jnp.zeros_like(q)
     if cfg.secondary == "joint_limits":
         return cfg.k0 * jax.grad(lambda qq: joint_limit_distance(robot, qq))(q)
-    rows = TASK_ROWS[cfg.task]
-
-    def w_m(qq):
-        J = jacobian_from_frames(chain_frames(robot, qq))[rows]
-        return jnp.exp(0.5 * spd_logdet(J @ J.T))
-
-    return cfg.k0 * jax.grad(w_m)(q)
+    return cfg.k0 * kin.dw_m
 
 
 def clik_step(robot: Robot, q: Array, goal: Array, cfg: CLIKConfig) -> tuple[Array, StepInfo]:
@@ -180,26 +200,23 @@ def clik_step(robot: Robot, q: Array, goal: Array, cfg: CLIKConfig) -> tuple[Arr
 
 
 def _step(robot: Robot, q: Array, goal: Array, cfg: CLIKConfig) -> tuple[Array, StepInfo]:
-    frames = chain_frames(robot, q)
-    J = jacobian_from_frames(frames)[TASK_ROWS[cfg.task]]
-    Ke, pos_err, ori_err = _task_error(frames, goal, cfg)
-    JJt = J @ J.T
-    w_m = jnp.exp(0.5 * spd_logdet(JJt))
-    qd_a = _secondary_velocity(robot, q, cfg)
+    kin = _kinematics(robot, q, cfg, with_grad=cfg.secondary == "manipulability")
+    J = kin.J
+    Ke, pos_err, ori_err = _task_error(kin.end, goal, cfg)
+    qd_a = _secondary_velocity(robot, q, kin, cfg)
     m = J.shape[0]
-    A = JJt + (cfg.damping**2) * jnp.eye(m, dtype=q.dtype)
+    A = J @ J.T + (cfg.damping**2) * jnp.eye(m, dtype=q.dtype)
     qd = qd_a + J.T @ spd_solve(A, Ke - J @ qd_a)
     dq = qd * cfg.dt
     peak = jnp.max(jnp.abs(dq))
     dq = dq * jnp.minimum(1.0, cfg.max_joint_step / jnp.maximum(peak, jnp.finfo(q.dtype).tiny))
-    return q + dq, StepInfo(pos_err, ori_err, w_m)
+    return q + dq, StepInfo(pos_err, ori_err, kin.w_m)
 
 
 def _evaluate(robot: Robot, q: Array, goal: Array, cfg: CLIKConfig) -> StepInfo:
-    frames = chain_frames(robot, q)
-    J = jacobian_from_frames(frames)[TASK_ROWS[cfg.task]]
-    _, pos_err, ori_err = _task_error(frames, goal, cfg)
-    return StepInfo(pos_err, ori_err, jnp.exp(0.5 * spd_logdet(J @ J.T)))
+    kin = _kinematics(robot, q, cfg, with_grad=False)
+    _, pos_err, ori_err = _task_error(kin.end, goal, cfg)
+    return StepInfo(pos_err, ori_err, kin.w_m)
 
 
 def clik_rollout(robot: Robot, q0: Array, goal: Array, cfg: CLIKConfig | None = None) -> Rollout:

@@ -9,7 +9,10 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import jax
 import jax.numpy as jnp
+import numpy as np
+from jax import lax
 
 from jaxclutter.robot import Array, Robot
 
@@ -67,6 +70,77 @@ def chain_frames(robot: Robot, q: Array) -> list[Frame]:
     return frames
 
 
+def default_unroll(n: int) -> int:
+    """How many DH steps :func:`joint_axes` unrolls per ``lax.scan`` iteration.
+
+    XLA:CPU duplicates a fully unrolled chain into every output it feeds (each of the 6n Jacobian
+    entries recomputes the recursion; about 4x slower at batch 10k), while a rolled scan
+    materialises one frame per step. XLA:GPU fuses the unrolled chain into one kernel, which a
+    rolled scan would split into n launches with the frame round-tripping through memory.
+    """
+    return 1 if jax.default_backend() == "cpu" else n
+
+
+def joint_axes(robot: Robot, q: Array, unroll: int | None = None) -> tuple[Frame, Array, Array]:
+    """The DH recursion as a ``lax.scan`` over joints: end frame plus every joint's axis and origin.
+
+    Same arithmetic as :func:`chain_frames` (one :func:`dh_step` per joint, sin/cos of theta
+    computed once), but the per-joint frames come out stacked, which is all the Jacobian needs.
+
+    Args:
+      robot: the chain.
+      q: (n,) joint angles [rad].
+      unroll: DH steps per scan iteration (static); None picks :func:`default_unroll`.
+
+    Returns:
+      (frame n, z (n, 3), p (n, 3)): ``z[i]``, ``p[i]`` are the z-axis and origin of DH frame i,
+      i.e. the axis of joint i + 1 (1-based) and a point on it [base frame, m].
+    """
+    dtype = q.dtype
+    ca, sa = jnp.cos(robot.alpha).astype(dtype), jnp.sin(robot.alpha).astype(dtype)
+    theta = q + robot.offset.astype(dtype)
+    a, d = robot.a.astype(dtype), robot.d.astype(dtype)
+
+    def step(f: Frame, row):
+        th, ca_i, sa_i, a_i, d_i = row
+        return dh_step(f, th, ca_i, sa_i, a_i, d_i), (f.z, f.p)
+
+    unroll = default_unroll(robot.n) if unroll is None else unroll
+    end, (z, p) = lax.scan(step, base_frame(dtype), (theta, ca, sa, a, d), unroll=unroll)
+    return end, z, p
+
+
+def jacobian_from_axes(z: Array, p: Array, pe: Array) -> Array:
+    """Geometric Jacobian (6, n) [linear; angular] from stacked joint axes, Eq. (2.9)-(2.11).
+
+    Args:
+      z: (n, 3) joint axes. p: (n, 3) points on them. pe: (3,) end-effector origin [base frame].
+    """
+    Jv = cross(z.T, (pe - p).T)  # (3, n)
+    return jnp.concatenate([Jv, z.T])
+
+
+def jacobian_derivative(z: Array, Jv: Array) -> Array:
+    """Derivative of the geometric Jacobian with respect to q (the kinematic Hessian).
+
+    For revolute joints i, j (0-based columns): a rotation of joint j moves everything distal to it
+    about ``z[j]``, so ``dJ_O,i/dq_j = z_j x z_i`` for j < i (0 otherwise) and
+    ``dJ_P,i/dq_j = z_min(i,j) x J_P,max(i,j)`` (symmetric in i, j).
+
+    Args:
+      z: (n, 3) joint axes. Jv: (3, n) linear rows of the Jacobian [base frame].
+
+    Returns:
+      H: (6, n, n) with ``H[:, i, j] = d J[:, i] / d q_j``.
+    """
+    n = z.shape[0]
+    i, j = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
+    lo, hi = np.minimum(i, j).ravel(), np.maximum(i, j).ravel()
+    Hv = cross(z[lo].T, Jv[:, hi])  # (3, n * n)
+    Hw = cross(z[j.ravel()].T, z[i.ravel()].T) * jnp.asarray((j < i).ravel(), z.dtype)
+    return jnp.concatenate([Hv, Hw]).reshape(6, n, n)
+
+
 def frame_to_matrix(f: Frame) -> Array:
     """(4, 4) homogeneous matrix of a frame."""
     R = jnp.stack([f.x, f.y, f.z], axis=1)
@@ -76,7 +150,7 @@ def frame_to_matrix(f: Frame) -> Array:
 
 
 def cross(u: Array, v: Array) -> Array:
-    """Cross product of two (3,) vectors written element-wise (fuses better than jnp.cross)."""
+    """Cross product of (3, ...) vectors along axis 0, written element-wise (fuses better than jnp.cross)."""
     return jnp.stack(
         [u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]]
     )

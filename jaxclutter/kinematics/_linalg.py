@@ -49,7 +49,20 @@ def spd_solve(A: Array, b: Array) -> Array:
         x0 = (A[1, 1] * b[0] - A[0, 1] * b[1]) / det
         x1 = (A[0, 0] * b[1] - A[1, 0] * b[0]) / det
         return jnp.stack([x0, x1])
-    L = cholesky_unrolled(A)
+    return cholesky_solve(cholesky_unrolled(A), b)
+
+
+def cholesky_solve(L: list[list[Array]], b: Array) -> Array:
+    """Solves ``L L^T x = b`` given the unrolled factor of :func:`cholesky_unrolled`.
+
+    Args:
+      L: lower factor of an (m, m) SPD matrix (nested lists of scalars).
+      b: (m,) or (m, k).
+
+    Returns:
+      x: same shape as b.
+    """
+    m = len(L)
     y = []
     for i in range(m):
         s = b[i]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
-from jaxclutter.kinematics._chain import chain_frames, frame_to_matrix, jacobian_from_frames
+from jaxclutter.kinematics._chain import chain_frames, frame_to_matrix, jacobian_from_axes, joint_axes
 from jaxclutter.robot import Array, Robot, check_q
 
 
@@ -19,7 +19,7 @@ def fk(robot: Robot, q: Array) -> Array:
       T_0_n: (4, 4) pose of the end effector (DH frame n) in the base frame.
     """
     q = check_q(robot, q)
-    return frame_to_matrix(chain_frames(robot, q)[-1])
+    return frame_to_matrix(joint_axes(robot, q)[0])
 
 
 def link_poses(robot: Robot, q: Array) -> Array:
@@ -45,7 +45,8 @@ def jacobian(robot: Robot, q: Array) -> Array:
       J: (6, n), rows [linear; angular], base frame, end-effector point = origin of frame n.
     """
     q = check_q(robot, q)
-    return jacobian_from_frames(chain_frames(robot, q))
+    end, z, p = joint_axes(robot, q)
+    return jacobian_from_axes(z, p, end.p)
 
 
 def fk_and_jacobian(robot: Robot, q: Array) -> tuple[Array, Array]:
@@ -58,8 +59,8 @@ def fk_and_jacobian(robot: Robot, q: Array) -> tuple[Array, Array]:
       (T_0_n (4, 4), J (6, n)).
     """
     q = check_q(robot, q)
-    frames = chain_frames(robot, q)
-    return frame_to_matrix(frames[-1]), jacobian_from_frames(frames)
+    end, z, p = joint_axes(robot, q)
+    return frame_to_matrix(end), jacobian_from_axes(z, p, end.p)
 
 
 def position_and_jacobian(robot: Robot, q: Array) -> tuple[Array, Array, Array]:
@@ -72,6 +73,5 @@ def position_and_jacobian(robot: Robot, q: Array) -> tuple[Array, Array, Array]:
       (p (3,) [m], R_0_n (3, 3), J (6, n)).
     """
     q = check_q(robot, q)
-    frames = chain_frames(robot, q)
-    e = frames[-1]
-    return e.p, jnp.stack([e.x, e.y, e.z], axis=1), jacobian_from_frames(frames)
+    end, z, p = joint_axes(robot, q)
+    return end.p, jnp.stack([end.x, end.y, end.z], axis=1), jacobian_from_axes(z, p, end.p)
