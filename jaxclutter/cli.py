@@ -12,7 +12,9 @@ import sys
 from pathlib import Path
 
 # "module:function" registering subcommands; later chapters append their line.
-COMMANDS: list[str] = []
+COMMANDS: list[str] = [
+    "jaxclutter.priority.cli:register",
+]
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:

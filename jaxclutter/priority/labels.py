@@ -1,0 +1,270 @@
+"""Workspace labelling of thesis ch. 5.1 / 5.2.1: which null-space objective keeps the constraints.
+
+Three CLIK algorithms on :func:`jaxclutter.robots.planar3` with the planar position task
+("position2d", Eq. 2.26 with the (x, y) rows of the Jacobian):
+
+* F1: Eq. (3.1), no secondary objective;
+* F2: Eq. (2.27) maximising the manipulability w_m, Eq. (2.24);
+* F3: Eq. (2.27) maximising the joint-limit functional w_jl, Eq. (2.25).
+
+``zeta_k = 1`` when F_k keeps every constraint along the whole rollout and reaches the goal (the
+rule is spelled out in :func:`label_pair`), and the class is the Table 5.1 index
+``c = 1 + 4 zeta_1 + 2 zeta_2 + zeta_3`` (c1 = 000 ... c8 = 111).
+
+The pure single-instance pieces are :func:`rollout_ok` and :func:`label_pair`; :func:`label_pairs`
+is the batched edge (one ``jax.jit(jax.vmap(...))`` over the batch, cached per configuration).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from typing import Any, Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax import lax
+
+from jaxclutter import robots
+from jaxclutter.ik.clik import CLIKConfig, clik_step
+from jaxclutter.robot import Array, Robot, check_q
+
+N_CLASSES = 8
+ALGORITHMS = ("none", "manipulability", "joint_limits")
+"""Secondary objective of F1, F2, F3 (``CLIKConfig.secondary``)."""
+
+# Table 5.1: class index -> (zeta_1, zeta_2, zeta_3) and the colour of the thesis figures.
+CLASS_TABLE: dict[int, tuple[int, int, int]] = {
+    1: (0, 0, 0), 2: (0, 0, 1), 3: (0, 1, 0), 4: (0, 1, 1),
+    5: (1, 0, 0), 6: (1, 0, 1), 7: (1, 1, 0), 8: (1, 1, 1),
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class LabelConfig:
+    """Settings of the three labelling rollouts (hashable: it is a static jit argument).
+
+    Attributes:
+      dt: integration step [s]. Default 0.01.
+      gain: position gain K [1/s]. Default 10 (error shrinks by 0.9 per step when unobstructed).
+      damping: lambda of the damped pseudo-inverse [m]. Default 0.01.
+      k0_manipulability: k0 of Eq. (2.23) for F2. Default 3: |dw_m/dq| is of order 1 on planar3, so
+        the ascent runs at about 3 rad/s, a third of the task gain: strong enough to matter within
+        the horizon, slower than the task so the goal is still tracked first.
+      k0_joint_limits: k0 of Eq. (2.23) for F3. Default 150: the gradient of Eq. (2.25) is
+        ``-(q - qbar) / (n (q_M - q_m)^2)``, about 1/52 of the joint offset for +-120 deg limits, so
+        k0 = 150 centres the joints at about 2.9 rad/s per rad of offset, the same rate as F2.
+        (With k0 = 1 for both, F2 and F3 barely differ from F1 and the three workspaces coincide.)
+      max_joint_step: largest |dq| per step [rad] (uniform scaling, direction kept). Default 0.2.
+      horizon: CLIK steps per rollout (static). Default 200 (2 s).
+      tol_pos: final position tolerance [m]. Default 1e-3.
+      w_min: manipulability threshold of the constraint set (thesis 5.2: 0.1). Default 0.1.
+    """
+
+    dt: float = 0.01
+    gain: float = 10.0
+    damping: float = 1e-2
+    k0_manipulability: float = 3.0
+    k0_joint_limits: float = 150.0
+    max_joint_step: float = 0.2
+    horizon: int = 200
+    tol_pos: float = 1e-3
+    w_min: float = 0.1
+
+    def __post_init__(self):
+        if not isinstance(self.horizon, int) or self.horizon < 1:
+            raise ValueError(f"LabelConfig.horizon must be a positive int, got {self.horizon!r}")
+        for name in ("dt", "gain", "max_joint_step", "tol_pos"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"LabelConfig.{name} must be > 0, got {getattr(self, name)!r}")
+        for name in ("damping", "k0_manipulability", "k0_joint_limits", "w_min"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"LabelConfig.{name} must be >= 0, got {getattr(self, name)!r}")
+
+    def clik_configs(self) -> tuple[CLIKConfig, CLIKConfig, CLIKConfig]:
+        """The CLIK settings of F1, F2 and F3 (task "position2d")."""
+        k0 = {"none": 0.0, "manipulability": self.k0_manipulability,
+              "joint_limits": self.k0_joint_limits}
+        return tuple(
+            CLIKConfig(dt=self.dt, gain=self.gain, damping=self.damping, k0=k0[sec],
+                       tol_pos=self.tol_pos, max_joint_step=self.max_joint_step,
+                       horizon=self.horizon, secondary=sec, task="position2d")
+            for sec in ALGORITHMS
+        )
+
+
+def classes_from_zeta(zeta: Array) -> Array:
+    """Table 5.1 class index from the labels, ``c = 1 + 4 zeta_1 + 2 zeta_2 + zeta_3``.
+
+    Args:
+      zeta: (..., 3) labels in {0, 1} (bool or int), Eq. (5.1).
+
+    Returns:
+      classes: (...,) int32 in 1..8.
+    """
+    z = jnp.asarray(zeta).astype(jnp.int32)
+    if z.shape[-1:] != (3,):
+        raise ValueError(f"zeta must have shape (..., 3), got {z.shape}")
+    return 1 + 4 * z[..., 0] + 2 * z[..., 1] + z[..., 2]
+
+
+def zeta_from_classes(classes: Array) -> Array:
+    """Inverse of :func:`classes_from_zeta`: (...,) classes in 1..8 -> (..., 3) int32 labels."""
+    c = jnp.asarray(classes).astype(jnp.int32) - 1
+    return jnp.stack([(c >> 2) & 1, (c >> 1) & 1, c & 1], axis=-1)
+
+
+def _constraints_ok(robot: Robot, q: Array, w_m: Array, w_min: float) -> Array:
+    """() bool: joints within the robot's limits and manipulability at least ``w_min``."""
+    inside = jnp.all((q >= robot.lower.astype(q.dtype)) & (q <= robot.upper.astype(q.dtype)))
+    return inside & (w_m >= w_min)
+
+
+def rollout_ok(robot: Robot, q0: Array, goal: Array, cfgs: tuple[CLIKConfig, ...],
+               w_min: float) -> Array:
+    """Runs several CLIK algorithms side by side in one ``lax.scan``, tracking only the flags.
+
+    Nothing of the trajectory is stored: the carry is the joint vector of each algorithm and a
+    running "all constraints kept" flag, which is what makes labelling memory-light under vmap.
+
+    Args:
+      robot: the chain.
+      q0: (n,) start [rad].
+      goal: (2,) planar goal [m].
+      cfgs: k CLIK settings with equal ``horizon`` (static).
+      w_min: manipulability threshold.
+
+    Returns:
+      zeta: (k,) bool, algorithm i kept the constraints at q_0 ... q_T and ended within
+      ``cfgs[i].tol_pos`` of the goal.
+    """
+    horizon = cfgs[0].horizon
+    if any(c.horizon != horizon for c in cfgs):
+        raise ValueError("rollout_ok: all CLIK configs must share one horizon")
+    q0 = check_q(robot, q0, "q0")
+    goal = jnp.asarray(goal, q0.dtype)
+    k = len(cfgs)
+
+    def body(carry, _):
+        qs, ok, _ = carry
+        new_q, new_ok, errs = [], [], []
+        for i, cfg in enumerate(cfgs):
+            q_next, info = clik_step(robot, qs[i], goal, cfg)
+            new_q.append(q_next)
+            new_ok.append(ok[i] & _constraints_ok(robot, qs[i], info.w_m, w_min))
+            errs.append(info.pos_err)
+        return (jnp.stack(new_q), jnp.stack(new_ok), jnp.stack(errs)), None
+
+    init = (jnp.broadcast_to(q0, (k, robot.n)), jnp.ones((k,), bool), jnp.zeros((k,), q0.dtype))
+    # horizon + 1 iterations: the last one only evaluates q_T (its q_{T+1} is dropped), so the
+    # constraints are checked at every visited configuration and the error is that of q_T.
+    (_, ok, err), _ = lax.scan(body, init, None, length=horizon + 1)
+    tol = jnp.asarray([c.tol_pos for c in cfgs], q0.dtype)
+    return ok & (err <= tol)
+
+
+def label_pair(robot: Robot, q0: Array, goal: Array, config: LabelConfig | None = None) -> Array:
+    """Table 5.1 class of one start/goal pair (pure, single instance).
+
+    The rollouts (all three share them, from :meth:`LabelConfig.clik_configs`):
+
+    * horizon 200 steps of dt = 0.01 s (2 s), position gain K = 10/s, damping lambda = 0.01 m,
+      joint step capped at 0.2 rad, k0 = 3 for F2 and k0 = 150 for F3 (see :class:`LabelConfig`).
+      With K dt = 0.1 an unobstructed rollout shrinks the error by 0.9 per step, so even a 6 m
+      error falls below 1 mm in about 85 steps; 200 steps leave room for the capped steps of long
+      motions, and the null-space objective keeps acting after convergence, as on a real arm
+      holding the goal.
+    * Success rule: ``zeta_k = 1`` iff at every visited configuration q_0 ... q_200 all joints are
+      within the robot's limits (planar3: +-120 deg) and ``w_m >= 0.1`` (thesis 5.2), and the final
+      position error is at most 1 mm. The final-error clause makes an unreachable goal (farther than
+      3 m) or a rollout stuck at a singularity a failure even if no threshold was crossed: the
+      thesis counts a point of the workspace for an algorithm only if the algorithm gets there.
+
+    Args:
+      robot: the planar chain (3 joints, z axes parallel).
+      q0: (n,) start [rad].
+      goal: (2,) desired end-effector position (x, y) [m, base frame].
+      config: settings; defaults to ``LabelConfig()``.
+
+    Returns:
+      c: () int32 in 1..8, Table 5.1.
+    """
+    config = LabelConfig() if config is None else config
+    zeta = rollout_ok(robot, q0, goal, config.clik_configs(), config.w_min)
+    return classes_from_zeta(zeta)
+
+
+def check_pairs(q0: Any, goal: Any, n: int = 3) -> tuple[np.ndarray, np.ndarray]:
+    """Host-side check of a batch of start/goal pairs; returns them as NumPy arrays.
+
+    Raises:
+      ValueError: q0 not (B, n), goal not (B, 2), different B, empty batch, or NaN/inf.
+    """
+    q0, goal = np.asarray(q0), np.asarray(goal)
+    if q0.ndim != 2 or q0.shape[1] != n:
+        raise ValueError(f"q0 must have shape (B, {n}) [rad], got {q0.shape}")
+    if goal.ndim != 2 or goal.shape[1] != 2:
+        raise ValueError(f"goal must have shape (B, 2) [m], got {goal.shape}")
+    if q0.shape[0] != goal.shape[0]:
+        raise ValueError(f"q0 and goal must have the same batch size, got {q0.shape[0]} and {goal.shape[0]}")
+    if q0.shape[0] == 0:
+        raise ValueError("q0 and goal are empty (B = 0)")
+    for name, x in (("q0", q0), ("goal", goal)):
+        if not np.issubdtype(x.dtype, np.number):
+            raise ValueError(f"{name} must be numeric, got dtype {x.dtype}")
+        bad = ~np.isfinite(x).all(axis=1)
+        if bad.any():
+            raise ValueError(f"{name} contains NaN or inf in {int(bad.sum())} row(s), first at row {int(np.argmax(bad))}")
+    return q0, goal
+
+
+@functools.lru_cache(maxsize=16)
+def batched_labeler(config: LabelConfig) -> Callable[[Robot, Array, Array], Array]:
+    """``jax.jit(jax.vmap(label_pair))`` for one configuration (cached): (robot, (B, 3), (B, 2)) -> (B,)."""
+    return jax.jit(jax.vmap(lambda r, q, g: label_pair(r, q, g, config), in_axes=(None, 0, 0)))
+
+
+def label_pairs(q0: Any, goal: Any, config: LabelConfig | None = None, *, chunk: int | None = None,
+                progress: Callable[[int], None] | None = None) -> np.ndarray:
+    """Table 5.1 classes of a batch of start/goal pairs on ``planar3`` (all three algorithms).
+
+    One jit+vmap over the batch (see :func:`label_pair` for horizon, gains and the success rule);
+    no Python loop over samples or time. With ``chunk`` the batch is cut into padded chunks of that
+    size (one compilation), which bounds memory and lets ``progress`` report.
+
+    Args:
+      q0: (B, 3) start configurations [rad]; the dtype is followed (float32 unless x64 is on).
+      goal: (B, 2) goals (x, y) [m].
+      config: settings; defaults to ``LabelConfig()``.
+      chunk: optional chunk size (default: the whole batch at once).
+      progress: called with the number of pairs done after each chunk.
+
+    Returns:
+      classes: (B,) int32 in 1..8.
+    """
+    config = LabelConfig() if config is None else config
+    if not isinstance(config, LabelConfig):
+        raise ValueError(f"config must be a LabelConfig or None, got {type(config).__name__}")
+    q0, goal = check_pairs(q0, goal)
+    dtype = jnp.asarray(q0[:1] if np.issubdtype(q0.dtype, np.floating) else q0[:1].astype(float)).dtype
+    robot = robots.planar3(dtype)
+    fn = batched_labeler(config)
+    B = q0.shape[0]
+    if chunk is None or chunk >= B:
+        out = np.asarray(fn(robot, jnp.asarray(q0, dtype), jnp.asarray(goal, dtype)))
+        if progress:
+            progress(B)
+        return out
+    if chunk < 1:
+        raise ValueError(f"chunk must be >= 1, got {chunk}")
+    out = np.empty(B, np.int32)
+    for s in range(0, B, chunk):
+        e = min(s + chunk, B)
+        qc = np.zeros((chunk, 3), q0.dtype)
+        gc = np.zeros((chunk, 2), goal.dtype)
+        qc[: e - s], gc[: e - s] = q0[s:e], goal[s:e]
+        out[s:e] = np.asarray(fn(robot, jnp.asarray(qc, dtype), jnp.asarray(gc, dtype)))[: e - s]
+        if progress:
+            progress(e)
+    return out
