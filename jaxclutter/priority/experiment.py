@@ -38,17 +38,20 @@ class ExperimentConfig:
     """Sizes of the chapter-5 experiment.
 
     Attributes:
-      dataset: dataset generation.
+      dataset: dataset generation (full: 1.25 M uniform pairs, so the 80 % training split alone
+        holds at least 1 M samples, plus rare-class resampling).
       adam, sgd: the two training runs.
       map_size: goals per side of each workspace map (>= 400 for the full run).
       uniform_test: fresh uniform pairs labelled by rollouts for an unbiased accuracy.
       target_accuracy: validation accuracy whose first-reached time is recorded.
     """
 
-    dataset: DatasetConfig = dataclasses.field(default_factory=DatasetConfig)
-    adam: TrainConfig = dataclasses.field(default_factory=lambda: TrainConfig(optimizer="adam"))
-    sgd: TrainConfig = dataclasses.field(
-        default_factory=lambda: TrainConfig(optimizer="sgd", learning_rate=0.1))
+    dataset: DatasetConfig = dataclasses.field(
+        default_factory=lambda: DatasetConfig(n_uniform=1_250_000, shard_size=250_000))
+    adam: TrainConfig = dataclasses.field(default_factory=lambda: TrainConfig(
+        optimizer="adam", learning_rate=2e-3, epochs=120, batch_size=4096, hidden=(512, 512, 512)))
+    sgd: TrainConfig = dataclasses.field(default_factory=lambda: TrainConfig(
+        optimizer="sgd", learning_rate=0.2, epochs=120, batch_size=4096, hidden=(512, 512, 512)))
     map_size: int = 400
     uniform_test: int = 100_000
     target_accuracy: float = 0.97

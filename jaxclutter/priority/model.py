@@ -34,6 +34,8 @@ INPUT_SCALE = np.array([np.deg2rad(120.0)] * 3 + [3.0, 3.0], np.float32)
 """u is divided by this (joint limit, goal extent) so every input lies in [-1, 1]."""
 
 
+_List = getattr(nnx, "List", list)  # nnx.List since flax 0.12; a plain list before
+
 ENCODINGS = {"raw": 5, "kinematic": 15}
 """Input encodings and their widths."""
 
@@ -65,7 +67,7 @@ class Classifier(nnx.Module):
         self.encoding = encoding
         init = nnx.initializers.lecun_normal()  # Eq. (5.3): variance 1 / n_in
         sizes = (ENCODINGS[encoding], *hidden, N_CLASSES)
-        self.layers = nnx.List([nnx.Linear(a, b, kernel_init=init, rngs=rngs) for a, b in zip(sizes[:-1], sizes[1:])])
+        self.layers = _List([nnx.Linear(a, b, kernel_init=init, rngs=rngs) for a, b in zip(sizes[:-1], sizes[1:])])
 
     def __call__(self, u: jax.Array) -> jax.Array:
         """u: (..., 5) [q0 rad; goal m] -> (..., 8) logits (class c_i at index i - 1)."""

@@ -1,0 +1,31 @@
+"""Thesis ch. 5 (Table 5.2, Fig. 5.3, 5.4, 5.6): dataset, SGD/Adam classifiers, workspace maps.
+
+    .venv/bin/python experiments/workspace.py --quick --out runs/workspace_quick
+    .venv/bin/python experiments/workspace.py --out runs/workspace          # full size (GPU)
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from jaxclutter.priority.experiment import ExperimentConfig, run  # noqa: E402
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--quick", action="store_true", help="small sizes (minutes on 2 CPU cores)")
+    p.add_argument("--out", default="runs/workspace")
+    args = p.parse_args(argv)
+    cfg = ExperimentConfig.quick() if args.quick else ExperimentConfig()
+    m = run(cfg, Path(args.out), progress=lambda s, d, n: print(f"{s}: {d}/{n}", flush=True))
+    print(f"test accuracy adam {m['test_accuracy_adam']:.4f}, sgd {m['test_accuracy_sgd']:.4f}; "
+          f"areas {m['areas']['q0_pos rollouts']}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
