@@ -22,6 +22,7 @@ def _check_shape(x: Array, shape: tuple[int, ...], name: str) -> Array:
 
 def quat_canonical(quat: Array) -> Array:
     """Returns the same rotation with w >= 0 (uniqueness convention below Eq. 2.7)."""
+    quat = _check_shape(quat, (4,), "quat")
     return jnp.where(quat[0] < 0, -quat, quat)
 
 
@@ -72,6 +73,7 @@ def quat_to_rotation(quat: Array) -> Array:
 
 def quat_multiply(q1: Array, q2: Array) -> Array:
     """Hamilton product q1 * q2 of (4,) quaternions (w, x, y, z)."""
+    q1, q2 = _check_shape(q1, (4,), "q1"), _check_shape(q2, (4,), "q2")
     w1, x1, y1, z1 = q1
     w2, x2, y2, z2 = q2
     return jnp.stack(
@@ -86,6 +88,7 @@ def quat_multiply(q1: Array, q2: Array) -> Array:
 
 def quat_conjugate(quat: Array) -> Array:
     """Conjugate (= inverse for a unit quaternion) of a (4,) quaternion."""
+    quat = _check_shape(quat, (4,), "quat")
     return quat * jnp.array([1, -1, -1, -1], dtype=quat.dtype)
 
 
@@ -102,12 +105,14 @@ def quat_error(quat_d: Array, quat: Array) -> Array:
     Returns:
       e_o: (3,) [dimensionless, = sin(angle/2) * axis].
     """
+    quat_d, quat = _check_shape(quat_d, (4,), "quat_d"), _check_shape(quat, (4,), "quat")
     qe = quat_multiply(quat_d, quat_conjugate(quat))
     return jnp.where(qe[0] < 0, -qe[1:], qe[1:])
 
 
 def quat_angle(quat_d: Array, quat: Array) -> Array:
     """Geodesic angle between two orientations, () in [0, pi] [rad]."""
+    quat_d, quat = _check_shape(quat_d, (4,), "quat_d"), _check_shape(quat, (4,), "quat")
     qe = quat_multiply(quat_d, quat_conjugate(quat))
     return 2 * jnp.arctan2(jnp.linalg.norm(qe[1:]), jnp.abs(qe[0]))
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from jaxclutter.kinematics._chain import chain_frames, jacobian_from_frames
+from jaxclutter.kinematics.forward import jacobian
 from jaxclutter.kinematics._linalg import spd_logdet, spd_solve
 from jaxclutter.robot import Array, Robot, check_q
 
@@ -22,10 +22,16 @@ def task_jacobian(robot: Robot, q: Array, task: str = "pose") -> Array:
     Returns:
       J_task: (m, n).
     """
+    rows = _task_rows(task)
+    q = check_q(robot, q)
+    return jacobian(robot, q)[rows]
+
+
+def _task_rows(task: str) -> slice:
+    """Rows of a task, or a ValueError naming the argument for an unknown task."""
     if task not in TASK_ROWS:
         raise ValueError(f"task must be one of {sorted(TASK_ROWS)}, got {task!r}")
-    q = check_q(robot, q)
-    return jacobian_from_frames(chain_frames(robot, q))[TASK_ROWS[task]]
+    return TASK_ROWS[task]
 
 
 def damped_pinv(J: Array, damping: float | Array = 0.0) -> Array:
@@ -57,7 +63,8 @@ def null_space_projector(J: Array, damping: float | Array = 0.0) -> Array:
       N: (n, n).
     """
     J = jnp.asarray(J)
-    return jnp.eye(J.shape[1], dtype=J.dtype) - damped_pinv(J, damping) @ J
+    J_pinv = damped_pinv(J, damping)  # checks the shape of J
+    return jnp.eye(J.shape[1], dtype=J.dtype) - J_pinv @ J
 
 
 def manipulability_of_jacobian(J: Array) -> Array:
@@ -88,11 +95,11 @@ def manipulability_grad(robot: Robot, q: Array, task: str = "pose") -> Array:
     Returns:
       dw_m/dq: (n,).
     """
+    rows = _task_rows(task)
     q = check_q(robot, q)
-    rows = TASK_ROWS[task]
 
     def w(qq):
-        return manipulability_of_jacobian(jacobian_from_frames(chain_frames(robot, qq))[rows])
+        return manipulability_of_jacobian(jacobian(robot, qq)[rows])
 
     return jax.grad(w)(q)
 

@@ -1,0 +1,35 @@
+"""Shared test set-up.
+
+float64 is enabled for the whole session at import (``jax_enable_x64``), so reference comparisons
+can be tight; every test therefore states its dtype explicitly (``jnp.float64`` or ``jnp.float32``)
+instead of relying on JAX's default.
+"""
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+import jax.numpy as jnp  # noqa: E402
+import pytest  # noqa: E402
+
+from jaxclutter import robots  # noqa: E402
+
+import _kin_refs  # noqa: E402  (tests/ is on sys.path: pytest's default "prepend" import mode)
+
+
+@pytest.fixture(scope="session")
+def jaco2_64():
+    """Jaco2 (Table 2.1) in float64."""
+    return robots.jaco2(jnp.float64)
+
+
+@pytest.fixture(scope="session")
+def planar3_64():
+    """Three-link planar arm in float64."""
+    return robots.planar3(jnp.float64)
+
+
+@pytest.fixture(scope="session")
+def random_robots():
+    """Seeded random DH robots in float64, every n in 1..8 present (see ``_kin_refs.random_dh_robot``)."""
+    return [_kin_refs.random_dh_robot(seed) for seed in range(_kin_refs.N_RANDOM_ROBOTS)]
