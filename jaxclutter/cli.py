@@ -13,6 +13,7 @@ from pathlib import Path
 
 # "module:function" registering subcommands; later chapters append their line.
 COMMANDS: list[str] = [
+    "jaxclutter.collision.cli:register",
     "jaxclutter.priority.cli:register",
 ]
 

@@ -1,0 +1,126 @@
+"""Collision-dataset chapter of the reproduction (thesis ch. 4.1-4.3, Fig. 4.4, 4.5, 4.7).
+
+Generates a quick training set and an unseen-objects test set with the same code path as
+``jaxclutter collision generate``, reports speed and class balance, and draws a figure of a few
+samples: full camera view with the crop window, the I_s*, I_g*, I_c* crops and the merged point cloud
+coloured by source, with the FCL label in each title.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from jaxclutter.collision.camera import Camera
+from jaxclutter.collision.dataset import GenerationConfig, generate
+from jaxclutter.collision.gripper import make_gripper
+from jaxclutter.collision.samples import SampleConfig, SceneContext, make_sample, sample_pose
+from jaxclutter.collision.scene import SPLITS, make_scene
+from jaxclutter.utils.io import atomic_write_json, run_metadata
+
+
+@dataclasses.dataclass(frozen=True)
+class ExperimentConfig:
+    """Sizes: train / test_unseen samples, workers, seed."""
+
+    train_samples: int = 60_000
+    unseen_samples: int = 10_000
+    workers: int = 2
+    seed: int = 0
+
+    @staticmethod
+    def quick() -> "ExperimentConfig":
+        return ExperimentConfig(train_samples=800, unseen_samples=400)
+
+
+def plot_samples(path: Path, seed: int = 1, n: int = 4) -> list[dict]:
+    """Draws n samples of one fresh training scene (Fig. 4.4/4.5/4.7 style) to ``path``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rng = np.random.default_rng(seed)
+    cam, g = Camera.d455(), make_gripper()
+    ctx = SceneContext(make_scene(rng, SPLITS["train"], n_objects=20), cam, g)
+    cfg = SampleConfig()
+    cats = ("colliding", "graze", "just_clear", "free_far")[:n]
+    samples = []
+    for c in cats:
+        T, uv = sample_pose(ctx, rng, c, cfg)
+        samples.append(make_sample(ctx, T, rng, cfg, uv))
+    fig = plt.figure(figsize=(17, 3.4 * n))
+    vmin, vmax = 700, 1020
+    for r, s in enumerate(samples):
+        u0, v0 = s["crop_uv"]
+        lab = ("COLLISION" + (" (fingertip only)" if s["fingertip_only"] else "")) if s["collision"] else \
+            f"free, d_min = {1000 * s['min_distance']:.1f} mm"
+        ax = fig.add_subplot(n, 5, 5 * r + 1)
+        full = ctx.I_s.astype(float).copy()
+        full[v0:v0 + cfg.crop, u0:u0 + cfg.crop] = s["I_c"]
+        ax.imshow(np.where(full > 0, full, np.nan), cmap="viridis", vmin=vmin, vmax=vmax)
+        ax.add_patch(plt.Rectangle((u0, v0), cfg.crop, cfg.crop, fill=False, ec="r", lw=1.5))
+        ax.set_title(f"camera 640x480 + crop | {lab}", fontsize=8)
+        for k, key in enumerate(("I_s", "I_g", "I_c")):
+            ax = fig.add_subplot(n, 5, 5 * r + 2 + k)
+            img = s[key].astype(float)
+            ax.imshow(np.where(img > 0, img, np.nan), cmap="viridis", vmin=vmin, vmax=vmax)
+            ax.set_title(f"{key}* (156x156) | {lab}", fontsize=8)
+            ax.axis("off")
+        ax = fig.add_subplot(n, 5, 5 * r + 5, projection="3d")
+        pc = s["pc"]
+        for src, col in ((0, "tab:gray"), (1, "tab:red")):
+            m = pc[:, 3] == src
+            ax.scatter(pc[m, 0], pc[m, 1], -pc[m, 2], s=1, c=col, label=["scene", "gripper"][src])
+        ax.set_title(f"PC_c N={len(pc)} | {lab}", fontsize=8)
+        ax.legend(fontsize=6, markerscale=5)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return [{"collision": int(s["collision"]), "fingertip_only": int(s["fingertip_only"]),
+             "min_distance": float(s["min_distance"])} for s in samples]
+
+
+def run(cfg: ExperimentConfig, outdir: Path, progress: Callable[[str], None] | None = None) -> dict:
+    """Generates both splits into outdir/{train,test_unseen}, the figure, and metrics.json."""
+    say = progress or (lambda s: None)
+    outdir = Path(outdir)
+    outdir.mkdir(parents=True, exist_ok=True)
+    metrics = {"config": dataclasses.asdict(cfg), "meta": run_metadata(), "splits": {}}
+    for split, n in (("train", cfg.train_samples), ("test_unseen", cfg.unseen_samples)):
+        gcfg = GenerationConfig(samples=n, split=split, seed=cfg.seed + (split != "train"),
+                                samples_per_scene=50 if n < 5000 else 100, scenes_per_shard=4)
+        t0 = time.perf_counter()
+        man = generate(gcfg, outdir / split, workers=cfg.workers)
+        dt = time.perf_counter() - t0
+        c = man["counts"]
+        metrics["splits"][split] = {"samples": c["samples"], "seconds": dt, "samples_per_s": c["samples"] / dt,
+                                    "colliding_fraction": man["class_balance"]["colliding_fraction"],
+                                    "fingertip_only_fraction": c["fingertip_only"] / c["samples"],
+                                    "families": man["families"], "shards": man["shards_done"]}
+        say(f"collision {split}: {c['samples']} samples in {dt:.1f} s ({c['samples'] / dt:.1f}/s), "
+            f"colliding {man['class_balance']['colliding_fraction']:.3f}")
+    metrics["figure_samples"] = plot_samples(outdir / "collision_samples.png")
+    atomic_write_json(outdir / "metrics.json", metrics)
+    return metrics
+
+
+def reproduce(outdir: Path, quick: bool, progress=None):
+    from jaxclutter.reproduce import ChapterResult
+
+    cfg = ExperimentConfig.quick() if quick else ExperimentConfig()
+    m = run(cfg, outdir, progress)
+    rows = "\n".join(
+        f"| {k} | {v['samples']} | {v['samples_per_s']:.1f} | {v['colliding_fraction']:.3f} | "
+        f"{v['fingertip_only_fraction']:.3f} | {', '.join(v['families'])} |" for k, v in m["splits"].items())
+    md = ("Simulated bin-picking cell (MuJoCo-settled bin, RealSense-D455-like virtual camera) standing in "
+          "for the thesis's KUKA cell and real camera. Labels: python-fcl on the true meshes (bin included).\n\n"
+          "| split | samples | samples/s | colliding | fingertip-only | shape families |\n|---|---|---|---|---|---|\n"
+          f"{rows}\n\n![samples](collision_data/collision_samples.png)\n")
+    summary = [f"{k}: {v['samples']} samples at {v['samples_per_s']:.1f}/s, colliding {v['colliding_fraction']:.3f}"
+               for k, v in m["splits"].items()]
+    return ChapterResult(title="Collision datasets (thesis ch. 4.1-4.3)", markdown=md, summary=summary, metrics=m)
