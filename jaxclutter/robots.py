@@ -1,8 +1,10 @@
 """Robot models of the thesis, read from the hand-typed tables under ``data/robots``.
 
-* :func:`planar3`: three-link planar arm of ch. 5.2 (1 m links, limits +-120 deg).
+* :func:`planar3`: three-link planar arm of ch. 5.2 (1 m links, limits +-120 deg), uniform 1 kg rods
+  as inertials (:func:`jaxclutter.dynamics.models.planar3_inertial_dh`).
 * :func:`jaco2`: KINOVA Jaco2 7-DoF, DH of Table 2.1, joint limits of the manufacturer's URDF mapped
-  into the DH joint angles (:func:`jaco2_urdf_to_dh`).
+  into the DH joint angles (:func:`jaco2_urdf_to_dh`), the URDF inertials moved into the DH frames
+  (:func:`jaxclutter.dynamics.models.jaco2_inertial_dh`).
 """
 
 from __future__ import annotations
@@ -47,12 +49,14 @@ def planar3(dtype: Any = None) -> Robot:
     Args:
       dtype: array dtype (default float32, or float64 when x64 is enabled).
     """
+    from jaxclutter.dynamics.models import planar3_inertial_dh  # function-level: models imports this module
+
     t = _load_table("planar3")
     dh = t["dh"]
     return Robot.from_dh(
         dh["a"], dh["alpha"], dh["d"], dh["offset"],
         np.deg2rad(t["limits_deg"]["lower"]), np.deg2rad(t["limits_deg"]["upper"]),
-        name="planar3", dtype=dtype,
+        inertial=planar3_inertial_dh(), name="planar3", dtype=dtype,
     )
 
 
@@ -101,13 +105,9 @@ def jaco2(dtype: Any = None) -> Robot:
     t = _load_table("jaco2")
     dh = t["dh"]
     lower, upper = jaco2_limits_dh()
-    inertial = None
-    try:
-        from jaxclutter.dynamics.models import jaco2_inertial_dh  # added by the dynamics module
-    except ImportError:
-        jaco2_inertial_dh = None
-    if jaco2_inertial_dh is not None:
-        inertial = jaco2_inertial_dh()
+    from jaxclutter.dynamics.models import jaco2_inertial_dh  # function-level: models imports this module
+
+    inertial = jaco2_inertial_dh()
     return Robot.from_dh(
         dh["a"], np.pi * np.asarray(dh["alpha_over_pi"]), dh["d"], dh["offset"], lower, upper,
         inertial=inertial, name="jaco2", dtype=dtype,

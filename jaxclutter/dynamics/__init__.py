@@ -1,0 +1,33 @@
+"""Rigid-body dynamics, the joint-torque regressor and base parameters (thesis Sec. 2.1.2-2.1.7).
+
+Pure single-instance functions (``rnea``, ``mass_matrix``, ``bias_forces``, ``gravity``,
+``coriolis``, ``forward_dynamics``, ``regressor``) to batch with ``jax.vmap``; the host-side
+:func:`base_parameters` (Gautier's numerical QR) and the inertial-parameter helpers of
+:mod:`jaxclutter.dynamics.inertia`.
+"""
+
+from jaxclutter.dynamics.base_params import BaseParameters, base_parameters
+from jaxclutter.dynamics.inertia import (
+    PARAM_NAMES,
+    check_physical,
+    full_param_names,
+    inertial_from_com,
+    is_physical,
+    transform_inertial,
+)
+from jaxclutter.dynamics.regressor import regressor
+from jaxclutter.dynamics.rnea import (
+    GRAVITY,
+    bias_forces,
+    coriolis,
+    forward_dynamics,
+    gravity,
+    mass_matrix,
+    rnea,
+)
+
+__all__ = [
+    "rnea", "mass_matrix", "bias_forces", "gravity", "coriolis", "forward_dynamics", "regressor",
+    "base_parameters", "BaseParameters", "GRAVITY", "PARAM_NAMES", "check_physical", "is_physical",
+    "full_param_names", "inertial_from_com", "transform_inertial",
+]
