@@ -15,6 +15,7 @@ from pathlib import Path
 COMMANDS: list[str] = [
     "jaxclutter.collision.cli:register",
     "jaxclutter.priority.cli:register",
+    "jaxclutter.dynamics.cli:register",
 ]
 
 
