@@ -28,15 +28,19 @@ def main() -> int:
     work = Path(os.environ.get("WS_WORK") or "/tmp/ws_run")
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    b = bench(2_000 if smoke else 1_000_000, np_pairs=5 if smoke else 30, repeats=3)
-    print(f"[{time.perf_counter() - t0:.0f}s] bench: {b['jax_pairs_per_s']:.4g} pairs/s, "
-          f"1M pairs in {b['jax_seconds'] * 1e6 / b['config']['pairs']:.2f} s, compile {b['compile_s']:.1f} s, "
-          f"numpy {b['numpy_rollouts_per_s']:.3g} rollouts/s, ratio {b['speedup']:.4g}, agree {b['numpy_agrees_on_subset']}",
-          flush=True)
-    atomic_write_json(out / "metrics.json", {"bench": b})
+    b = None if os.environ.get("WS_SKIP_BENCH") == "1" else bench(
+        2_000 if smoke else 1_000_000, np_pairs=5 if smoke else 30, repeats=3)
+    if b is not None:
+        print(f"[{time.perf_counter() - t0:.0f}s] bench: {b['jax_pairs_per_s']:.4g} pairs/s, 1M pairs in "
+              f"{b['jax_seconds'] * 1e6 / b['config']['pairs']:.2f} s, compile {b['compile_s']:.1f} s, numpy "
+              f"{b['numpy_rollouts_per_s']:.3g} rollouts/s, ratio {b['speedup']:.4g}, agree {b['numpy_agrees_on_subset']}",
+              flush=True)
+        atomic_write_json(out / "metrics.json", {"bench": b})
     cfg = ExperimentConfig.quick() if smoke else ExperimentConfig()
 
     def say(stage, done, total):
+        if stage.startswith("train") and done % 10:
+            return
         print(f"[{time.perf_counter() - t0:.0f}s] {stage}: {done}/{total}", flush=True)
 
     m = run(cfg, work, progress=say)

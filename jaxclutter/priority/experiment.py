@@ -39,7 +39,9 @@ class ExperimentConfig:
 
     Attributes:
       dataset: dataset generation (full: 1.25 M uniform pairs, so the 80 % training split alone
-        holds at least 1 M samples, plus rare-class resampling).
+        holds at least 1 M samples, plus rare-class resampling). On one GPU labelling is nearly free
+        (1 M pairs in 0.2 s) and the classifier is data-limited (training NLL 0.015-0.03 while test
+        accuracy levels off at 96.4-96.9 %): a larger ``n_uniform`` is the next thing to try.
       adam, sgd: the two training runs.
       map_size: goals per side of each workspace map (>= 400 for the full run).
       uniform_test: fresh uniform pairs labelled by rollouts for an unbiased accuracy.
