@@ -16,6 +16,7 @@ import dataclasses
 import hashlib
 import io
 import json
+import zipfile
 from pathlib import Path
 from typing import Callable
 
@@ -104,6 +105,8 @@ def generate_shard(cfg: GenerationConfig, i: int, cam: Camera | None = None) -> 
       dict of stacked arrays (see make_sample) plus scene_index (S,), category (S,), n_objects per
       scene and the scene families as a JSON string.
     """
+    if not 0 <= i < cfg.n_shards:
+        raise ValueError(f"shard index i must be in [0, {cfg.n_shards}), got {i}")
     cam = cam or Camera.d455(noise_std_1m=cfg.noise_std_1m)
     gripper = make_gripper(cfg.opening)
     caster = MeshRaycaster(gripper.mesh)
@@ -139,8 +142,12 @@ def generate_shard(cfg: GenerationConfig, i: int, cam: Camera | None = None) -> 
 
 
 def _shard_bytes(arrays: dict) -> bytes:
+    """An .npz (readable by np.load) with fast deflate (level 1: ~3x faster than savez_compressed)."""
     buf = io.BytesIO()
-    np.savez_compressed(buf, **arrays)
+    with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=1) as zf:
+        for key, val in arrays.items():
+            with zf.open(f"{key}.npy", "w", force_zip64=True) as f:
+                np.lib.format.write_array(f, np.asanyarray(val), allow_pickle=False)
     return buf.getvalue()
 
 

@@ -28,6 +28,9 @@ def _check_pose(name: str, T) -> np.ndarray:
 class MeshRaycaster:
     """Embree ray caster for one mesh, built once (host-side).
 
+    Embree (float32, geometry shifted to its own minimum corner for precision) returns the first
+    triangle hit by each ray; the distance is then recomputed in float64 from that triangle's plane.
+
     Args:
       mesh: triangle mesh in its own frame m [m].
     """
@@ -35,10 +38,28 @@ class MeshRaycaster:
     def __init__(self, mesh: trimesh.Trimesh):
         if mesh is None or len(mesh.faces) == 0:
             raise ValueError("mesh must have at least one triangle")
-        self.mesh = mesh
-        from trimesh.ray.ray_pyembree import RayMeshIntersector
+        from embreex import rtcore_scene
+        from embreex.mesh_construction import TriangleMesh
 
-        self._ray = RayMeshIntersector(mesh)
+        self.mesh = mesh
+        v = np.asarray(mesh.vertices, np.float64)
+        self._shift = v.min(axis=0)
+        self._scene = rtcore_scene.EmbreeScene()
+        TriangleMesh(scene=self._scene, vertices=(v - self._shift).astype(np.float32),
+                     indices=np.asarray(mesh.faces, np.int32))
+        self._v0 = np.asarray(mesh.triangles[:, 0], np.float64)
+        self._n = np.asarray(mesh.face_normals, np.float64)
+
+    def first_hit(self, origins_m: np.ndarray, dirs_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Nearest hit of each ray (mesh frame): (P,) triangle index (-1 = miss), (P,) ray parameter t."""
+        tri = self._scene.run((origins_m - self._shift).astype(np.float32), dirs_m.astype(np.float32))
+        t = np.zeros(len(dirs_m))
+        hit = tri >= 0
+        if hit.any():
+            n, v0 = self._n[tri[hit]], self._v0[tri[hit]]
+            o = np.broadcast_to(origins_m, dirs_m.shape)[hit]
+            t[hit] = np.einsum("ij,ij->i", n, v0 - o) / np.einsum("ij,ij->i", n, dirs_m[hit])
+        return tri, t
 
     def depth(self, T_c_m, dirs_c: np.ndarray) -> np.ndarray:
         """Depth along camera rays from the camera origin.
@@ -54,11 +75,9 @@ class MeshRaycaster:
         R, p = T_c_m[:3, :3], T_c_m[:3, 3]
         o_m = np.broadcast_to(-R.T @ p, dirs_c.shape)
         d_m = dirs_c @ R  # rows: R^T d
-        loc, idx_ray, _ = self._ray.intersects_location(o_m, d_m, multiple_hits=False)
-        z = np.zeros(len(dirs_c))
-        if len(idx_ray):
-            z[idx_ray] = loc @ R[2] + p[2]  # z component of the hit in the camera frame
-        return z
+        tri, t = self.first_hit(o_m, d_m)
+        # the rays have unit z in the camera frame, so depth = t (rigid motions keep t)
+        return np.where(tri >= 0, t, 0.0)
 
 
 def ray_triangles_depth(origin, direction, triangles):

@@ -151,9 +151,22 @@ class SceneContext:
                 "fingertip_only": bool(hit and mask and (mask & ~TIP_BITS) == 0), "min_distance": dist}
 
     def render_gripper_crop(self, T_c_g, u0: int, v0: int, size: int = CROP) -> np.ndarray:
-        """I_g inside the crop window: (size, size) raw depth (no noise: the virtual camera)."""
-        z = self.g_caster.depth(T_c_g, pixel_rays(self.cam, u0, v0, size, size))
-        return metres_to_raw(self.cam, z.reshape(size, size))
+        """I_g inside the crop window: (size, size) raw depth (no noise: the virtual camera).
+
+        Rays are cast only inside the projected bounding box of the gripper's vertices (a convex
+        hull of the mesh contains its image), the rest of the crop is "no return".
+        """
+        T_c_g = _check_pose("T_c_g", T_c_g)
+        p = self.gripper.mesh.vertices @ T_c_g[:3, :3].T + T_c_g[:3, 3]
+        uv = project(self.cam, p)
+        ua, va = np.maximum(np.floor(uv.min(axis=0)).astype(int) - 1, (u0, v0))
+        ub, vb = np.minimum(np.ceil(uv.max(axis=0)).astype(int) + 1, (u0 + size - 1, v0 + size - 1))
+        z = np.zeros((size, size))
+        if ub >= ua and vb >= va:
+            w, h = ub - ua + 1, vb - va + 1
+            zz = self.g_caster.depth(T_c_g, pixel_rays(self.cam, ua, va, w, h)).reshape(h, w)
+            z[va - v0:va - v0 + h, ua - u0:ua - u0 + w] = zz
+        return metres_to_raw(self.cam, z)
 
 
 def approach_rotation(rng: np.random.Generator, max_tilt: float) -> np.ndarray:
