@@ -71,13 +71,16 @@ def _cmd_train(args) -> int:
 def _cmd_map(args) -> int:
     from jaxclutter.priority.maps import MAP_Q0, area_table_markdown, areas, label_map, plot_maps, predict_map
     from jaxclutter.priority.model import load_classifier, make_predict_fn
+    from jaxclutter.utils.io import atomic_write_text
 
     cfg = _config(args)
     out = Path(args.out)
     n = cfg.map_size if args.size is None else args.size
     net = None
-    ckpt = out / f"ckpt_{args.optimizer if args.optimizer != 'both' else 'adam'}"
-    if (ckpt / "train_config.json").exists():
+    names = ("adam", "sgd") if args.optimizer == "both" else (args.optimizer,)
+    found = [out / f"ckpt_{k}" for k in names if (out / f"ckpt_{k}" / "train_config.json").exists()]
+    if found:
+        ckpt = found[0]
         graphdef, params = load_classifier(ckpt)
         pred = make_predict_fn(graphdef)
         net = lambda u: pred(params, u)  # noqa: E731
@@ -96,7 +99,7 @@ def _cmd_map(args) -> int:
         maps.update(panels)
         plot_maps(panels, out / f"maps_{key}.png")
     table = area_table_markdown(rows)
-    (out / "areas.md").write_text(table + "\n")
+    atomic_write_text(out / "areas.md", table + "\n")
     print(table)
     print(f"maps written to {out}/maps_*.png" + ("" if net else " (no checkpoint found: rollout maps only)"))
     return 0
@@ -116,7 +119,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         s.add_argument("--out", required=True, help="output folder")
         if name in ("train", "map"):
             s.add_argument("--optimizer", choices=("both", "adam", "sgd"), default="both",
-                           help="which classifier to train / draw (map: 'both' uses adam)")
+                           help="which classifier to train / draw (map: 'both' uses adam, else sgd)")
         if name == "map":
             s.add_argument("--size", type=int, default=None, help="grid points per side (default 400; quick 100)")
         s.set_defaults(func=fn)
