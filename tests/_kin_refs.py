@@ -108,6 +108,13 @@ def numpy_dh_fk(robot: Robot, q: np.ndarray) -> np.ndarray:
     return np.stack(out)
 
 
+def numpy_jacobian(robot: Robot, q: np.ndarray) -> np.ndarray:
+    """(6, n) geometric Jacobian from the NumPy frames: column i = [z_{i-1} x (p_n - p_{i-1}); z_{i-1}]."""
+    T = numpy_dh_fk(robot, q)
+    pe = T[-1][:3, 3]
+    return np.stack([np.concatenate([np.cross(Ti[:3, 2], pe - Ti[:3, 3]), Ti[:3, 2]]) for Ti in T[:-1]], axis=1)
+
+
 # --- Library references on the exported URDF -----------------------------------------------------
 class PinocchioRef:
     """Pinocchio model built from a URDF string; FK/Jacobian of frame ``ee_link``."""

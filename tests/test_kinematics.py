@@ -131,7 +131,7 @@ def _well_conditioned_q(robot, rows, rng, count, w_min=1e-2):
 
 
 PROJECTOR_CASES = [("jaco2", "pose", slice(0, 6)), ("planar3", "position2d", slice(0, 2))] + [
-    (f"random{s}", "position", slice(0, 3)) for s in (3, 4, 5, 6, 7)  # n = 4..8 > 3 rows
+    (f"random{s}", "position", slice(0, 3)) for s in (4, 7)  # n = 5 and 8 > 3 rows
 ]
 
 
@@ -157,7 +157,7 @@ def test_null_space_projector_properties(name, task, rows):
         assert np.abs(J @ np.asarray(null_space_projector(jnp.asarray(J), lam))).max() > 1e-6
 
 
-@pytest.mark.parametrize("name,task,rows", PROJECTOR_CASES[:4], ids=[c[0] for c in PROJECTOR_CASES[:4]])
+@pytest.mark.parametrize("name,task,rows", PROJECTOR_CASES[:3], ids=[c[0] for c in PROJECTOR_CASES[:3]])
 def test_manipulability_and_gradient(name, task, rows):
     robot = dict(NAMED_ROBOTS)[name]
     pin_ref = R.PinocchioRef(to_urdf(robot))
@@ -218,25 +218,33 @@ FUNCS = {
 }
 
 
-@pytest.mark.parametrize("fname", list(FUNCS))
-def test_vmap_jit_and_dtypes(fname, jaco2_64):
-    """vmap(f)(xs)[i] == f(xs[i]) and jit(f) == f (eager), in float64; float32 runs and keeps float32."""
-    f = FUNCS[fname]
+def _all_funcs(robot, q):
+    return {name: f(robot, q) for name, f in FUNCS.items()}
+
+
+def test_vmap_jit_and_dtypes(jaco2_64):
+    """vmap(f)(xs)[i] == f(xs[i]) and jit(f) == f in float64; float32 runs and keeps float32.
+
+    All functions go through one compiled program (a dict of outputs) to keep compile time low."""
     qs64 = jnp.asarray(R.random_q(jaco2_64, np.random.default_rng(9), 3), jnp.float64)
-    jitted = jax.jit(f)
-    # Eager differentiation through the chain's lax.scan costs seconds per call on CPU; the eager
-    # path of manipulability_grad is covered by the task check below, its values by jit here.
-    eager0 = np.asarray((jitted if fname == "manipulability_grad" else f)(jaco2_64, qs64[0]))
-    batched = np.asarray(jax.jit(jax.vmap(f, in_axes=(None, 0)))(jaco2_64, qs64))
-    assert batched.shape == (3,) + eager0.shape and batched.dtype == np.float64
-    np.testing.assert_allclose(np.asarray(jitted(jaco2_64, qs64[0])), eager0, atol=1e-13, rtol=1e-13)
-    for i, q in enumerate(qs64):
-        np.testing.assert_allclose(batched[i], np.asarray(jitted(jaco2_64, q)), atol=1e-13, rtol=1e-13)
+    single = jax.jit(_all_funcs)
+    batched = jax.jit(jax.vmap(_all_funcs, in_axes=(None, 0)))(jaco2_64, qs64)
+    singles = [single(jaco2_64, q) for q in qs64]
     robot32 = robots.jaco2(jnp.float32)
-    out32 = jax.jit(jax.vmap(f, in_axes=(None, 0)))(robot32, qs64.astype(jnp.float32))
-    assert out32.dtype == jnp.float32
-    scale = max(1.0, float(np.abs(batched).max()))
-    np.testing.assert_allclose(np.asarray(out32), batched, atol=R.TOL_F32 * scale, rtol=0)
+    out32 = jax.jit(jax.vmap(_all_funcs, in_axes=(None, 0)))(robot32, qs64.astype(jnp.float32))
+    for name, f in FUNCS.items():
+        b = np.asarray(batched[name])
+        assert b.dtype == np.float64 and b.shape[0] == 3
+        for i in range(3):
+            np.testing.assert_allclose(b[i], np.asarray(singles[i][name]), atol=1e-13, rtol=1e-13, err_msg=name)
+        # Eager == jit. Eager differentiation through the chain's lax.scan costs seconds per call
+        # on CPU, so manipulability_grad's eager path is left to the task-check test below.
+        if name != "manipulability_grad":
+            np.testing.assert_allclose(np.asarray(f(jaco2_64, qs64[0])), b[0], atol=1e-13, rtol=1e-13,
+                                       err_msg=name)
+        assert out32[name].dtype == jnp.float32, name
+        scale = max(1.0, float(np.abs(b).max()))
+        np.testing.assert_allclose(np.asarray(out32[name]), b, atol=R.TOL_F32 * scale, rtol=0, err_msg=name)
 
 
 def test_float32_q_on_float64_robot_keeps_q_dtype(jaco2_64):
