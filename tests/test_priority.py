@@ -122,6 +122,15 @@ def test_label_config_and_classes_bad_inputs():
         TrainConfig(hidden=(16, 16))
 
 
+def test_single_instance_label_pair_equals_batched():
+    from jaxclutter.priority import label_pair
+
+    q0, goal = _reference_pairs(4, seed=6)
+    robot = robots.planar3(jnp.float64)
+    single = [int(label_pair(robot, q, g)) for q, g in zip(q0, goal)]
+    np.testing.assert_array_equal(single, label_pairs(q0, goal))
+
+
 def test_chunked_labelling_equals_one_batch():
     q0, goal = _reference_pairs(20, seed=5)
     seen = []

@@ -167,19 +167,7 @@ def rollout_ok(robot: Robot, q0: Array, goal: Array, cfgs: tuple[CLIKConfig, ...
 def label_pair(robot: Robot, q0: Array, goal: Array, config: LabelConfig | None = None) -> Array:
     """Table 5.1 class of one start/goal pair (pure, single instance).
 
-    The rollouts (all three share them, from :meth:`LabelConfig.clik_configs`):
-
-    * horizon 200 steps of dt = 0.01 s (2 s), position gain K = 10/s, damping lambda = 0.01 m,
-      joint step capped at 0.2 rad, k0 = 3 for F2 and k0 = 150 for F3 (see :class:`LabelConfig`).
-      With K dt = 0.1 an unobstructed rollout shrinks the error by 0.9 per step, so even a 6 m
-      error falls below 1 mm in about 85 steps; 200 steps leave room for the capped steps of long
-      motions, and the null-space objective keeps acting after convergence, as on a real arm
-      holding the goal.
-    * Success rule: ``zeta_k = 1`` iff at every visited configuration q_0 ... q_200 all joints are
-      within the robot's limits (planar3: +-120 deg) and ``w_m >= 0.1`` (thesis 5.2), and the final
-      position error is at most 1 mm. The final-error clause makes an unreachable goal (farther than
-      3 m) or a rollout stuck at a singularity a failure even if no threshold was crossed: the
-      thesis counts a point of the workspace for an algorithm only if the algorithm gets there.
+    Horizon, gains, damping and the success rule are those documented in :func:`label_pairs`.
 
     Args:
       robot: the planar chain (3 joints, z axes parallel).
@@ -229,9 +217,23 @@ def label_pairs(q0: Any, goal: Any, config: LabelConfig | None = None, *, chunk:
                 progress: Callable[[int], None] | None = None) -> np.ndarray:
     """Table 5.1 classes of a batch of start/goal pairs on ``planar3`` (all three algorithms).
 
-    One jit+vmap over the batch (see :func:`label_pair` for horizon, gains and the success rule);
-    no Python loop over samples or time. With ``chunk`` the batch is cut into padded chunks of that
-    size (one compilation), which bounds memory and lets ``progress`` report.
+    One jit+vmap of :func:`label_pair` over the batch; no Python loop over samples or time. With
+    ``chunk`` the batch is cut into padded chunks of that size (one compilation), which bounds
+    memory and lets ``progress`` report.
+
+    The rollouts (defaults of :class:`LabelConfig`, shared by F1, F2 and F3):
+
+    * horizon 200 steps of dt = 0.01 s (2 s), position gain K = 10/s, damping lambda = 0.01 m,
+      joint step capped at 0.2 rad, k0 = 3 for F2 and k0 = 150 for F3 (see :class:`LabelConfig`).
+      With K dt = 0.1 an unobstructed rollout shrinks the error by 0.9 per step, so even a 6 m
+      error falls below 1 mm in about 85 steps; 200 steps leave room for the capped steps of long
+      motions, and the null-space objective keeps acting after convergence, as on a real arm
+      holding the goal.
+    * Success rule: ``zeta_k = 1`` iff at every visited configuration q_0 ... q_200 all joints are
+      within the robot's limits (planar3: +-120 deg) and ``w_m >= 0.1`` (thesis 5.2), and the final
+      position error is at most 1 mm. The final-error clause makes an unreachable goal (farther than
+      3 m) or a rollout stuck at a singularity a failure even if no threshold was crossed: the
+      thesis counts a point of the workspace for an algorithm only if the algorithm gets there.
 
     Args:
       q0: (B, 3) start configurations [rad]; the dtype is followed (float32 unless x64 is on).
