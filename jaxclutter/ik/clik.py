@@ -163,7 +163,10 @@ def _kinematics(robot: Robot, q: Array, cfg: CLIKConfig, with_grad: bool) -> _Ki
     end, z, p = joint_axes(robot, q)
     J_full = jacobian_from_axes(z, p, end.p)
     J = J_full[TASK_ROWS[cfg.task]]
-    L = cholesky_unrolled(J @ J.T)
+    JJt = J @ J.T
+    # J J^T is only semi-definite at singularities; rounding can then make a pivot negative
+    # (NaN in about 2 % of float32 Jaco2 pose rollouts with the manipulability objective).
+    L = cholesky_unrolled(JJt, min_pivot=jnp.finfo(q.dtype).eps * jnp.trace(JJt))
     w_m = jnp.exp(sum(jnp.log(L[i][i]) for i in range(len(L))))
     dw_m = None
     if with_grad:

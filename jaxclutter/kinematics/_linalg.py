@@ -12,14 +12,21 @@ import jax.numpy as jnp
 from jaxclutter.robot import Array
 
 
-def cholesky_unrolled(A: Array) -> list[list[Array]]:
-    """Lower Cholesky factor of an SPD (m, m) matrix as nested lists of scalars (unrolled)."""
+def cholesky_unrolled(A: Array, min_pivot: float | Array | None = None) -> list[list[Array]]:
+    """Lower Cholesky factor of an SPD (m, m) matrix as nested lists of scalars (unrolled).
+
+    ``min_pivot`` (optional) floors every pivot before its square root, so a positive
+    semi-definite matrix whose rounding makes a pivot <= 0 (e.g. ``J J^T`` at a singular
+    configuration in float32) gives a finite factor instead of NaN.
+    """
     m = A.shape[0]
     L: list[list[Array]] = [[None] * m for _ in range(m)]  # type: ignore[list-item]
     for j in range(m):
         s = A[j, j]
         for k in range(j):
             s = s - L[j][k] * L[j][k]
+        if min_pivot is not None:
+            s = jnp.maximum(s, min_pivot)
         ljj = jnp.sqrt(s)
         L[j][j] = ljj
         inv = 1.0 / ljj

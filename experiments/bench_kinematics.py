@@ -1,0 +1,626 @@
+"""Side-by-side FK + Jacobian and CLIK throughput benchmark (issue 2, "Benchmark").
+
+Usage::
+
+    .venv/bin/python experiments/bench_kinematics.py --out runs/bench            # CPU, all rows
+    .venv/bin/python experiments/bench_kinematics.py --out runs/bench --quick    # small sizes
+    PYTHONPATH=. python3 experiments/bench_kinematics.py --gpu-only --out $OUT   # GPU machine
+
+What is timed, in one process on the same inputs (float32 joint angles, uniform in [-pi, pi]):
+
+* FK + Jacobian per configuration: the end-effector position p (3), rotation R (3, 3) and the
+  geometric Jacobian J (6, n), i.e. 12 + 6 n floats written and n floats read (244 bytes for the
+  7-DoF Jaco2 in float32).
+  - ``jaxclutter``: ``jax.jit(jax.vmap(position_and_jacobian))`` on q (B, n) -> p (B, 3),
+    R (B, 3, 3), J (B, 6, n) (array-of-structures layout, what a user gets by default).
+  - ``jaxclutter-soa`` (GPU variants): the same function vmapped with ``in_axes=1, out_axes=-1``:
+    q (n, B) -> p (3, B), R (3, 3, B), J (6, n, B), so that consecutive threads write consecutive
+    addresses. The same numbers per configuration, transposed.
+  - ``pk-compiled``: pytorch-kinematics 0.10 ``torch.compile(chain.jacobian_tensor(th,
+    ret_eef_pose=True), fullgraph=True)`` (its fastest path; returns J (B, 6, n) and T (B, 4, 4)).
+  - ``pk-plain``: ``chain.jacobian(th, ret_eef_pose=True)`` without compilation.
+  - ``pinocchio``: a Python loop over configurations calling ``computeJointJacobians`` (which runs
+    the forward kinematics), ``updateFramePlacements`` and ``getFrameJacobian`` (float64, its only
+    dtype), as a user would.
+  - ``numpy``: the DH recursion vectorised over the batch in NumPy (float32).
+* CLIK iterations per second = batch * horizon / time of ``jax.jit(jax.vmap(clik_rollout))``
+  (full trajectory, errors and manipulability written per step), against the same CLIK law in
+  NumPy vectorised over the batch with a Python loop over the steps.
+
+Compile time (``jax.jit(f).lower(...).compile()``; first call for torch.compile) is reported
+separately; every timing is the median of several runs after a warm-up, synchronised with
+``block_until_ready`` (JAX) or by construction (torch CPU, NumPy).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+
+@dataclasses.dataclass
+class BenchConfig:
+    """Benchmark settings (defaults: the full CPU run; ``--quick``: a smoke run)."""
+
+    sizes: tuple[int, ...] = (1, 64, 1_000, 10_000, 100_000)
+    robots: tuple[str, ...] = ("jaco2", "planar3")
+    repeats: int = 5
+    rounds: int = 3
+    min_sample_s: float = 0.02
+    competitors: bool = True
+    pinocchio_max_batch: int = 10_000
+    pk_max_batch: int = 100_000
+    numpy_max_batch: int = 100_000
+    clik_batch: int = 1_000
+    clik_horizon: int = 100
+    numpy_clik_batch: int = 1_000
+    gpu_only: bool = False
+    gpu_sizes: tuple[int, ...] = ()
+    clik_gpu_batches: tuple[int, ...] = ()
+    variants: bool = False
+    seed: int = 0
+
+
+QUICK = dict(sizes=(1, 64, 1_000), repeats=3, rounds=1, min_sample_s=0.005, clik_batch=64, clik_horizon=20,
+             numpy_clik_batch=64, pinocchio_max_batch=1_000)
+GPU = dict(sizes=(1, 64, 1_000, 10_000, 100_000, 1_000_000, 4_194_304, 16_777_216), repeats=10, rounds=1,
+           competitors=True, gpu_only=True, pk_max_batch=4_194_304, clik_batch=1_048_576, clik_horizon=100,
+           clik_gpu_batches=(1_048_576, 4_194_304), numpy_clik_batch=1_000, numpy_max_batch=100_000,
+           variants=True)
+
+
+def parse_args(argv: list[str] | None = None) -> tuple[BenchConfig, argparse.Namespace]:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--out", default="runs/bench", help="output folder (JSON + Markdown)")
+    p.add_argument("--quick", action="store_true", help="small sizes, few repeats (smoke run)")
+    p.add_argument("--gpu-only", action="store_true",
+                   help="GPU machine: jaxclutter (+ layout variants) and NumPy only, large batches")
+    p.add_argument("--skip-competitors", action="store_true", help="no pytorch-kinematics / Pinocchio")
+    p.add_argument("--sizes", type=lambda s: tuple(int(x) for x in s.split(",")), default=None,
+                   help="comma-separated FK + Jacobian batch sizes")
+    p.add_argument("--robots", type=lambda s: tuple(s.split(",")), default=None)
+    p.add_argument("--repeats", type=int, default=None)
+    p.add_argument("--clik-batch", type=int, default=None)
+    p.add_argument("--clik-horizon", type=int, default=None)
+    p.add_argument("--host-devices", type=int, default=0,
+                   help="CPU: split the batch over this many XLA host devices (0: one device, XLA's "
+                        "own intra-op threads)")
+    args = p.parse_args(argv)
+    kw: dict[str, Any] = {}
+    if args.gpu_only:
+        kw.update(GPU)
+    if args.quick:
+        kw.update(QUICK)
+        if args.gpu_only:
+            kw.update(sizes=(1, 64, 1_000, 100_000), clik_gpu_batches=(65_536,), clik_batch=65_536)
+    for name in ("sizes", "robots", "repeats", "clik_batch", "clik_horizon"):
+        if getattr(args, name) is not None:
+            kw[name] = getattr(args, name)
+    if args.skip_competitors:
+        kw["competitors"] = False
+    return BenchConfig(**kw), args
+
+
+# --- timing helpers (also used by tests/test_bench_kinematics.py) --------------------------------
+
+
+def median_time(fn: Callable[[], Any], repeats: int = 5, min_sample_s: float = 0.02,
+                sync: Callable[[Any], Any] = lambda x: x) -> float:
+    """Median wall time of one call of ``fn`` [s], after one warm-up call.
+
+    Each of the ``repeats`` samples runs ``fn`` k times back to back (k doubled until a sample
+    lasts ``min_sample_s``, so microsecond calls are not lost in timer noise) and ``sync`` on the
+    last result (e.g. ``jax.block_until_ready``) before the clock stops.
+    """
+    if repeats < 1:
+        raise ValueError(f"repeats must be >= 1, got {repeats}")
+    sync(fn())
+    k = 1
+    while True:
+        t0 = time.perf_counter()
+        for _ in range(k):
+            out = fn()
+        sync(out)
+        dt = time.perf_counter() - t0
+        if dt >= min_sample_s or k >= 1 << 16:
+            break
+        k *= 2
+    samples = [dt / k]
+    for _ in range(repeats - 1):
+        t0 = time.perf_counter()
+        for _ in range(k):
+            out = fn()
+        sync(out)
+        samples.append((time.perf_counter() - t0) / k)
+    samples.sort()
+    return samples[len(samples) // 2]
+
+
+def interleaved(timers: dict[str, Callable[[], float]], rounds: int) -> dict[str, float]:
+    """Median over ``rounds`` of each timer's sample, taking the timers in turn each round."""
+    samples: dict[str, list[float]] = {name: [] for name in timers}
+    for _ in range(rounds):
+        for name, timer in timers.items():
+            samples[name].append(timer())
+    return {name: sorted(v)[len(v) // 2] for name, v in samples.items()}
+
+
+def throughput(items: int, seconds: float) -> float:
+    """Items per second (configs/s or iterations/s)."""
+    if seconds <= 0:
+        raise ValueError(f"seconds must be > 0, got {seconds}")
+    return items / seconds
+
+
+def format_rate(x: float | None) -> str:
+    """Compact rate for tables: 3.1e+06."""
+    return "-" if x is None else f"{x:.2e}"
+
+
+def markdown_table(rows: list[dict[str, Any]], columns: list[str]) -> str:
+    """A Markdown table of ``rows`` (dicts) restricted to ``columns``; floats in %.3g."""
+    def cell(v):
+        if v is None:
+            return "-"
+        if isinstance(v, float):
+            return f"{v:.3g}"
+        return str(v)
+
+    lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+    lines += ["| " + " | ".join(cell(r.get(c)) for c in columns) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+# --- NumPy references ------------------------------------------------------------------------------
+
+
+def numpy_position_and_jacobian(dh: dict[str, Any], q):
+    """DH recursion vectorised over the batch in NumPy: q (B, n) -> p (B, 3), R (B, 3, 3), J (B, 6, n).
+
+    Independent of jaxclutter's code: frames as (B, 3) columns, A_i = Rz Tz Tx Rx (standard DH).
+    """
+    import numpy as np
+
+    B, n = q.shape
+    dt = q.dtype
+    th = q + dh["offset"].astype(dt)
+    ct, st = np.cos(th), np.sin(th)
+    ca, sa = np.cos(dh["alpha"]).astype(dt), np.sin(dh["alpha"]).astype(dt)
+    x = np.zeros((B, 3), dt); x[:, 0] = 1
+    y = np.zeros((B, 3), dt); y[:, 1] = 1
+    z = np.zeros((B, 3), dt); z[:, 2] = 1
+    p = np.zeros((B, 3), dt)
+    zs, ps = [], []
+    for i in range(n):
+        zs.append(z); ps.append(p)
+        c, s = ct[:, i:i + 1], st[:, i:i + 1]
+        x1 = c * x + s * y
+        y1 = c * y - s * x
+        p = p + dh["d"][i].astype(dt) * z + dh["a"][i].astype(dt) * x1
+        y, z = ca[i] * y1 + sa[i] * z, ca[i] * z - sa[i] * y1
+        x = x1
+    Z = np.stack(zs, axis=2)  # (B, 3, n)
+    P = np.stack(ps, axis=2)
+    Jv = np.cross(Z, p[:, :, None] - P, axis=1)
+    return p, np.stack([x, y, z], axis=2), np.concatenate([Jv, Z], axis=1)
+
+
+def _np_quat_from_rotation(R):
+    """Shepperd's method, batched: R (B, 3, 3) -> (B, 4) (w, x, y, z), w >= 0."""
+    import numpy as np
+
+    tr = R[:, 0, 0] + R[:, 1, 1] + R[:, 2, 2]
+    cands = np.stack([
+        np.stack([1 + tr, R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]], -1),
+        np.stack([R[:, 2, 1] - R[:, 1, 2], 1 + 2 * R[:, 0, 0] - tr, R[:, 0, 1] + R[:, 1, 0], R[:, 0, 2] + R[:, 2, 0]], -1),
+        np.stack([R[:, 0, 2] - R[:, 2, 0], R[:, 0, 1] + R[:, 1, 0], 1 + 2 * R[:, 1, 1] - tr, R[:, 1, 2] + R[:, 2, 1]], -1),
+        np.stack([R[:, 1, 0] - R[:, 0, 1], R[:, 0, 2] + R[:, 2, 0], R[:, 1, 2] + R[:, 2, 1], 1 + 2 * R[:, 2, 2] - tr], -1),
+    ], 1)  # (B, 4 candidates, 4)
+    k = np.argmax(np.stack([tr, R[:, 0, 0], R[:, 1, 1], R[:, 2, 2]], -1), -1)
+    quat = cands[np.arange(len(k)), k]
+    quat /= np.linalg.norm(quat, axis=-1, keepdims=True)
+    return np.where(quat[:, :1] < 0, -quat, quat)
+
+
+def numpy_clik_rollout(dh: dict[str, Any], q0, goal, task: str, secondary: str, horizon: int,
+                       dt: float = 0.01, gain: float = 10.0, gain_ori: float = 10.0,
+                       damping: float = 1e-2, k0: float = 1.0, max_joint_step: float = 0.2):
+    """The CLIK law of Eq. (2.26)-(2.27) in NumPy, batched over configurations, Python loop over steps.
+
+    ``qd = qd_a + J^T (J J^T + lambda^2 I)^{-1} (K e - J qd_a)``, ``qd_a = k0 dw_m/dq`` with the
+    manipulability gradient from the kinematic Hessian, per-step joint-step clipping as in
+    jaxclutter. Returns the joint trajectory (T + 1, B, n).
+    """
+    import numpy as np
+
+    rows = {"pose": slice(0, 6), "position": slice(0, 3), "position2d": slice(0, 2)}[task]
+    q = np.array(q0)
+    B, n = q.shape
+    traj = [q.copy()]
+    lo, hi = np.minimum.outer(np.arange(n), np.arange(n)), np.maximum.outer(np.arange(n), np.arange(n))
+    lower_tri = (np.arange(n)[None, :] < np.arange(n)[:, None]).astype(q.dtype)  # [i, j]: j < i
+    for _ in range(horizon):
+        p, R, Jf = numpy_position_and_jacobian(dh, q)
+        J = Jf[:, rows]
+        if task == "pose":
+            quat = _np_quat_from_rotation(R)
+            gq = goal[:, 3:]
+            w1, v1 = gq[:, :1], gq[:, 1:]
+            w2, v2 = quat[:, :1], -quat[:, 1:]
+            qe_w = w1 * w2 - np.sum(v1 * v2, -1, keepdims=True)
+            qe_v = w1 * v2 + w2 * v1 + np.cross(v1, v2)
+            eo = np.where(qe_w < 0, -qe_v, qe_v)
+            Ke = np.concatenate([gain * (goal[:, :3] - p), gain_ori * eo], -1)
+        elif task == "position":
+            Ke = gain * (goal - p)
+        else:
+            Ke = gain * (goal - p[:, :2])
+        A0 = J @ np.swapaxes(J, 1, 2)
+        if secondary == "manipulability":
+            Z = Jf[:, 3:]  # (B, 3, n)
+            Jv = Jf[:, :3]
+            Hv = np.cross(Z[:, :, lo], Jv[:, :, hi], axis=1)  # (B, 3, n, n)
+            Hw = np.cross(Z[:, :, None, :].repeat(n, 2), Z[:, :, :, None].repeat(n, 3), axis=1) * lower_tri
+            H = np.concatenate([Hv, Hw], 1)[:, rows]
+            w = np.sqrt(np.linalg.det(A0))  # NaN where det < 0 in float32, like jaxclutter's Cholesky
+            M = np.linalg.solve(A0, J)
+            qd_a = k0 * w[:, None] * np.einsum("bri,brij->bj", M, H)
+        else:
+            qd_a = np.zeros_like(q)
+        A = A0 + damping**2 * np.eye(J.shape[1], dtype=q.dtype)
+        rhs = Ke - np.einsum("brn,bn->br", J, qd_a)
+        qd = qd_a + np.einsum("brn,br->bn", J, np.linalg.solve(A, rhs[..., None])[..., 0])
+        dq = qd * dt
+        peak = np.max(np.abs(dq), -1, keepdims=True)
+        dq = dq * np.minimum(1.0, max_joint_step / np.maximum(peak, np.finfo(q.dtype).tiny))
+        q = q + dq
+        traj.append(q.copy())
+    return np.stack(traj)
+
+
+# --- the benchmark ---------------------------------------------------------------------------------
+
+
+def _device_info() -> dict[str, Any]:
+    import jax
+
+    d = jax.devices()[0]
+    return dict(platform=d.platform, device_kind=d.device_kind, n_devices=len(jax.devices()),
+                jax=jax.__version__, cpu_count=os.cpu_count(), machine=platform.node(),
+                python=platform.python_version(),
+                loadavg=os.getloadavg() if hasattr(os, "getloadavg") else None)
+
+
+def _dh_numpy(robot, dtype) -> dict[str, Any]:
+    import numpy as np
+
+    return {k: np.asarray(getattr(robot, k), np.float64) for k in ("a", "alpha", "d", "offset")}
+
+
+def _shard(x, mesh, axis: int):
+    """Places ``x`` split along ``axis`` over the 1-D host mesh (no-op without a mesh)."""
+    if mesh is None:
+        return x
+    import jax
+    from jax.sharding import NamedSharding, PartitionSpec as P
+
+    spec = [None] * x.ndim
+    spec[axis] = "batch"
+    return jax.device_put(x, NamedSharding(mesh, P(*spec)))
+
+
+def bench_fk_jacobian(cfg: BenchConfig, robot, log, mesh=None) -> list[dict[str, Any]]:
+    """FK + Jacobian rows for one robot at every batch size (see module docstring)."""
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    from jaxclutter.kinematics import position_and_jacobian
+    from jaxclutter.kinematics._chain import jacobian_from_axes, jacobian_from_frames, chain_frames, joint_axes
+
+    n = robot.n
+    dh = _dh_numpy(robot, np.float32)
+    rng = np.random.default_rng(cfg.seed)
+    rows: list[dict[str, Any]] = []
+    sync = jax.block_until_ready
+
+    def variant(unroll):
+        """position_and_jacobian with an explicit scan unroll (None: the library default)."""
+        def f(q):
+            if unroll == "python":  # the pre-optimisation code path: Python-unrolled frames
+                frames = chain_frames(robot, q)
+                e = frames[-1]
+                return e.p, jnp.stack([e.x, e.y, e.z], axis=1), jacobian_from_frames(frames)
+            end, z, p = joint_axes(robot, q, unroll=unroll)
+            return end.p, jnp.stack([end.x, end.y, end.z], axis=1), jacobian_from_axes(z, p, end.p)
+        return f
+
+    impls: list[tuple[str, Callable, int, int]] = [  # name, single-instance fn, in_axis, out_axis
+        ("jaxclutter", lambda q: position_and_jacobian(robot, q), 0, 0),
+    ]
+    if cfg.variants:
+        impls += [
+            ("jaxclutter-soa", lambda q: position_and_jacobian(robot, q), 1, -1),
+            ("python-unrolled", variant("python"), 0, 0),
+            ("python-unrolled-soa", variant("python"), 1, -1),
+            ("scan-rolled", variant(1), 0, 0),
+            ("scan-rolled-soa", variant(1), 1, -1),
+        ]
+    pk_chain = pin_model = None
+    if cfg.competitors:
+        try:
+            import torch
+            import pytorch_kinematics as pk
+        except ImportError as err:
+            log(f"  pytorch-kinematics unavailable: {err}")
+        else:
+            from jaxclutter.urdf import to_urdf
+
+            pk_device = "cuda" if cfg.gpu_only and torch.cuda.is_available() else "cpu"
+            urdf = to_urdf(robot)
+            pk_chain = pk.build_serial_chain_from_urdf(urdf.encode(), "ee_link").to(
+                dtype=torch.float32, device=pk_device)
+            pk_fn = lambda th: pk_chain.jacobian_tensor(th, ret_eef_pose=True)  # noqa: E731
+            # Its fastest mode: torch.compile with dynamic=True (one compilation for every batch
+            # size; per-size compilation was no faster here and costs 10-40 s each on 2 cores). On
+            # CPU, inductor bakes the OpenMP thread count into the kernels, so one compiled function
+            # per thread count; on a loaded 2-core machine 1 thread was up to 4x faster than 2.
+            pk_threads = (1,) if pk_device == "cuda" else tuple(sorted({1, os.cpu_count() or 1}))
+            pk_compiled = {t: torch.compile(pk_fn, fullgraph=True, dynamic=True) for t in pk_threads}
+            pk_sync = torch.cuda.synchronize if pk_device == "cuda" else (lambda: None)
+        if not cfg.gpu_only:
+            try:
+                import pinocchio as pin
+
+                pin_model = pin.buildModelFromXML(urdf)
+                pin_data = pin_model.createData()
+                pin_fid = pin_model.getFrameId("ee_link")
+            except ImportError as err:  # optional dependency of the test extras
+                log(f"  pinocchio unavailable: {err}")
+
+    for B in cfg.sizes:
+        q_np = rng.uniform(-np.pi, np.pi, (B, n)).astype(np.float32)
+        row: dict[str, Any] = dict(robot=robot.name, n=n, batch=B)
+        timers: dict[str, Callable[[], float]] = {}  # name -> one timing sample [s]
+        ref = None
+        for name, fn, in_ax, out_ax in impls:
+            if name != "jaxclutter" and B < 1_000_000 and cfg.gpu_only:
+                continue  # layout variants only where they matter (large batch)
+            x = jnp.asarray(q_np if in_ax == 0 else q_np.T.copy())
+            x = _shard(x, mesh, 0 if in_ax == 0 else 1)
+            f = jax.jit(jax.vmap(fn, in_axes=in_ax, out_axes=out_ax))
+            t0 = time.perf_counter()
+            compiled = f.lower(x).compile()
+            row[f"{name}_compile_s"] = time.perf_counter() - t0
+            out = compiled(x)
+            if ref is None:
+                ref = [np.asarray(o) for o in out]
+            else:  # every variant must give the same numbers (up to layout)
+                got = [np.asarray(o) if in_ax == 0 else np.moveaxis(np.asarray(o), -1, 0) for o in out]
+                row[f"{name}_maxdiff"] = max(float(np.max(np.abs(a - b))) for a, b in zip(ref, got))
+            del out
+            timers[name] = (lambda c, x: lambda: median_time(lambda: c(x), cfg.repeats, cfg.min_sample_s, sync))(
+                compiled, x)
+        if B <= cfg.numpy_max_batch:
+            p, R, J = numpy_position_and_jacobian(dh, q_np)
+            row["numpy_maxdiff"] = max(float(np.max(np.abs(a - b))) for a, b in zip(ref, (p, R, J)))
+            timers["numpy"] = lambda: median_time(lambda: numpy_position_and_jacobian(dh, q_np), cfg.repeats,
+                                                  cfg.min_sample_s)
+        if pk_chain is not None and B <= cfg.pk_max_batch:
+            th = torch.from_numpy(q_np).to(pk_device)
+            reps = cfg.repeats if B < 100_000 or pk_device == "cuda" else 3  # seconds per call on CPU
+
+            def pk_timer(fn):
+                def call():
+                    out = fn(th)
+                    pk_sync()
+                    return out
+
+                def timer():
+                    with torch.no_grad():
+                        return median_time(call, reps, cfg.min_sample_s)
+                return timer
+
+            plain = lambda t: pk_chain.jacobian(t, ret_eef_pose=True)  # noqa: E731
+            for nt in pk_threads:
+                torch.set_num_threads(nt)
+                with torch.no_grad():
+                    t0 = time.perf_counter()
+                    J_pk, T_pk = pk_compiled[nt](th)
+                    pk_sync()
+                    row[f"pk-compiled-t{nt}_compile_s"] = time.perf_counter() - t0  # first call at this size
+                    row["pk_maxdiff"] = float(max(np.max(np.abs(J_pk.cpu().numpy() - ref[2])),
+                                                  np.max(np.abs(T_pk[:, :3, 3].cpu().numpy() - ref[0]))))
+                    del J_pk, T_pk
+                timers[f"pk-compiled-t{nt}"] = (lambda nt: lambda: (torch.set_num_threads(nt),
+                                                                    pk_timer(pk_compiled[nt])())[1])(nt)
+                timers[f"pk-plain-t{nt}"] = (lambda nt: lambda: (torch.set_num_threads(nt),
+                                                                 pk_timer(plain)())[1])(nt)
+        if pin_model is not None and B <= cfg.pinocchio_max_batch:
+            qs64 = q_np.astype(np.float64)
+
+            def pin_loop():
+                out = np.empty((B, 6, n))
+                for b in range(B):
+                    pin.computeJointJacobians(pin_model, pin_data, qs64[b])
+                    pin.updateFramePlacements(pin_model, pin_data)
+                    out[b] = pin.getFrameJacobian(pin_model, pin_data, pin_fid, pin.LOCAL_WORLD_ALIGNED)
+                    _ = pin_data.oMf[pin_fid].homogeneous
+                return out
+
+            row["pin_maxdiff"] = float(np.max(np.abs(pin_loop() - ref[2])))
+            timers["pinocchio"] = lambda: median_time(pin_loop, 3, cfg.min_sample_s)
+        # Interleaved rounds: on a shared machine, load changes affect every implementation alike.
+        for name, secs in interleaved(timers, cfg.rounds).items():
+            row[name] = throughput(B, secs)
+        for mode in ("pk-compiled", "pk-plain"):  # report each mode at its best thread count
+            best = max((k for k in row if k.startswith(mode + "-t") and not k.endswith("_s")),
+                       key=lambda k: row[k], default=None)
+            if best is not None:
+                row[mode], row[mode + "_threads"] = row[best], int(best.rsplit("-t", 1)[1])
+        for other in ("pk-compiled", "pk-plain", "pinocchio", "numpy"):
+            if other in row:
+                row[f"x_{other}"] = row["jaxclutter"] / row[other]
+        rows.append(row)
+        log("  " + " ".join(f"{k}={format_rate(v) if isinstance(v, float) and 'maxdiff' not in k else v}"
+                            for k, v in row.items() if not k.endswith("_s")))
+    return rows
+
+
+CLIK_CASES = (("jaco2", "pose", "none"), ("jaco2", "pose", "manipulability"), ("planar3", "position2d", "none"),
+              ("planar3", "position2d", "manipulability"))
+
+
+def _clik_inputs(robot, task: str, B: int, seed: int):
+    """Reachable goals (FK of random configurations) and start configurations near them, float32."""
+    import numpy as np
+
+    dh = _dh_numpy(robot, np.float32)
+    rng = np.random.default_rng(seed)
+    n = robot.n
+    q_goal = rng.uniform(-1.0, 1.0, (B, n)).astype(np.float32)
+    q0 = (q_goal + rng.normal(0.0, 0.3, (B, n))).astype(np.float32)
+    p, R, _ = numpy_position_and_jacobian(dh, q_goal)
+    if task == "pose":
+        goal = np.concatenate([p, _np_quat_from_rotation(R)], -1).astype(np.float32)
+    elif task == "position":
+        goal = p
+    else:
+        goal = p[:, :2].copy()
+    return q0, goal
+
+
+def bench_clik(cfg: BenchConfig, robots_by_name: dict, log, mesh=None, save=None,
+               rows: list | None = None) -> list[dict[str, Any]]:
+    """CLIK iterations/s rows (see module docstring), appended to ``rows``; ``save()`` after each."""
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    from jaxclutter.ik import CLIKConfig, clik_rollout
+
+    rows = [] if rows is None else rows
+    batches = cfg.clik_gpu_batches or (cfg.clik_batch,)
+    for rname, task, secondary in CLIK_CASES:
+        if rname not in robots_by_name:
+            continue
+        robot = robots_by_name[rname]
+        ccfg = CLIKConfig(horizon=cfg.clik_horizon, task=task, secondary=secondary)
+        f = jax.jit(jax.vmap(clik_rollout, in_axes=(None, 0, 0, None)))
+        for B in batches:
+            q0, goal = _clik_inputs(robot, task, B, cfg.seed)
+            x0, g = _shard(jnp.asarray(q0), mesh, 0), _shard(jnp.asarray(goal), mesh, 0)
+            t0 = time.perf_counter()
+            compiled = f.lower(robot, x0, g, ccfg).compile()
+            row: dict[str, Any] = dict(robot=rname, task=task, secondary=secondary, batch=B,
+                                       horizon=cfg.clik_horizon, compile_s=time.perf_counter() - t0)
+            out = compiled(robot, x0, g, ccfg)
+            row["reached_frac"] = float(np.mean(np.asarray(out.reached)))
+            t = median_time(lambda: compiled(robot, x0, g, ccfg), max(3, cfg.repeats // 2), cfg.min_sample_s,
+                            jax.block_until_ready)
+            row["jaxclutter_it_s"] = throughput(B * cfg.clik_horizon, t)
+            nb = min(B, cfg.numpy_clik_batch)
+            dh = _dh_numpy(robot, np.float32)
+            traj = numpy_clik_rollout(dh, q0[:nb], goal[:nb], task, secondary, cfg.clik_horizon)
+            # float32 Cholesky/det of J J^T can fail at near-singular configurations (NaN in both
+            # implementations): compare where both are finite, and count the others.
+            qj = np.asarray(out.q)
+            row["jaxclutter_nonfinite_frac"] = float(np.mean(~np.all(np.isfinite(qj), axis=(1, 2))))
+            traj = np.moveaxis(traj, 0, 1)
+            ok = np.all(np.isfinite(traj), axis=(1, 2)) & np.all(np.isfinite(qj[:nb]), axis=(1, 2))
+            row["numpy_nonfinite"] = int(np.sum(~np.all(np.isfinite(traj), axis=(1, 2))))
+            row["numpy_maxdiff_q"] = float(np.max(np.abs(traj[ok] - qj[:nb][ok]))) if ok.any() else None
+            del qj
+            t = median_time(lambda: numpy_clik_rollout(dh, q0[:nb], goal[:nb], task, secondary, cfg.clik_horizon),
+                            3, 0.0)
+            row["numpy_batch"] = nb
+            row["numpy_it_s"] = throughput(nb * cfg.clik_horizon, t)
+            row["x_numpy"] = row["jaxclutter_it_s"] / row["numpy_it_s"]
+            rows.append(row)
+            log("  " + " ".join(f"{k}={format_rate(v) if k.endswith('it_s') else v}" for k, v in row.items()))
+            del out, x0, g
+            if save is not None:
+                save()
+    return rows
+
+
+def run(cfg: BenchConfig, outdir: str | os.PathLike, host_devices: int = 0, log=print) -> dict[str, Any]:
+    """Runs the benchmark and writes ``bench_kinematics.json`` and ``bench_kinematics.md`` to outdir."""
+    import jax
+    import jax.numpy as jnp
+
+    from jaxclutter import robots
+
+    outdir = Path(outdir)
+    outdir.mkdir(parents=True, exist_ok=True)
+    mesh = None
+    if host_devices > 1:
+        from jaxclutter.parallel import make_mesh
+
+        mesh = make_mesh(host_devices)
+    info = _device_info()
+    log(f"device: {info['device_kind']} ({info['platform']}, {info['n_devices']} device(s)), jax {info['jax']}, "
+        f"{info['cpu_count']} CPU cores, load {info['loadavg']}")
+    rb = {name: getattr(robots, name)(jnp.float32) for name in cfg.robots}
+    result: dict[str, Any] = dict(config=dataclasses.asdict(cfg), device=info, host_devices=host_devices,
+                                  command=" ".join(sys.argv), fk_jacobian=[], clik=[])
+    from jaxclutter.utils.io import atomic_write_json, atomic_write_text
+
+    def save():  # after every section, so a run cut short still leaves its rows
+        result["device"]["loadavg_end"] = os.getloadavg() if hasattr(os, "getloadavg") else None
+        atomic_write_json(outdir / "bench_kinematics.json", result)
+        atomic_write_text(outdir / "bench_kinematics.md", render_markdown(result))
+
+    for name, robot in rb.items():
+        log(f"FK + Jacobian, {name} (n = {robot.n}):")
+        result["fk_jacobian"] += bench_fk_jacobian(cfg, robot, log, mesh)
+        save()
+    log("CLIK:")
+    bench_clik(cfg, rb, log, mesh, save, rows=result["clik"])
+    save()
+    return result
+
+
+def render_markdown(result: dict[str, Any]) -> str:
+    fk_cols = [c for c in ("robot", "batch", "jaxclutter", "jaxclutter-soa", "python-unrolled",
+                           "python-unrolled-soa", "scan-rolled", "scan-rolled-soa", "pk-compiled",
+                           "pk-compiled_threads", "pk-plain", "pinocchio", "numpy", "x_pk-compiled", "x_pk-plain", "x_pinocchio",
+                           "x_numpy", "jaxclutter_compile_s")
+               if any(c in r for r in result["fk_jacobian"])]
+    clik_cols = ["robot", "task", "secondary", "batch", "horizon", "jaxclutter_it_s", "numpy_it_s",
+                 "numpy_batch", "x_numpy", "reached_frac", "jaxclutter_nonfinite_frac", "compile_s",
+                 "numpy_maxdiff_q"]
+    d = result["device"]
+    return "\n\n".join([
+        f"# Kinematics benchmark\n\nDevice: {d['device_kind']} ({d['platform']}, {d['n_devices']} device(s)), "
+        f"jax {d['jax']}, {d['cpu_count']} CPU cores, load average {d['loadavg']} -> {d.get('loadavg_end')}.\n"
+        f"Command: `{result['command']}`",
+        "## FK + Jacobian, configs/s (x_*: jaxclutter / other)\n\n"
+        "Per config: p (3), R (3, 3), J (6, n) float32 written, q (n) read.\n\n"
+        + markdown_table(result["fk_jacobian"], fk_cols),
+        "## CLIK, iterations/s = batch * horizon / time\n\n" + markdown_table(result["clik"], clik_cols),
+    ]) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    cfg, args = parse_args(argv)
+    if args.host_devices > 1:  # must be set before JAX initialises its CPU backend
+        os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") +
+                                   f" --xla_force_host_platform_device_count={args.host_devices}")
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout without install
+    t0 = time.perf_counter()
+    result = run(cfg, args.out, args.host_devices, log=lambda s: print(s, flush=True))
+    print(f"\nwrote {args.out}/bench_kinematics.json and .md in {time.perf_counter() - t0:.0f} s")
+    print(render_markdown(result))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
