@@ -67,15 +67,26 @@ def bench_cpu(samples: int, workers: int, seed: int = 0) -> dict:
     cfg = GenerationConfig(samples=samples, seed=seed)
     tmp = Path(tempfile.mkdtemp(prefix="bench_collision_"))
     try:
-        t0 = time.perf_counter()
+        import resource
+
+        def cpu_s():
+            r = [resource.getrusage(w) for w in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)]
+            return sum(x.ru_utime + x.ru_stime for x in r)
+
+        load0 = os.getloadavg()[0]
+        c0, t0 = cpu_s(), time.perf_counter()
         man = generate(cfg, tmp, workers=workers)
         dt = time.perf_counter() - t0
+        core_s = cpu_s() - c0  # pool workers are joined, so their CPU time is counted
         size = sum(p.stat().st_size for p in tmp.iterdir())
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     c = man["counts"]
     rate = c["samples"] / dt
+    per = core_s / c["samples"]
     return {"samples": c["samples"], "workers": workers, "seconds": dt, "samples_per_s": rate,
+            "core_seconds_per_sample": per, "load_avg_1min_before": load0, "load_avg_1min_after": os.getloadavg()[0],
+            "idle_cores_estimate_samples_per_s": workers / per, "idle_cores_estimate_60k_s": 60_000 * per / workers,
             "extrapolated_60k_s": 60_000 / rate, "colliding_fraction": man["class_balance"]["colliding_fraction"],
             "fingertip_only_fraction": c["fingertip_only"] / c["samples"], "bytes_per_sample": size / c["samples"],
             "config": man["config"]}

@@ -278,3 +278,17 @@ def test_bad_inputs_raise_clear_errors(ctx, cam, gripper):
         make_scene(np.random.default_rng(0), ("teapot",))
     with pytest.raises(ValueError, match="split"):
         GenerationConfig(split="val")
+
+
+def test_settled_objects_rest_inside_the_bin():
+    from jaxclutter.collision.scene import BIN_HEIGHT, BIN_INNER, FAMILIES
+
+    scene = make_scene(np.random.default_rng(7), FAMILIES, n_objects=12, duration=1.5)
+    assert len(scene.objects) >= 10  # at most a couple may leave the bin over a wall
+    for m in scene.objects:
+        lo, hi = m.bounds
+        assert lo[2] > -3e-3, "object sank through the floor"  # soft contacts penetrate ~mm
+        assert np.all(np.maximum(np.abs(lo[:2]), np.abs(hi[:2])) < np.array(BIN_INNER) / 2 + 3e-3), "outside walls"
+        assert hi[2] < BIN_HEIGHT + 0.1
+    # dropped objects fell: the highest one is far below the top drop height (0.08 + 0.09 m)
+    assert max(m.bounds[1][2] for m in scene.objects) < 0.15

@@ -47,7 +47,7 @@ class GenerationConfig:
     samples: int = 60_000
     split: str = "train"
     seed: int = 0
-    samples_per_scene: int = 100
+    samples_per_scene: int = 200
     scenes_per_shard: int = 5
     min_objects: int = 1
     max_objects: int = 30

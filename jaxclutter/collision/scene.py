@@ -181,13 +181,13 @@ def _mjcf(shapes: list[Shape], init: np.ndarray, timestep: float) -> str:
         geoms = []
         for j, p in enumerate(sh.parts):
             assets.append(f'<mesh name="m{i}_{j}" vertex="{_f(p.vertices)}"/>')
-            geoms.append(f'<geom type="mesh" mesh="m{i}_{j}" density="700" friction="0.6 0.005 0.0001"/>')
+            geoms.append(f'<geom type="mesh" mesh="m{i}_{j}" density="700" friction="0.7 0.01 0.002"/>')
         pos, quat = init[i, :3], init[i, 3:]
         bodies.append(f'<body name="o{i}" pos="{_f(pos)}" quat="{_f(quat)}"><freejoint/>{"".join(geoms)}</body>')
     static = "".join(f'<geom type="box" size="{_f(np.asarray(m.extents) / 2)}" pos="{_f(m.bounds.mean(axis=0))}"/>'
                      for m in make_bin()[:5])
     return (f'<mujoco><option timestep="{timestep}" integrator="implicitfast"/>'
-            f'<default><geom condim="3" solref="0.004 1"/></default>'
+            f'<default><geom condim="6" solref="0.004 1"/><joint damping="0.002"/></default>'
             f'<asset>{"".join(assets)}</asset><worldbody>{static}{"".join(bodies)}</worldbody></mujoco>')
 
 
@@ -203,7 +203,7 @@ def settle(shapes: list[Shape], rng: np.random.Generator, duration: float = 1.5,
 
     Args:
       shapes: objects to drop. rng: generator for initial positions/orientations.
-      duration: simulated time [s]. timestep: MuJoCo timestep [s].
+      duration: longest simulated time [s] (stops earlier at rest). timestep: MuJoCo timestep [s].
 
     Returns:
       (K, 4, 4) settled world poses of the objects' frames.
@@ -222,7 +222,13 @@ def settle(shapes: list[Shape], rng: np.random.Generator, duration: float = 1.5,
     init[:, 3:] = _random_quats(rng, k)
     model = mujoco.MjModel.from_xml_string(_mjcf(shapes, init, timestep))
     data = mujoco.MjData(model)
-    mujoco.mj_step(model, data, nstep=int(round(duration / timestep)))
+    # Simulate up to `duration`, stopping early once everything is at rest (all |qvel| < 2 cm/s
+    # or rad/s over a 0.1 s block, after at least 0.5 s so the top layer has landed).
+    block = max(1, int(round(0.1 / timestep)))
+    for _ in range(max(1, int(round(duration / timestep)) // block)):
+        mujoco.mj_step(model, data, nstep=block)
+        if data.time >= 0.5 and np.abs(data.qvel).max() < 0.02:
+            break
     poses = np.tile(np.eye(4), (k, 1, 1))
     for i in range(k):
         b = model.body(f"o{i}").id
