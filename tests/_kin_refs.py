@@ -16,9 +16,11 @@ TOL_PIN = 1e-12
 """Pinocchio works in float64 on the same URDF; our URDF prints 17 significant digits, so the two
 chains differ only by float64 round-off accumulated over <= 8 joints (observed ~4e-16)."""
 
-TOL_PK = 1e-6
+TOL_PK = 3e-6
 """pytorch-kinematics parses URDF origins in float32 (about 4e-7 from Pinocchio, anchors.md) even
-when the chain is cast to float64 afterwards; 1e-6 covers that for lengths of ~1 m."""
+when the chain is cast to float64 afterwards: rpy rounded by ~1e-7 rad times lever arms of up to a
+few metres, over <= 8 joints. Measured max over 26 robots x 200 q: 8.8e-7 (T), 1.1e-6 (J)
+(experiments/kinematics_agreement.py), so 3e-6 is ~1e-6 with a margin of under 3x."""
 
 TOL_NUMPY = 1e-12
 """Plain NumPy 4x4 DH product in float64: round-off only."""
