@@ -14,7 +14,7 @@ from jaxclutter.robot import Robot
 # --- Named tolerances (float64 unless stated) ------------------------------------------------
 TOL_PIN = 1e-12
 """Pinocchio works in float64 on the same URDF; our URDF prints 17 significant digits, so the two
-chains differ only by float64 round-off accumulated over <= 8 joints (observed ~4e-16)."""
+chains differ only by float64 round-off accumulated over <= 8 joints (measured max 2.9e-15)."""
 
 TOL_PK = 3e-6
 """pytorch-kinematics parses URDF origins in float32 (about 4e-7 from Pinocchio, anchors.md) even
