@@ -63,6 +63,28 @@ WORKER = textwrap.dedent(
     assert len(p8["w1"].sharding.device_set) == 8
     for k in params:
         np.testing.assert_allclose(np.asarray(p8[k]), np.asarray(p1[k]), rtol=1e-5, atol=1e-6)
+
+    # Chapter 5 entry points with a mesh: label_pairs (float64 inputs) and data-parallel training.
+    from jaxclutter.priority import label_pairs
+    from jaxclutter.priority.labels import LabelConfig
+    from jaxclutter.priority.model import TrainConfig, train
+
+    lcfg = LabelConfig(horizon=60)
+    kq, kg = jax.random.split(jax.random.PRNGKey(2))
+    lo = np.deg2rad(-120.0)
+    qq = np.asarray(jax.random.uniform(kq, (157, 3), jnp.float64, lo, -lo))
+    gg = np.asarray(jax.random.uniform(kg, (157, 2), jnp.float64, -3.0, 3.0))
+    c1 = label_pairs(qq, gg, lcfg)
+    c8 = label_pairs(qq, gg, lcfg, chunk=64, mesh=make_mesh(8))
+    assert np.array_equal(c1, c8), (c1 != c8).sum()
+    X = np.concatenate([qq, gg], 1).astype(np.float32)
+    tcfg = TrainConfig(batch_size=64, epochs=2, hidden=(16, 16, 16))
+    r1 = train(tcfg, X, c1, X[:32], c1[:32])
+    r8 = train(tcfg, X, c1, X[:32], c1[:32], mesh=make_mesh(8))
+    l1 = jax.tree_util.tree_leaves(r1["params"]); l8 = jax.tree_util.tree_leaves(r8["params"])
+    assert len(l8[0].sharding.device_set) == 8
+    for a, b in zip(l1, l8):
+        np.testing.assert_allclose(np.asarray(b), np.asarray(a), rtol=1e-4, atol=1e-5)
     print("OK")
     """
 )

@@ -214,7 +214,7 @@ def batched_labeler(config: LabelConfig) -> Callable[[Robot, Array, Array], Arra
 
 
 def label_pairs(q0: Any, goal: Any, config: LabelConfig | None = None, *, chunk: int | None = None,
-                progress: Callable[[int], None] | None = None) -> np.ndarray:
+                progress: Callable[[int], None] | None = None, mesh: Any = None) -> np.ndarray:
     """Table 5.1 classes of a batch of start/goal pairs on ``planar3`` (all three algorithms).
 
     One jit+vmap of :func:`label_pair` over the batch; no Python loop over samples or time. With
@@ -241,6 +241,9 @@ def label_pairs(q0: Any, goal: Any, config: LabelConfig | None = None, *, chunk:
       config: settings; defaults to ``LabelConfig()``.
       chunk: optional chunk size (default: the whole batch at once).
       progress: called with the number of pairs done after each chunk.
+      mesh: optional ``jax.sharding.Mesh`` from :func:`jaxclutter.parallel.make_mesh`: the batch
+        axis of every chunk is sharded over its devices (data parallel, no communication). Classes
+        equal the single-device ones (see tests/test_parallel.py).
 
     Returns:
       classes: (B,) int32 in 1..8.
@@ -253,13 +256,25 @@ def label_pairs(q0: Any, goal: Any, config: LabelConfig | None = None, *, chunk:
     robot = robots.planar3(dtype)
     fn = batched_labeler(config)
     B = q0.shape[0]
+    if chunk is not None and chunk < 1:
+        raise ValueError(f"chunk must be >= 1, got {chunk}")
+    if mesh is not None:
+        from jaxclutter.parallel import map_batched
+
+        step = B if chunk is None else chunk
+        out = np.empty(B, np.int32)
+        for s in range(0, B, step):
+            e = min(s + step, B)
+            out[s:e] = map_batched(lambda q, g: fn(robot, q, g), jnp.asarray(q0[s:e], dtype),
+                                   jnp.asarray(goal[s:e], dtype), mesh=mesh)
+            if progress:
+                progress(e)
+        return out
     if chunk is None or chunk >= B:
         out = np.asarray(fn(robot, jnp.asarray(q0, dtype), jnp.asarray(goal, dtype)))
         if progress:
             progress(B)
         return out
-    if chunk < 1:
-        raise ValueError(f"chunk must be >= 1, got {chunk}")
     out = np.empty(B, np.int32)
     for s in range(0, B, chunk):
         e = min(s + chunk, B)

@@ -135,8 +135,20 @@ def make_optimizer(cfg: TrainConfig, steps_per_epoch: int) -> optax.GradientTran
     return optax.sgd(sched, momentum=cfg.momentum, nesterov=True)
 
 
-def make_epoch_fn(graphdef, tx: optax.GradientTransformation, batch_size: int):
-    """Jitted epoch: (params, opt_state, X (N, 5), y (N,), key) -> (params, opt_state, mean loss)."""
+def make_epoch_fn(graphdef, tx: optax.GradientTransformation, batch_size: int, mesh: Any = None):
+    """Jitted epoch: (params, opt_state, X (N, 5), y (N,), key) -> (params, opt_state, mean loss).
+
+    With a ``mesh`` (data parallel, :mod:`jaxclutter.parallel`) the caller replicates params, optimiser
+    state and data; each minibatch is constrained to be split over the mesh's batch axis, so every
+    device computes the gradient of its slice and XLA all-reduces the mean.
+    """
+    if mesh is not None:
+        from jax.sharding import NamedSharding, PartitionSpec as P
+
+        from jaxclutter.parallel import BATCH_AXIS
+
+        x_spec = NamedSharding(mesh, P(None, BATCH_AXIS, None))
+        y_spec = NamedSharding(mesh, P(None, BATCH_AXIS))
 
     def loss_fn(params, xb, yb):
         return nll_loss(nnx.merge(graphdef, params)(xb), yb)
@@ -153,6 +165,9 @@ def make_epoch_fn(graphdef, tx: optax.GradientTransformation, batch_size: int):
         perm = jax.random.permutation(key, X.shape[0])[: n_steps * batch_size]
         xb = X[perm].reshape(n_steps, batch_size, X.shape[1])
         yb = y[perm].reshape(n_steps, batch_size)
+        if mesh is not None:
+            xb = jax.lax.with_sharding_constraint(xb, x_spec)
+            yb = jax.lax.with_sharding_constraint(yb, y_spec)
         (params, opt_state), losses = jax.lax.scan(step, (params, opt_state), (xb, yb))
         return params, opt_state, losses.mean()
 
@@ -184,7 +199,7 @@ def _checkpoint_manager(ckpt_dir: Path):
 
 def train(cfg: TrainConfig, X_train: np.ndarray, y_train: np.ndarray, X_val: np.ndarray, y_val: np.ndarray,
           ckpt_dir: str | Path | None = None, target_accuracy: float | None = None,
-          progress: Callable[[dict], None] | None = None) -> dict[str, Any]:
+          progress: Callable[[dict], None] | None = None, mesh: Any = None) -> dict[str, Any]:
     """Trains a :class:`Classifier`, checkpointing every epoch and resuming from ``ckpt_dir``.
 
     Args:
@@ -194,6 +209,8 @@ def train(cfg: TrainConfig, X_train: np.ndarray, y_train: np.ndarray, X_val: np.
         after its last epoch. None: no checkpoints.
       target_accuracy: record the wall time at which validation accuracy first reaches this.
       progress: called after each epoch with the history row.
+      mesh: optional ``jax.sharding.Mesh`` (:func:`jaxclutter.parallel.make_mesh`) for data-parallel
+        training; the minibatch size must be a multiple of the number of devices. None: one device.
 
     Returns:
       dict with "graphdef", "params", "history" (list of per-epoch rows: epoch, loss, val_accuracy,
@@ -208,12 +225,15 @@ def train(cfg: TrainConfig, X_train: np.ndarray, y_train: np.ndarray, X_val: np.
     if y_train.min() < 1 or y_train.max() > N_CLASSES:
         raise ValueError(f"y_train must hold classes 1..{N_CLASSES}, got range {y_train.min()}..{y_train.max()}")
     batch = min(cfg.batch_size, len(X_train))
+    n_dev = 1 if mesh is None else mesh.devices.size
+    if batch % n_dev:
+        raise ValueError(f"batch size {batch} must be a multiple of the {n_dev} devices of the mesh")
     steps = len(X_train) // batch
     model = Classifier(cfg.hidden, cfg.encoding, rngs=nnx.Rngs(cfg.seed))
     graphdef, params = nnx.split(model)
     tx = make_optimizer(cfg, steps)
     opt_state = tx.init(params)
-    epoch_fn = make_epoch_fn(graphdef, tx, batch)
+    epoch_fn = make_epoch_fn(graphdef, tx, batch, mesh)
     predict = make_predict_fn(graphdef)
     key = jax.random.PRNGKey(cfg.seed)
     history: list[dict] = []
@@ -239,6 +259,10 @@ def train(cfg: TrainConfig, X_train: np.ndarray, y_train: np.ndarray, X_val: np.
             history = [h for h in history if h["epoch"] <= latest]
             start_epoch, resumed = latest, latest
     Xd, yd = jnp.asarray(X_train), jnp.asarray(y_train)
+    if mesh is not None:
+        from jaxclutter.parallel import replicate
+
+        params, opt_state, Xd, yd = replicate((params, opt_state, Xd, yd), mesh)
     t0 = time.perf_counter()
     time_to_target = None
     for ep in range(start_epoch, cfg.epochs):
