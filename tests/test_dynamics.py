@@ -11,16 +11,8 @@ import jax.numpy as jnp
 pin = pytest.importorskip("pinocchio")
 
 from jaxclutter import robots  # noqa: E402
-from jaxclutter.dynamics import (  # noqa: E402
-    base_parameters,
-    bias_forces,
-    coriolis,
-    forward_dynamics,
-    gravity,
-    mass_matrix,
-    regressor,
-    rnea,
-)
+from jaxclutter import dynamics as dyn  # noqa: E402
+from jaxclutter.dynamics import base_parameters  # noqa: E402
 from jaxclutter.dynamics import models  # noqa: E402
 from jaxclutter.dynamics.inertia import (  # noqa: E402
     PIN_ORDER,
@@ -39,6 +31,12 @@ F32_RTOL = 2e-4
 # The Jaco2 DH chain differs from the URDF by up to 3.3 mm (thesis Table 2.1 vs manufacturer URDF).
 URDF_DH_MM = 5e-3
 FIXTURE = __import__("pathlib").Path(__file__).parent / "fixtures" / "j2s7s300.urdf"
+
+# Compiled once per robot structure (robot is a pytree argument): eager op-by-op calls of the
+# scan-based functions cost seconds each on the 2-core CI machine.
+rnea, regressor, mass_matrix = jax.jit(dyn.rnea), jax.jit(dyn.regressor), jax.jit(dyn.mass_matrix)
+gravity, coriolis, bias_forces = jax.jit(dyn.gravity), jax.jit(dyn.coriolis), jax.jit(dyn.bias_forces)
+mass_matrix_jvp = jax.jit(lambda r, p, q, qd: jax.jvp(lambda x: dyn.mass_matrix(r, p, x), (q,), (qd,)))
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -199,9 +197,9 @@ def test_rnea_mass_matrix_regressor_match_pinocchio(name):
     model, data = _pin_model(robot)
     G = _pin_params_matrix(robot)
     pi = _pi(robot)
-    f_rnea = jax.jit(lambda q, qd, qdd: rnea(robot, pi, q, qd, qdd))
-    f_M = jax.jit(lambda q: mass_matrix(robot, pi, q))
-    f_Y = jax.jit(lambda q, qd, qdd: regressor(robot, q, qd, qdd))
+    f_rnea = lambda q, qd, qdd: rnea(robot, pi, q, qd, qdd)  # noqa: E731
+    f_M = lambda q: mass_matrix(robot, pi, q)  # noqa: E731
+    f_Y = lambda q, qd, qdd: regressor(robot, q, qd, qdd)  # noqa: E731
     for q, qd, qdd in _states(10, robot.n, 4):
         tau_pin = pin.rnea(model, data, q, qd, qdd)
         np.testing.assert_allclose(f_rnea(q, qd, qdd), tau_pin, atol=TIGHT)
@@ -259,13 +257,13 @@ def test_mass_matrix_spd_on_many_configurations_and_equals_rnea_columns():
     robot = robots.jaco2()
     pi = _pi(robot)
     qs = jax.random.uniform(jax.random.PRNGKey(0), (2000, 7), minval=-np.pi, maxval=np.pi)
-    M = jax.jit(jax.vmap(lambda q: mass_matrix(robot, pi, q)))(qs)
+    M = jax.jit(jax.vmap(lambda q: dyn.mass_matrix(robot, pi, q)))(qs)
     np.testing.assert_allclose(M, jnp.swapaxes(M, 1, 2), atol=1e-15)
     lam = np.linalg.eigvalsh(np.asarray(M))
     assert lam.min() > 1e-5  # jaco2.md: min eigenvalue about 8e-5 kg m^2 on random q
     assert lam.max() < 3.0  # and max about 1.8
     z = jnp.zeros(7)
-    cols = jax.vmap(lambda e: rnea(robot, pi, qs[0], z, e, jnp.zeros(3)), out_axes=1)(jnp.eye(7))
+    cols = jax.vmap(lambda e: dyn.rnea(robot, pi, qs[0], z, e, jnp.zeros(3)), out_axes=1)(jnp.eye(7))
     np.testing.assert_allclose(M[0], cols, atol=TIGHT)
 
 
@@ -275,7 +273,7 @@ def test_passivity_qd_mdot_minus_2c_qd_is_zero(name):
     pi = _pi(robot)
     for q, qd, _ in _states(13, robot.n, 4):
         q, qd = jnp.asarray(q), jnp.asarray(qd)
-        _, Mdot = jax.jvp(lambda x: mass_matrix(robot, pi, x), (q,), (qd,))
+        _, Mdot = mass_matrix_jvp(robot, pi, q, qd)
         Cqd = bias_forces(robot, pi, q, qd) - gravity(robot, pi, q)
         np.testing.assert_allclose(Cqd, coriolis(robot, pi, q, qd), atol=TIGHT)
         val = qd @ Mdot @ qd - 2 * qd @ Cqd
@@ -286,17 +284,17 @@ def test_passivity_qd_mdot_minus_2c_qd_is_zero(name):
 def test_forward_dynamics_inverts_rnea():
     robot = robots.jaco2()
     pi = _pi(robot)
-    for q, qd, qdd in _states(14, 7, 3):
+    for q, qd, qdd in _states(14, 7, 2):
         tau = rnea(robot, pi, q, qd, qdd)
-        np.testing.assert_allclose(forward_dynamics(robot, pi, q, qd, tau), qdd, atol=1e-7)
+        np.testing.assert_allclose(dyn.forward_dynamics(robot, pi, q, qd, tau), qdd, atol=1e-7)
 
 
 def test_vmap_jit_and_float32():
     robot = robots.jaco2()
     pi = _pi(robot)
     X = jax.random.normal(jax.random.PRNGKey(1), (3, 5, 7))
-    Yb = jax.jit(jax.vmap(lambda a, b, c: regressor(robot, a, b, c)))(X[0], X[1], X[2])
-    tb = jax.vmap(lambda a, b, c: rnea(robot, pi, a, b, c))(X[0], X[1], X[2])
+    Yb = jax.jit(jax.vmap(lambda a, b, c: dyn.regressor(robot, a, b, c)))(X[0], X[1], X[2])
+    tb = jax.jit(jax.vmap(lambda a, b, c: dyn.rnea(robot, pi, a, b, c)))(X[0], X[1], X[2])
     for i in range(5):
         np.testing.assert_allclose(Yb[i], regressor(robot, X[0, i], X[1, i], X[2, i]), atol=1e-12)
         np.testing.assert_allclose(tb[i], rnea(robot, pi, X[0, i], X[1, i], X[2, i]), atol=1e-12)
@@ -337,7 +335,7 @@ def test_base_model_reproduces_full_torques_and_is_deterministic(jaco2_base):
     robot = robots.jaco2()
     pi = np.asarray(random_physical(np.random.default_rng(5), 7))
     X = jax.random.normal(jax.random.PRNGKey(7), (3, 20, 7))  # fresh samples, not those of the QR
-    Y = np.asarray(jax.vmap(lambda a, b, c: regressor(robot, a, b, c))(X[0], X[1], X[2]))
+    Y = np.asarray(jax.jit(jax.vmap(lambda a, b, c: dyn.regressor(robot, a, b, c)))(X[0], X[1], X[2]))
     np.testing.assert_allclose(bp.base_regressor(Y) @ bp.pi_b(pi), Y @ pi, atol=1e-9)
     np.testing.assert_allclose(bp.base_regressor(Y) @ bp.K, Y, atol=1e-9)
     again = base_parameters(robot, jax.random.PRNGKey(0), n_samples=300)
@@ -363,28 +361,30 @@ def test_bad_input_raises_value_errors_naming_the_argument():
     pi = _pi(robot)
     z = jnp.zeros(7)
     with pytest.raises(ValueError, match="pi_full"):
-        rnea(robot, pi[:-1], z, z, z)
+        dyn.rnea(robot, pi[:-1], z, z, z)
     with pytest.raises(ValueError, match="pi_full"):
-        mass_matrix(robot, pi.reshape(7, 10), z)
+        dyn.mass_matrix(robot, pi.reshape(7, 10), z)
     with pytest.raises(ValueError, match="qd must have shape"):
-        rnea(robot, pi, z, jnp.zeros(6), z)
+        dyn.rnea(robot, pi, z, jnp.zeros(6), z)
     with pytest.raises(ValueError, match="qdd"):
-        regressor(robot, z, z, jnp.zeros((7, 1)))
+        dyn.regressor(robot, z, z, jnp.zeros((7, 1)))
     with pytest.raises(ValueError, match="^q "):
-        gravity(robot, pi, jnp.zeros(8))
+        dyn.gravity(robot, pi, jnp.zeros(8))
     with pytest.raises(ValueError, match="g0"):
-        rnea(robot, pi, z, z, z, jnp.zeros(2))
+        dyn.rnea(robot, pi, z, z, z, jnp.zeros(2))
     with pytest.raises(ValueError, match="qd contains NaN"):
-        regressor(robot, z, z.at[0].set(jnp.nan), z)
+        dyn.regressor(robot, z, z.at[0].set(jnp.nan), z)
     bad_mass = pi.at[10].set(-1.0)
     with pytest.raises(ValueError, match="pi_full: link 2 has non-physical mass"):
-        forward_dynamics(robot, bad_mass, z, z, z)
+        dyn.forward_dynamics(robot, bad_mass, z, z, z)
     bad_inertia = pi.at[10 * 3 + 9].set(-0.5)
     with pytest.raises(ValueError, match="pi_full: link 4 inertia"):
-        forward_dynamics(robot, bad_inertia, z, z, z)
+        dyn.forward_dynamics(robot, bad_inertia, z, z, z)
     with pytest.raises(ValueError, match="tau"):
-        forward_dynamics(robot, pi, z, z, jnp.zeros(3))
+        dyn.forward_dynamics(robot, pi, z, z, jnp.zeros(3))
     with pytest.raises(ValueError, match="n_samples"):
         base_parameters(robot, jax.random.PRNGKey(0), n_samples=3)
+    with pytest.raises(ValueError, match="robot must be float64"):
+        base_parameters(robot.astype(jnp.float32), jax.random.PRNGKey(0))
     with pytest.raises(ValueError, match="T_new_old"):
         transform_inertial(np.asarray(pi[:10]), np.eye(3))

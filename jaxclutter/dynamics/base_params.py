@@ -162,7 +162,7 @@ def base_parameters(robot: Robot, key: jax.Array, n_samples: int = 1000, rtol: f
     """Base parameters of the rigid-body model by Gautier's numerical QR (module docstring).
 
     Args:
-      robot: a concrete robot (its ``inertial`` is not used).
+      robot: a concrete float64 robot (its ``inertial`` is not used).
       key: PRNG key for the random samples (same key, same result).
       n_samples: random (q, qd, qdd) samples; W has ``n_samples * n`` rows.
       rtol: rank tolerance relative to the largest |R_jj| of the pivoted QR (float64 regressor).
@@ -171,11 +171,18 @@ def base_parameters(robot: Robot, key: jax.Array, n_samples: int = 1000, rtol: f
       :class:`BaseParameters`.
 
     Raises:
-      ValueError: for ``n_samples * n < 10 n`` (too few rows) or ``rtol`` not in (0, 1).
+      ValueError: for a robot that is not float64, ``n_samples < 10`` (too few rows) or ``rtol`` not
+        in (0, 1).
       RuntimeError: if the readable selection does not reproduce the pivoted rank (ill-conditioned
         samples; use more of them).
     """
     n = robot.n
+    if robot.a.dtype != np.float64:
+        raise ValueError(
+            f"robot must be float64 for base_parameters (got {robot.a.dtype}): rounding DH values to float32 "
+            "(cos(pi/2) = -4e-8) couples parameters weakly and blurs the rank gap; build it with "
+            "`with jax.enable_x64(True): robot = robots.jaco2(jnp.float64)`"
+        )
     if n_samples * n < 10 * n:
         raise ValueError(f"n_samples must be at least 10 (W needs >= 10 n rows), got {n_samples}")
     if not 0.0 < rtol < 1.0:

@@ -8,11 +8,15 @@ ROBOTS = ("jaco2", "planar3")
 
 
 def _robot(name: str):
+    import jax
+    import jax.numpy as jnp
+
     from jaxclutter import robots
 
     if name not in ROBOTS:
         raise ValueError(f"--robot must be one of {ROBOTS}, got {name!r}")
-    return getattr(robots, name)()
+    with jax.enable_x64(True):
+        return getattr(robots, name)(jnp.float64)
 
 
 def base_params_report(robot_name: str, samples: int = 1000, seed: int = 0, rtol: float = 1e-8) -> tuple[str, object]:
@@ -23,7 +27,8 @@ def base_params_report(robot_name: str, samples: int = 1000, seed: int = 0, rtol
     from jaxclutter.dynamics.base_params import base_parameters, combinations_table, identifiability_table
 
     robot = _robot(robot_name)
-    bp = base_parameters(robot, jax.random.PRNGKey(seed), n_samples=samples, rtol=rtol)
+    with jax.enable_x64(True):
+        bp = base_parameters(robot, jax.random.PRNGKey(seed), n_samples=samples, rtol=rtol)
     cad = None if robot.inertial is None else bp.pi_b(np.asarray(robot.inertial, float).reshape(-1))
     gap = bp.r_diag[bp.n_b] / bp.r_diag[0] if bp.n_b < bp.r_diag.size else float("nan")
     lines = [
