@@ -36,6 +36,7 @@ class ChapterResult:
 # (key, "module:function"): order = order in the report. Each later chapter adds its line.
 CHAPTERS: list[tuple[str, str]] = [
     ("kinematics", "jaxclutter.ik.demo:reproduce"),
+    ("dynamics", "jaxclutter.dynamics.demo:reproduce"),
     ("collision_data", "jaxclutter.collision.experiment:reproduce"),
     ("workspace", "jaxclutter.priority.experiment:reproduce"),
 ]
