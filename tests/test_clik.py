@@ -147,6 +147,8 @@ def numpy_clik_step(robot, q, goal, cfg):
     J = R.numpy_jacobian(robot, q)[rows]
     if cfg.task == "position2d":
         Ke = cfg.gain * (goal - T[:2, 3])
+    elif cfg.task == "position":
+        Ke = cfg.gain * (goal - T[:3, 3])
     else:
         rel = Rotation.from_quat(goal[3:][[1, 2, 3, 0]]) * Rotation.from_matrix(T[:3, :3]).inv()
         x, y, z, w = rel.as_quat()
@@ -186,6 +188,22 @@ def test_clik_step_matches_numpy_law(rollouts, name, secondary):
     for k in (0, 1, B_REACH):  # two reachable goals, one unreachable (step clipped there)
         ref = numpy_clik_step(robot, np.asarray(q0[k]), np.asarray(goals[k]), cfg)
         np.testing.assert_allclose(np.asarray(ro.q[k, 1]), ref, atol=TOL_STEP, rtol=0)
+
+
+def test_position_task_step_and_goal_normalisation(rollouts):
+    """The 3-D "position" task (rows 0:3, manipulability of J_P) follows the NumPy law too, and a
+    pose goal's quaternion is normalised (a scaled quaternion gives the same step)."""
+    robot, q0, goals, cfg_pose, ro = rollouts[("jaco2", "manipulability")]
+    cfg = dataclasses.replace(cfg_pose, task="position")
+    step = jax.jit(clik_step)
+    for k in (0, B_REACH):
+        q1, info = step(robot, q0[k], goals[k, :3], cfg)
+        ref = numpy_clik_step(robot, np.asarray(q0[k]), np.asarray(goals[k, :3]), cfg)
+        np.testing.assert_allclose(np.asarray(q1), ref, atol=TOL_STEP, rtol=0)
+        assert float(info.ori_err) == 0.0
+    scaled = goals[0].at[3:].multiply(3.0)
+    q_scaled, _ = jax.jit(clik_step)(robot, q0[0], scaled, cfg_pose)
+    np.testing.assert_allclose(np.asarray(q_scaled), np.asarray(ro.q[0, 1]), atol=1e-13, rtol=0)
 
 
 def test_vmap_jit_eager_agree_and_float32(rollouts):
