@@ -40,6 +40,8 @@ GROUP_NAMES = {NOT_IDENTIFIABLE: "not identifiable", ALONE: "identifiable alone"
 COEF_TOL = 1e-9
 # Relative tolerance for naming a coefficient as a product of DH lengths.
 NAME_RTOL = 1e-6
+# Displayed base-parameter values below this are shown as 0 (the URDF->DH rotation leaves ~1e-17).
+VALUE_ZERO = 1e-12
 
 
 @dataclasses.dataclass(frozen=True)
@@ -272,6 +274,7 @@ def combinations_table(bp: BaseParameters, values: np.ndarray | None = None) -> 
     for k, (lab, s, v) in enumerate(zip(bp.labels, bp.symbolic, bp.numeric)):
         row = f"| {lab} | {s} | {v} |"
         if values is not None:
-            row += f" {values[k]:.6g} |"
+            v_k = 0.0 if abs(values[k]) < VALUE_ZERO else values[k]  # rounding noise of the frame change
+            row += f" {v_k:.6g} |"
         lines.append(row)
     return "\n".join(lines)
