@@ -59,7 +59,7 @@ class BenchConfig:
     pk_max_batch: int = 100_000
     numpy_max_batch: int = 100_000
     clik_batch: int = 1_000
-    clik_horizon: int = 100
+    clik_horizon: int = 300  # CLIKConfig's default; Jaco2 pose goals need about 300 steps
     numpy_clik_batch: int = 1_000
     gpu_only: bool = False
     gpu_sizes: tuple[int, ...] = ()
@@ -316,6 +316,11 @@ def _shard(x, mesh, axis: int):
     return jax.device_put(x, NamedSharding(mesh, P(*spec)))
 
 
+def _flat_outputs(outs) -> tuple:
+    """(p (3,), R (3, 3), J (6, n)) as a flat tuple of 12 + 6 n scalars (row-major)."""
+    return tuple(x for o in outs for x in o.reshape(-1))
+
+
 def bench_fk_jacobian(cfg: BenchConfig, robot, log, mesh=None) -> list[dict[str, Any]]:
     """FK + Jacobian rows for one robot at every batch size (see module docstring)."""
     import jax
@@ -352,6 +357,9 @@ def bench_fk_jacobian(cfg: BenchConfig, robot, log, mesh=None) -> list[dict[str,
             ("python-unrolled-soa", variant("python"), 1, -1),
             ("scan-rolled", variant(1), 0, 0),
             ("scan-rolled-soa", variant(1), 1, -1),
+            # The 12 + 6 n numbers per configuration as that many separate (B,) arrays: lets XLA
+            # emit one multi-output kernel instead of a (6, n, B) stack.
+            ("jaxclutter-soa-tuple", lambda q: _flat_outputs(position_and_jacobian(robot, q)), 1, 0),
         ]
     pk_chain = pin_model = None
     if cfg.competitors:
@@ -403,8 +411,13 @@ def bench_fk_jacobian(cfg: BenchConfig, robot, log, mesh=None) -> list[dict[str,
             if ref is None:
                 ref = [np.asarray(o) for o in out]
             else:  # every variant must give the same numbers (up to layout)
-                got = [np.asarray(o) if in_ax == 0 else np.moveaxis(np.asarray(o), -1, 0) for o in out]
-                row[f"{name}_maxdiff"] = max(float(np.max(np.abs(a - b))) for a, b in zip(ref, got))
+                if name.endswith("-tuple"):
+                    got = np.stack([np.asarray(o) for o in out], axis=1)  # (B, 12 + 6 n)
+                    want = np.concatenate([r.reshape(B, -1) for r in ref], axis=1)
+                    row[f"{name}_maxdiff"] = float(np.max(np.abs(got - want)))
+                else:
+                    got = [np.asarray(o) if in_ax == 0 else np.moveaxis(np.asarray(o), -1, 0) for o in out]
+                    row[f"{name}_maxdiff"] = max(float(np.max(np.abs(a - b))) for a, b in zip(ref, got))
             del out
             timers[name] = (lambda c, x: lambda: median_time(lambda: c(x), cfg.repeats, cfg.min_sample_s, sync))(
                 compiled, x)
@@ -590,7 +603,7 @@ def run(cfg: BenchConfig, outdir: str | os.PathLike, host_devices: int = 0, log=
 
 def render_markdown(result: dict[str, Any]) -> str:
     fk_cols = [c for c in ("robot", "batch", "jaxclutter", "jaxclutter-soa", "python-unrolled",
-                           "python-unrolled-soa", "scan-rolled", "scan-rolled-soa", "pk-compiled",
+                           "python-unrolled-soa", "scan-rolled", "scan-rolled-soa", "jaxclutter-soa-tuple", "pk-compiled",
                            "pk-compiled_threads", "pk-plain", "pinocchio", "numpy", "x_pk-compiled", "x_pk-plain", "x_pinocchio",
                            "x_numpy", "jaxclutter_compile_s")
                if any(c in r for r in result["fk_jacobian"])]
