@@ -91,6 +91,9 @@ class BaseParameters:
         return sum(lab.startswith("beta") for lab in self.labels)
 
 
+_batched_regressor = jax.vmap(regressor, in_axes=(None, 0, 0, 0))
+
+
 def _preference_order(n: int) -> np.ndarray:
     """Column order for the readable choice: inertia entries, then first moments, then masses."""
     idx = lambda ks: [10 * i + k for i in range(n) for k in ks]  # noqa: E731
@@ -106,7 +109,7 @@ def sample_stack(robot: Robot, key: jax.Array, n_samples: int) -> np.ndarray:
         q = jax.random.uniform(k_q, shape, jnp.float64, -jnp.pi, jnp.pi)
         qd = jax.random.normal(k_qd, shape, jnp.float64)
         qdd = jax.random.normal(k_qdd, shape, jnp.float64)
-        Y = jax.jit(jax.vmap(lambda a, b, c: regressor(r, a, b, c)))(q, qd, qdd)
+        Y = jax.jit(_batched_regressor)(r, q, qd, qdd)  # same function object: compiled once per robot shape
         return np.asarray(Y).reshape(-1, 10 * robot.n)
 
 

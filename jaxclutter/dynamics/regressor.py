@@ -2,48 +2,53 @@
 
 Built from the linearity of the Newton-Euler equations, not from 10 n inverse-dynamics calls: the
 wrench of link i about the origin of DH frame i is ``A_i(w, wd, a) pi_i`` with a (6, 10) block
-``A_i`` that depends only on the link's motion (:func:`link_block`), and the torques it causes are
-``J_i^T A_i pi_i`` with ``J_i`` the (6, n) Jacobian of that origin, both in frame i. So column block i
-of ``Y_full`` is ``J_i^T A_i``: zero in the rows of joints after link i (``Y_full`` is block upper
-triangular). One forward recursion and n(n+1)/2 small products per sample, all element-wise.
+``A_i`` that depends only on the link's motion (:func:`link_columns`). One forward ``lax.scan`` over
+the links computes each block's columns, rotated to the base frame with the moment taken about the
+base origin (``F_k``, ``N0_k``), together with each joint's Plucker axis ``(u_j, v_j) = (z_j, p_j x z_j)``.
+The torque at joint j of a unit wrench about the origin is ``u_j . N0 + v_j . F``, so
+
+    Y_full[j, 10 i + k] = u_j . N0_k(i) + v_j . F_k(i)   for links i at or after joint j, else 0
+
+(block upper triangular). Vectors are held as three scalars (see :func:`jaxclutter.dynamics.rnea.rnea`),
+so under ``vmap`` everything is element-wise on contiguous batches; this was 4-5x faster on the CPU
+than the same maths on (n, n, 3) link arrays.
 """
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 
-from jaxclutter.dynamics.rnea import _check_g0, _check_state, forward_kinematics, link_jacobians
+from jaxclutter.dynamics.rnea import _V3, _check_g0, _check_state, _cross, _dot
+from jaxclutter.kinematics._chain import Frame, dh_step
 from jaxclutter.robot import Array, Robot
 
 
-def link_blocks(w: Array, wd: Array, a: Array) -> tuple[Array, Array]:
-    """The (6, 10) Newton-Euler blocks ``[f; n] = [A_f; A_n] pi_i`` of every link.
+def link_columns(w: _V3, wd: _V3, a: _V3) -> tuple[list[_V3], list[_V3]]:
+    """Columns of the (6, 10) Newton-Euler block ``[f; n] = A(w, wd, a) pi_i`` of one link.
 
     ``f = m a + wd x h + w x (w x h)``, ``n = L wd + w x (L w) + h x a`` with ``h = m c``, written out
-    per parameter column.
+    per parameter column (the force does not depend on the inertia entries, the moment not on m).
 
     Args:
-      w, wd, a: (n, 3) angular velocity, angular acceleration and origin acceleration (gravity
-        included) of each link, in its own frame.
+      w, wd, a: angular velocity, angular acceleration and origin acceleration (gravity included) of
+        the link, in its own frame.
 
     Returns:
-      (A_f, A_n): (n, 3, 10) each, columns in the thesis parameter order.
+      (f_cols, n_cols): 4 force columns (m, mc_x, mc_y, mc_z) and 9 moment columns (mc_x, mc_y, mc_z,
+      l_xx, l_xy, l_xz, l_yy, l_yz, l_zz), in the link frame.
     """
-    wx, wy, wz = w[:, 0], w[:, 1], w[:, 2]
-    dx, dy, dz = wd[:, 0], wd[:, 1], wd[:, 2]
-    ax, ay, az = a[:, 0], a[:, 1], a[:, 2]
+    wx, wy, wz = w
+    dx, dy, dz = wd
+    ax, ay, az = a
     xx, yy, zz, xy, xz, yz = wx * wx, wy * wy, wz * wz, wx * wy, wx * wz, wy * wz
     O = jnp.zeros_like(wx)
-    col = lambda *c: jnp.stack(c, axis=-1)  # noqa: E731  (n, 3) column
-    f_cols = [a,
-              col(-(yy + zz), xy + dz, xz - dy), col(xy - dz, -(xx + zz), yz + dx), col(xz + dy, yz - dx, -(xx + yy))]
-    n_cols = [col(O, -az, ay), col(az, O, -ax), col(-ay, ax, O),
-              col(dx, xz, -xy), col(dy - xz, dx + yz, xx - yy), col(dz + xy, zz - xx, dx - yz),
-              col(-yz, dy, xy), col(yy - zz, dz - xy, dy + xz), col(yz, -xz, dz)]
-    zero = jnp.zeros_like(a)
-    A_f = jnp.stack(f_cols + [zero] * 6, axis=-1)
-    A_n = jnp.stack([zero] + n_cols, axis=-1)
-    return A_f, A_n
+    f_cols = [_V3(ax, ay, az), _V3(-(yy + zz), xy + dz, xz - dy), _V3(xy - dz, -(xx + zz), yz + dx),
+              _V3(xz + dy, yz - dx, -(xx + yy))]
+    n_cols = [_V3(O, -az, ay), _V3(az, O, -ax), _V3(-ay, ax, O),
+              _V3(dx, xz, -xy), _V3(dy - xz, dx + yz, xx - yy), _V3(dz + xy, zz - xx, dx - yz),
+              _V3(-yz, dy, xy), _V3(yy - zz, dz - xy, dy + xz), _V3(yz, -xz, dz)]
+    return f_cols, n_cols
 
 
 def regressor(robot: Robot, q: Array, qd: Array, qdd: Array, g0: Array | None = None) -> Array:
@@ -62,8 +67,42 @@ def regressor(robot: Robot, q: Array, qd: Array, qdd: Array, g0: Array | None = 
       ValueError: naming the argument, for wrong shapes or non-finite concrete input.
     """
     q, qd, qdd = _check_state(robot, q, qd, qdd)
-    k = forward_kinematics(robot, q, qd, qdd, _check_g0(g0, q.dtype))
-    Jv, Jw = link_jacobians(k)
-    A_f, A_n = link_blocks(k.w, k.wd, k.a)
-    Y = jnp.einsum("ijc,icp->jip", Jv, A_f) + jnp.einsum("ijc,icp->jip", Jw, A_n)
-    return Y.reshape(robot.n, 10 * robot.n)
+    dtype, n = q.dtype, robot.n
+    g0 = _check_g0(g0, dtype)
+    xs = (q + robot.offset.astype(dtype), jnp.cos(robot.alpha).astype(dtype), jnp.sin(robot.alpha).astype(dtype),
+          robot.a.astype(dtype), robot.d.astype(dtype), qd, qdd)
+
+    def forward(carry, x):
+        X, Y, Z, p, w, wd, acc = carry
+        th, ca, sa, a, d, qd_i, qdd_i = x
+        f = dh_step(Frame(X, Y, Z, p), th, ca, sa, a, d)
+        wd = wd + Z * qdd_i + _cross(w, Z) * qd_i
+        w = w + Z * qd_i
+        r = f.p - p
+        acc = acc + _cross(wd, r) + _cross(w, _cross(w, r))
+        loc = lambda v: _V3(_dot(f.x, v), _dot(f.y, v), _dot(f.z, v))  # noqa: E731
+        base = lambda v: f.x * v.x + f.y * v.y + f.z * v.z  # noqa: E731
+        f_cols, n_cols = link_columns(loc(w), loc(wd), loc(acc))
+        F = [base(c) for c in f_cols]
+        N = [base(c) for c in n_cols]
+        N0 = [_cross(f.p, F[0])] + [N[k] + _cross(f.p, F[k + 1]) for k in range(3)] + N[3:]
+        return (f.x, f.y, f.z, f.p, w, wd, acc), (Z, _cross(p, Z), F, N0)
+
+    o, l = jnp.zeros((), dtype), jnp.ones((), dtype)
+    zero = _V3(o, o, o)
+    init = (_V3(l, o, o), _V3(o, l, o), _V3(o, o, l), zero, zero, zero, _V3(-g0[0], -g0[1], -g0[2]))
+    _, (u, v, F, N0) = jax.lax.scan(forward, init, xs)
+    pick = lambda V, i: _V3(V.x[i], V.y[i], V.z[i])  # noqa: E731
+    rows = []
+    for j in range(n):
+        uj, vj = pick(u, j), pick(v, j)
+        row = []
+        for i in range(n):
+            if i < j:  # link i + 1 comes before joint j + 1: its parameters do not act on joint j + 1
+                row += [o] * 10
+                continue
+            for k in range(10):
+                e = _dot(uj, pick(N0[k], i))
+                row.append(e + _dot(vj, pick(F[k], i)) if k < 4 else e)
+        rows.append(jnp.stack(row))
+    return jnp.stack(rows)
