@@ -17,6 +17,15 @@ from jaxclutter import robots  # noqa: E402
 import _kin_refs  # noqa: E402  (tests/ is on sys.path: pytest's default "prepend" import mode)
 
 
+@pytest.fixture(autouse=True)
+def _x64_on():
+    """Re-enables float64 before every test: a test that switches x64 off with
+    ``jax.config.update`` (instead of the ``jax.enable_x64(False)`` context) would otherwise
+    silently turn every later float64 comparison into a float32 one."""
+    jax.config.update("jax_enable_x64", True)
+    yield
+
+
 @pytest.fixture(scope="session")
 def jaco2_64():
     """Jaco2 (Table 2.1) in float64."""
