@@ -57,6 +57,7 @@ class BenchConfig:
     competitors: bool = True
     pinocchio_max_batch: int = 10_000
     pk_max_batch: int = 100_000
+    pk_robots: tuple[str, ...] = ("jaco2", "planar3")
     numpy_max_batch: int = 100_000
     clik_batch: int = 1_000
     clik_horizon: int = 300  # CLIKConfig's default; Jaco2 pose goals need about 300 steps
@@ -71,7 +72,7 @@ class BenchConfig:
 QUICK = dict(sizes=(1, 64, 1_000), repeats=3, rounds=1, min_sample_s=0.005, clik_batch=64, clik_horizon=20,
              numpy_clik_batch=64, pinocchio_max_batch=1_000)
 GPU = dict(sizes=(1, 64, 1_000, 10_000, 100_000, 1_000_000, 4_194_304, 16_777_216), repeats=10, rounds=1,
-           competitors=True, gpu_only=True, pk_max_batch=4_194_304, clik_batch=1_048_576, clik_horizon=100,
+           competitors=True, gpu_only=True, pk_max_batch=4_194_304, pk_robots=("jaco2",), clik_batch=1_048_576, clik_horizon=100,
            clik_gpu_batches=(1_048_576, 4_194_304), numpy_clik_batch=1_000, numpy_max_batch=100_000,
            variants=True)
 
@@ -362,17 +363,19 @@ def bench_fk_jacobian(cfg: BenchConfig, robot, log, mesh=None) -> list[dict[str,
             ("jaxclutter-soa-tuple", lambda q: _flat_outputs(position_and_jacobian(robot, q)), 1, 0),
         ]
     pk_chain = pin_model = None
+    urdf = None
     if cfg.competitors:
+        from jaxclutter.urdf import to_urdf
+
+        urdf = to_urdf(robot)
+    if cfg.competitors and robot.name in cfg.pk_robots:
         try:
             import torch
             import pytorch_kinematics as pk
         except ImportError as err:
             log(f"  pytorch-kinematics unavailable: {err}")
         else:
-            from jaxclutter.urdf import to_urdf
-
             pk_device = "cuda" if cfg.gpu_only and torch.cuda.is_available() else "cpu"
-            urdf = to_urdf(robot)
             pk_chain = pk.build_serial_chain_from_urdf(urdf.encode(), "ee_link").to(
                 dtype=torch.float32, device=pk_device)
             pk_fn = lambda th: pk_chain.jacobian_tensor(th, ret_eef_pose=True)  # noqa: E731
@@ -383,15 +386,15 @@ def bench_fk_jacobian(cfg: BenchConfig, robot, log, mesh=None) -> list[dict[str,
             pk_threads = (1,) if pk_device == "cuda" else tuple(sorted({1, os.cpu_count() or 1}))
             pk_compiled = {t: torch.compile(pk_fn, fullgraph=True, dynamic=True) for t in pk_threads}
             pk_sync = torch.cuda.synchronize if pk_device == "cuda" else (lambda: None)
-        if not cfg.gpu_only:
-            try:
-                import pinocchio as pin
+    if cfg.competitors and not cfg.gpu_only:
+        try:
+            import pinocchio as pin
 
-                pin_model = pin.buildModelFromXML(urdf)
-                pin_data = pin_model.createData()
-                pin_fid = pin_model.getFrameId("ee_link")
-            except ImportError as err:  # optional dependency of the test extras
-                log(f"  pinocchio unavailable: {err}")
+            pin_model = pin.buildModelFromXML(urdf)
+            pin_data = pin_model.createData()
+            pin_fid = pin_model.getFrameId("ee_link")
+        except ImportError as err:  # optional dependency of the test extras
+            log(f"  pinocchio unavailable: {err}")
 
     for B in cfg.sizes:
         q_np = rng.uniform(-np.pi, np.pi, (B, n)).astype(np.float32)
