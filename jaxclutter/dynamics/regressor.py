@@ -19,8 +19,17 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from jaxclutter.dynamics.rnea import _V3, _check_g0, _check_state, _cross, _dot
-from jaxclutter.kinematics._chain import Frame, dh_step
+from jaxclutter.dynamics.rnea import (
+    _V3,
+    _base_v,
+    _check_g0,
+    _check_state,
+    _cross,
+    _dot,
+    soa_init,
+    soa_link_step,
+    soa_scan_inputs,
+)
 from jaxclutter.robot import Array, Robot
 
 
@@ -69,29 +78,17 @@ def regressor(robot: Robot, q: Array, qd: Array, qdd: Array, g0: Array | None = 
     q, qd, qdd = _check_state(robot, q, qd, qdd)
     dtype, n = q.dtype, robot.n
     g0 = _check_g0(g0, dtype)
-    xs = (q + robot.offset.astype(dtype), jnp.cos(robot.alpha).astype(dtype), jnp.sin(robot.alpha).astype(dtype),
-          robot.a.astype(dtype), robot.d.astype(dtype), qd, qdd)
 
     def forward(carry, x):
-        X, Y, Z, p, w, wd, acc = carry
-        th, ca, sa, a, d, qd_i, qdd_i = x
-        f = dh_step(Frame(X, Y, Z, p), th, ca, sa, a, d)
-        wd = wd + Z * qdd_i + _cross(w, Z) * qd_i
-        w = w + Z * qd_i
-        r = f.p - p
-        acc = acc + _cross(wd, r) + _cross(w, _cross(w, r))
-        loc = lambda v: _V3(_dot(f.x, v), _dot(f.y, v), _dot(f.z, v))  # noqa: E731
-        base = lambda v: f.x * v.x + f.y * v.y + f.z * v.z  # noqa: E731
-        f_cols, n_cols = link_columns(loc(w), loc(wd), loc(acc))
-        F = [base(c) for c in f_cols]
-        N = [base(c) for c in n_cols]
+        carry, z, p, f, motion = soa_link_step(carry, x)
+        f_cols, n_cols = link_columns(*motion)
+        F = [_base_v(f, c) for c in f_cols]
+        N = [_base_v(f, c) for c in n_cols]
         N0 = [_cross(f.p, F[0])] + [N[k] + _cross(f.p, F[k + 1]) for k in range(3)] + N[3:]
-        return (f.x, f.y, f.z, f.p, w, wd, acc), (Z, _cross(p, Z), F, N0)
+        return carry, (z, _cross(p, z), F, N0)
 
-    o, l = jnp.zeros((), dtype), jnp.ones((), dtype)
-    zero = _V3(o, o, o)
-    init = (_V3(l, o, o), _V3(o, l, o), _V3(o, o, l), zero, zero, zero, _V3(-g0[0], -g0[1], -g0[2]))
-    _, (u, v, F, N0) = jax.lax.scan(forward, init, xs)
+    _, (u, v, F, N0) = jax.lax.scan(forward, soa_init(g0), soa_scan_inputs(robot, q, qd, qdd))
+    o = jnp.zeros((), dtype)
     pick = lambda V, i: _V3(V.x[i], V.y[i], V.z[i])  # noqa: E731
     rows = []
     for j in range(n):

@@ -166,6 +166,46 @@ def _dot(u: _V3, v: _V3) -> Array:
     return u.x * v.x + u.y * v.y + u.z * v.z
 
 
+def _base_v(f: Frame, v: _V3) -> _V3:
+    """Base-frame components of a vector given in frame f (``R v``)."""
+    return f.x * v.x + f.y * v.y + f.z * v.z
+
+
+def soa_scan_inputs(robot: Robot, q: Array, qd: Array, qdd: Array) -> tuple:
+    """Per-link scan inputs ``(theta, cos alpha, sin alpha, a, d, qd, qdd)``, each (n,)."""
+    dtype = q.dtype
+    return (q + robot.offset.astype(dtype), jnp.cos(robot.alpha).astype(dtype), jnp.sin(robot.alpha).astype(dtype),
+            robot.a.astype(dtype), robot.d.astype(dtype), qd, qdd)
+
+
+def soa_init(g0: Array) -> tuple:
+    """Initial carry of :func:`soa_link_step`: base frame, zero velocities, ``a_0 = -g0``."""
+    o, l = jnp.zeros((), g0.dtype), jnp.ones((), g0.dtype)
+    zero = _V3(o, o, o)
+    return (_V3(l, o, o), _V3(o, l, o), _V3(o, o, l), zero, zero, zero, _V3(-g0[0], -g0[1], -g0[2]))
+
+
+def soa_link_step(carry: tuple, x: tuple):
+    """One link of the forward Newton-Euler pass (module docstring) on three-scalar vectors.
+
+    Args:
+      carry: (x, y, z, p) of DH frame i-1 and (w, wd, a) of link i-1, base frame.
+      x: scan inputs of joint i (:func:`soa_scan_inputs`).
+
+    Returns:
+      (new carry, z_{i-1}, p_{i-1}, DH frame i, (w, wd, a) of link i in frame i).
+    """
+    X, Y, Z, p, w, wd, acc = carry
+    th, ca, sa, a, d, qd_i, qdd_i = x
+    f = dh_step(Frame(X, Y, Z, p), th, ca, sa, a, d)
+    wd = wd + Z * qdd_i + _cross(w, Z) * qd_i
+    w = w + Z * qd_i
+    r = f.p - p
+    acc = acc + _cross(wd, r) + _cross(w, _cross(w, r))
+    loc = lambda v: _V3(_dot(f.x, v), _dot(f.y, v), _dot(f.z, v))  # noqa: E731
+    return (f.x, f.y, f.z, f.p, w, wd, acc), Z, p, f, (loc(w), loc(wd), loc(acc))
+
+
 def rnea(robot: Robot, pi_full: Array, q: Array, qd: Array, qdd: Array, g0: Array | None = None) -> Array:
     """Inverse dynamics by recursive Newton-Euler, Eq. (2.42).
 
@@ -189,29 +229,20 @@ def rnea(robot: Robot, pi_full: Array, q: Array, qd: Array, qdd: Array, g0: Arra
     dtype = q.dtype
     P = check_pi(robot, pi_full).astype(dtype).reshape(robot.n, 10)
     g0 = _check_g0(g0, dtype)
-    xs = (q + robot.offset.astype(dtype), jnp.cos(robot.alpha).astype(dtype), jnp.sin(robot.alpha).astype(dtype),
-          robot.a.astype(dtype), robot.d.astype(dtype), qd, qdd, P)
+    xs = soa_scan_inputs(robot, q, qd, qdd) + (P,)
 
     def forward(carry, x):
-        X, Y, Z, p, w, wd, acc = carry
-        th, ca, sa, a, d, qd_i, qdd_i, prm = x
-        f = dh_step(Frame(X, Y, Z, p), th, ca, sa, a, d)
-        wd = wd + Z * qdd_i + _cross(w, Z) * qd_i
-        w = w + Z * qd_i
-        r = f.p - p
-        acc = acc + _cross(wd, r) + _cross(w, _cross(w, r))
-        loc = lambda v: _V3(_dot(f.x, v), _dot(f.y, v), _dot(f.z, v))  # noqa: E731
-        wl, wdl, al = loc(w), loc(wd), loc(acc)
+        carry, z, p, f, (wl, wdl, al) = soa_link_step(carry, x[:7])
+        prm = x[7]
         m, h = prm[0], _V3(prm[1], prm[2], prm[3])
         xx, xy, xz, yy, yz, zz = (prm[k] for k in range(4, 10))
         L = lambda v: _V3(xx * v.x + xy * v.y + xz * v.z, xy * v.x + yy * v.y + yz * v.z,  # noqa: E731
                           xz * v.x + yz * v.y + zz * v.z)
         fl = al * m + _cross(wdl, h) + _cross(wl, _cross(wl, h))
         nl = L(wdl) + _cross(wl, L(wl)) + _cross(h, al)
-        base = lambda v: f.x * v.x + f.y * v.y + f.z * v.z  # noqa: E731
-        fw = base(fl)
-        nw = base(nl) + _cross(f.p, fw)  # about the base origin
-        return (f.x, f.y, f.z, f.p, w, wd, acc), (Z, p, fw, nw)
+        fw = _base_v(f, fl)
+        nw = _base_v(f, nl) + _cross(f.p, fw)  # about the base origin
+        return carry, (z, p, fw, nw)
 
     def backward(carry, x):
         F, N = carry
@@ -219,10 +250,8 @@ def rnea(robot: Robot, pi_full: Array, q: Array, qd: Array, qdd: Array, g0: Arra
         F, N = F + fw, N + nw
         return (F, N), _dot(z, N - _cross(p, F))  # subtree moment about p_{i-1}, along z_{i-1}
 
-    o, l = jnp.zeros((), dtype), jnp.ones((), dtype)
-    zero = _V3(o, o, o)
-    init = (_V3(l, o, o), _V3(o, l, o), _V3(o, o, l), zero, zero, zero, _V3(-g0[0], -g0[1], -g0[2]))
-    _, per_link = jax.lax.scan(forward, init, xs)
+    _, per_link = jax.lax.scan(forward, soa_init(g0), xs)
+    zero = _V3(*jnp.zeros((3,), dtype))
     _, tau = jax.lax.scan(backward, (zero, zero), per_link, reverse=True)
     return tau
 
