@@ -34,7 +34,7 @@ class ExperimentConfig:
 
     @staticmethod
     def quick() -> "ExperimentConfig":
-        return ExperimentConfig(train_samples=800, unseen_samples=400)
+        return ExperimentConfig(train_samples=1500, unseen_samples=500)
 
 
 def plot_samples(path: Path, seed: int = 1, n: int = 4) -> list[dict]:
