@@ -26,6 +26,8 @@ from jaxclutter.collision import (
     depth_to_points,
     generate,
     generate_shard,
+    load_dataset,
+    metres_to_raw,
     make_gripper,
     make_sample,
     make_scene,
@@ -226,7 +228,13 @@ def test_manifest_resume_and_corrupt_shards(tmp_path):
     assert man["complete"] and man["counts"]["samples"] == 6 and man["shards_done"] == 2
     assert man["counts"]["colliding"] + man["counts"]["free"] == 6
     assert man["camera"]["fx"] == 390.0 and len(man["shards"][0]["sha256"]) == 64
+    data = load_dataset(out)
+    assert data["I_c"].shape == (6, 156, 156) and data["pc"].shape == (6, 256, 4)
+    assert int(data["collision"].sum()) == man["counts"]["colliding"]
+    np.testing.assert_array_equal(data["I_c"], compose_depth(data["I_s"], data["I_g"]))
     p0, p1 = out / "shard_00000.npz", out / "shard_00001.npz"
+    on_disk = json.loads((out / "manifest.json").read_text())
+    assert json.loads(str(read_shard(p0, cfg)["meta"]))["camera"] == on_disk["camera"]
     mtime0, sha1 = os.stat(p0).st_mtime_ns, man["shards"][1]["sha256"]
     p1.unlink()  # interrupted run lost shard 1: resume regenerates it, keeps shard 0
     man2 = generate(cfg, out)
@@ -292,3 +300,16 @@ def test_settled_objects_rest_inside_the_bin():
         assert hi[2] < BIN_HEIGHT + 0.1
     # dropped objects fell: the highest one is far below the top drop height (0.08 + 0.09 m)
     assert max(m.bounds[1][2] for m in scene.objects) < 0.15
+
+
+def test_depth_noise_model_and_quantisation():
+    cam = Camera.d455(noise_std_1m=0.002)
+    z = np.full(200_000, 1.5)
+    z[:1000] = 0.0  # no return stays no return
+    d = metres_to_raw(cam, z, np.random.default_rng(0)).astype(float)
+    assert np.all(d[:1000] == 0)
+    # sigma(z) = noise_std_1m * z**2 = 4.5 mm at 1.5 m, plus 1 mm rounding (std 1/sqrt(12) mm)
+    expected = np.hypot(0.002 * 1.5**2 * 1000, 1 / np.sqrt(12))
+    assert abs(d[1000:].std() - expected) < 0.05 * expected
+    assert abs(d[1000:].mean() - 1500) < 0.1
+    np.testing.assert_array_equal(metres_to_raw(Camera.d455(), np.array([0.1, 0.5004, 7.0])), [0, 500, 0])

@@ -137,7 +137,7 @@ def generate_shard(cfg: GenerationConfig, i: int, cam: Camera | None = None) -> 
     out["n_objects"] = np.asarray(nobj, np.int16)
     out["scene_families"] = np.asarray(json.dumps(fams))
     out["meta"] = np.asarray(json.dumps({"format": FORMAT, "config_hash": cfg.config_hash(), "shard": i,
-                                         "seed": cfg.seed, "samples": len(rows)}))
+                                         "seed": cfg.seed, "samples": len(rows), "camera": cam.to_dict()}))
     return out
 
 
