@@ -22,7 +22,7 @@ import fcl
 import numpy as np
 import trimesh
 
-from jaxclutter.collision.camera import Camera, depth_to_points, metres_to_raw, pixel_rays, project
+from jaxclutter.collision.camera import Camera, _xp, depth_to_points, metres_to_raw, pixel_rays, project
 from jaxclutter.collision.gripper import TIP_BITS, Gripper
 from jaxclutter.collision.render import MeshRaycaster, _check_pose
 from jaxclutter.collision.scene import BIN_INNER, Scene
@@ -41,7 +41,7 @@ def compose_depth(I_s, I_g):
     Returns:
       (H, W) composed depth: the nearer valid value, 0 where neither has a return.
     """
-    xp = np if isinstance(I_s, np.ndarray) and isinstance(I_g, np.ndarray) else __import__("jax.numpy").numpy
+    xp = _xp(I_s, I_g)
     if I_s.shape != I_g.shape:
         raise ValueError(f"I_s and I_g must have the same shape, got {I_s.shape} and {I_g.shape}")
     take_g = (I_g > 0) & ((I_s <= 0) | (I_g < I_s))
