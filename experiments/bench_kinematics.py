@@ -90,9 +90,10 @@ def parse_args(argv: list[str] | None = None) -> tuple[BenchConfig, argparse.Nam
     p.add_argument("--repeats", type=int, default=None)
     p.add_argument("--clik-batch", type=int, default=None)
     p.add_argument("--clik-horizon", type=int, default=None)
-    p.add_argument("--host-devices", type=int, default=0,
-                   help="CPU: split the batch over this many XLA host devices (0: one device, XLA's "
-                        "own intra-op threads)")
+    p.add_argument("--host-devices", type=int, default=None,
+                   help="CPU: split the batch over this many XLA host devices, one per core (default: "
+                        "the number of cores; 0 or 1: one device with XLA's own intra-op threads, which "
+                        "ran the rolled joint scan about 1.7x slower at batch 10k on 2 cores)")
     args = p.parse_args(argv)
     kw: dict[str, Any] = {}
     if args.gpu_only:
@@ -106,6 +107,8 @@ def parse_args(argv: list[str] | None = None) -> tuple[BenchConfig, argparse.Nam
             kw[name] = getattr(args, name)
     if args.skip_competitors:
         kw["competitors"] = False
+    if args.host_devices is None:
+        args.host_devices = 0 if args.gpu_only else (os.cpu_count() or 1)
     return BenchConfig(**kw), args
 
 
@@ -306,9 +309,10 @@ def _dh_numpy(robot, dtype) -> dict[str, Any]:
 
 
 def _shard(x, mesh, axis: int):
-    """Places ``x`` split along ``axis`` over the 1-D host mesh (no-op without a mesh)."""
-    if mesh is None:
-        return x
+    """Places ``x`` split along ``axis`` over the 1-D host mesh (no-op without a mesh or when the
+    size does not divide evenly)."""
+    if mesh is None or x.shape[axis] % mesh.devices.size:
+        return x  # unsharded (e.g. batch 1): runs on the first device
     import jax
     from jax.sharding import NamedSharding, PartitionSpec as P
 
@@ -402,7 +406,7 @@ def bench_fk_jacobian(cfg: BenchConfig, robot, log, mesh=None) -> list[dict[str,
         timers: dict[str, Callable[[], float]] = {}  # name -> one timing sample [s]
         ref = None
         for name, fn, in_ax, out_ax in impls:
-            if name != "jaxclutter" and B < 1_000_000 and cfg.gpu_only:
+            if name != "jaxclutter" and B < 4_000_000 and cfg.gpu_only:
                 continue  # layout variants only where they matter (large batch)
             x = jnp.asarray(q_np if in_ax == 0 else q_np.T.copy())
             x = _shard(x, mesh, 0 if in_ax == 0 else 1)
@@ -616,7 +620,8 @@ def render_markdown(result: dict[str, Any]) -> str:
     d = result["device"]
     return "\n\n".join([
         f"# Kinematics benchmark\n\nDevice: {d['device_kind']} ({d['platform']}, {d['n_devices']} device(s)), "
-        f"jax {d['jax']}, {d['cpu_count']} CPU cores, load average {d['loadavg']} -> {d.get('loadavg_end')}.\n"
+        f"jax {d['jax']}, {d['cpu_count']} CPU cores, batch split over {max(1, result['host_devices'])} XLA "
+        f"device(s), load average {d['loadavg']} -> {d.get('loadavg_end')}.\n"
         f"Command: `{result['command']}`",
         "## FK + Jacobian, configs/s (x_*: jaxclutter / other)\n\n"
         "Per config: p (3), R (3, 3), J (6, n) float32 written, q (n) read.\n\n"
