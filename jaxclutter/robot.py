@@ -163,6 +163,6 @@ def check_q(robot: Robot, q: Array, name: str = "q") -> Array:
         raise ValueError(f"{name} must have shape ({robot.n},) for robot '{robot.name}', got {q.shape}")
     if not jnp.issubdtype(q.dtype, jnp.floating):
         q = q.astype(robot.a.dtype)
-    if not isinstance(q, jax.core.Tracer) and not bool(jnp.all(jnp.isfinite(q))):
+    if not isinstance(q, jax.core.Tracer) and not np.all(np.isfinite(np.asarray(q))):
         raise ValueError(f"{name} contains NaN or inf: {np.asarray(q)}")
     return q
