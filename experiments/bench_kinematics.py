@@ -72,8 +72,8 @@ class BenchConfig:
 QUICK = dict(sizes=(1, 64, 1_000), repeats=3, rounds=1, min_sample_s=0.005, clik_batch=64, clik_horizon=20,
              numpy_clik_batch=64, pinocchio_max_batch=1_000)
 GPU = dict(sizes=(1, 64, 1_000, 10_000, 100_000, 1_000_000, 4_194_304, 16_777_216), repeats=10, rounds=1,
-           competitors=True, gpu_only=True, pk_max_batch=4_194_304, pk_robots=("jaco2",), clik_batch=1_048_576, clik_horizon=100,
-           clik_gpu_batches=(4_194_304,), numpy_clik_batch=1_000, numpy_max_batch=100_000,
+           competitors=True, gpu_only=True, pk_max_batch=4_194_304, pk_robots=("jaco2",), clik_batch=1_048_576, clik_horizon=50,
+           clik_gpu_batches=(1_048_576,), numpy_clik_batch=1_000, numpy_max_batch=100_000,
            variants=True)
 
 
