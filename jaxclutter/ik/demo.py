@@ -102,6 +102,18 @@ def _timed(f, *args):
     return out, time.perf_counter() - t0
 
 
+def _run_secondaries(robot: Robot, task: str, q0, goal, horizon: int, metrics: dict, curves: dict, say) -> None:
+    """Times and summarises the batched rollout for each secondary objective into ``metrics[robot.name]``."""
+    for sec in ("none", "manipulability", "joint_limits"):
+        ccfg = CLIKConfig(task=task, secondary=sec, horizon=horizon)
+        res, dt = _timed(_batched_rollout(robot, ccfg), q0, goal)
+        s = _summarise(res, horizon)
+        s["iterations_per_s"] = q0.shape[0] * horizon / dt
+        metrics[robot.name][sec] = s
+        curves[(robot.name, sec)] = np.median(np.asarray(res["pos_err"]), axis=0)
+        say(f"{robot.name} CLIK secondary={sec}: success {s['success_rate']:.3f}, {s['iterations_per_s']:.3g} it/s")
+
+
 def run(cfg: DemoConfig, outdir: Path, progress: Callable[[str], None] | None = None) -> dict:
     """Runs the demo, writes metrics.json and figures into ``outdir``, returns the metrics."""
     say = progress or (lambda s: None)
@@ -114,14 +126,7 @@ def run(cfg: DemoConfig, outdir: Path, progress: Callable[[str], None] | None = 
     planar = robots.planar3()
     q0 = sample_within_limits(k_pq, planar, cfg.n_planar)
     goal = jax.vmap(lambda q: fk(planar, q)[:2, 3])(sample_within_limits(k_pg, planar, cfg.n_planar))
-    for sec in ("none", "manipulability", "joint_limits"):
-        ccfg = CLIKConfig(task="position2d", secondary=sec, horizon=cfg.horizon)
-        res, dt = _timed(_batched_rollout(planar, ccfg), q0, goal)
-        s = _summarise(res, cfg.horizon)
-        s["iterations_per_s"] = cfg.n_planar * cfg.horizon / dt
-        metrics["planar3"][sec] = s
-        curves[("planar3", sec)] = np.median(np.asarray(res["pos_err"]), axis=0)
-        say(f"planar3 CLIK secondary={sec}: success {s['success_rate']:.3f}, {s['iterations_per_s']:.3g} it/s")
+    _run_secondaries(planar, "position2d", q0, goal, cfg.horizon, metrics, curves, say)
 
     # Unreachable goals: 3.2-4 m from the base (the arm reaches 3 m).
     radius = jax.random.uniform(k_ur, (cfg.n_unreachable,), minval=3.2, maxval=4.0)
@@ -138,14 +143,7 @@ def run(cfg: DemoConfig, outdir: Path, progress: Callable[[str], None] | None = 
                       jnp.where(jnp.isfinite(jaco.lower), jaco.lower, -10.0),
                       jnp.where(jnp.isfinite(jaco.upper), jaco.upper, 10.0))
     goal = jax.vmap(lambda q: pose_goal(jaco, q))(q_goal)
-    for sec in ("none", "manipulability", "joint_limits"):
-        ccfg = CLIKConfig(task="pose", secondary=sec, horizon=cfg.horizon)
-        res, dt = _timed(_batched_rollout(jaco, ccfg), q0, goal)
-        s = _summarise(res, cfg.horizon)
-        s["iterations_per_s"] = cfg.n_jaco * cfg.horizon / dt
-        metrics["jaco2"][sec] = s
-        curves[("jaco2", sec)] = np.median(np.asarray(res["pos_err"]), axis=0)
-        say(f"jaco2 CLIK secondary={sec}: success {s['success_rate']:.3f}, {s['iterations_per_s']:.3g} it/s")
+    _run_secondaries(jaco, "pose", q0, goal, cfg.horizon, metrics, curves, say)
 
     _plot_curves(curves, outdir / "clik_convergence.png")
     _plot_planar_example(planar, outdir / "planar3_example.png")

@@ -1,0 +1,39 @@
+"""The kinematics chapter of ``jaxclutter reproduce`` and the CLI's error handling."""
+
+import json
+
+import pytest
+
+from jaxclutter.cli import main
+from jaxclutter.ik.demo import DemoConfig, run
+
+
+def test_kinematics_demo_writes_metrics_and_figures(tmp_path):
+    cfg = DemoConfig(n_planar=64, n_jaco=16, n_unreachable=32, horizon=300, seed=1)
+    m = run(cfg, tmp_path)
+    saved = json.loads((tmp_path / "metrics.json").read_text())
+    assert saved["planar3"]["none"]["success_rate"] == m["planar3"]["none"]["success_rate"]
+    for name in ("planar3", "jaco2"):
+        for sec in ("none", "manipulability", "joint_limits"):
+            s = m[name][sec]
+            # Reachable goals (FK images of joint vectors inside the limits) are reached.
+            assert s["success_rate"] >= 0.9, (name, sec, s)
+            assert s["iterations_per_s"] > 0
+    # Every goal 3.2-4 m away is beyond the 3 m reach and must be reported as a failure.
+    assert m["planar3"]["unreachable_reported_failed_rate"] == 1.0
+    assert m["planar3"]["manipulability"]["w_m_final_mean"] > m["planar3"]["none"]["w_m_final_mean"]
+    assert (tmp_path / "clik_convergence.png").stat().st_size > 0
+    assert (tmp_path / "planar3_example.png").stat().st_size > 0
+
+
+def test_cli_rejects_unknown_chapter(tmp_path, capsys):
+    assert main(["reproduce", "--quick", "--only", "no_such_chapter", "--out", str(tmp_path)]) == 2
+    assert "unknown chapter" in capsys.readouterr().err
+
+
+def test_cli_help_lists_subcommands(capsys):
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    out = capsys.readouterr().out
+    for cmd in ("reproduce", "workspace", "dynamics", "collision"):
+        assert cmd in out
