@@ -192,12 +192,16 @@ def test_jax_renderer_matches_embree(ctx, cam):
 
     from jaxclutter.collision.render import render_depth_jax, transform_triangles
 
-    jax.config.update("jax_enable_x64", False)
     mesh = ctx.scene.combined()
     tris_c = transform_triangles(ctx.T_c_w, mesh.triangles)
     dirs = pixel_rays(cam, 250, 170, 48, 40)
     z_ref = MeshRaycaster(mesh).depth(ctx.T_c_w, dirs)
-    z = np.asarray(jax.jit(render_depth_jax)(jnp.asarray(tris_c, jnp.float32), jnp.asarray(dirs, jnp.float32)))
+    previous = jax.config.jax_enable_x64
+    jax.config.update("jax_enable_x64", False)  # the float32 path, as on the GPU; restored below
+    try:
+        z = np.asarray(jax.jit(render_depth_jax)(jnp.asarray(tris_c, jnp.float32), jnp.asarray(dirs, jnp.float32)))
+    finally:
+        jax.config.update("jax_enable_x64", previous)
     both = (z > 0) & (z_ref > 0)
     assert both.mean() > 0.99
     assert np.abs(z - z_ref)[both].max() < RENDER_TOL_M
