@@ -333,7 +333,7 @@ def bench_fk_jacobian(cfg: BenchConfig, robot, log, mesh=None) -> list[dict[str,
     import numpy as np
 
     from jaxclutter.kinematics import position_and_jacobian
-    from jaxclutter.kinematics._chain import jacobian_from_axes, jacobian_from_frames, chain_frames, joint_axes
+    from jaxclutter.kinematics._chain import jacobian_from_axes, chain_frames, joint_axes
 
     n = robot.n
     dh = _dh_numpy(robot, np.float32)
@@ -347,7 +347,9 @@ def bench_fk_jacobian(cfg: BenchConfig, robot, log, mesh=None) -> list[dict[str,
             if unroll == "python":  # the pre-optimisation code path: Python-unrolled frames
                 frames = chain_frames(robot, q)
                 e = frames[-1]
-                return e.p, jnp.stack([e.x, e.y, e.z], axis=1), jacobian_from_frames(frames)
+                z = jnp.stack([f.z for f in frames[:-1]])
+                p = jnp.stack([f.p for f in frames[:-1]])
+                return e.p, jnp.stack([e.x, e.y, e.z], axis=1), jacobian_from_axes(z, p, e.p)
             end, z, p = joint_axes(robot, q, unroll=unroll)
             return end.p, jnp.stack([end.x, end.y, end.z], axis=1), jacobian_from_axes(z, p, end.p)
         return f

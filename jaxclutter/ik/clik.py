@@ -26,7 +26,7 @@ from jax import lax
 from jaxclutter.kinematics._chain import Frame, jacobian_derivative, jacobian_from_axes, joint_axes
 from jaxclutter.kinematics._linalg import cholesky_solve, cholesky_unrolled, spd_solve
 from jaxclutter.kinematics.orientation import quat_multiply, quat_conjugate, rotation_to_quat
-from jaxclutter.kinematics.redundancy import TASK_ROWS, joint_limit_distance
+from jaxclutter.kinematics.redundancy import TASK_ROWS, joint_limit_grad
 from jaxclutter.robot import Array, Robot, check_q
 
 SECONDARY = ("none", "manipulability", "joint_limits")
@@ -181,7 +181,7 @@ def _secondary_velocity(robot: Robot, q: Array, kin: _Kinematics, cfg: CLIKConfi
     if cfg.secondary == "none":
         return jnp.zeros_like(q)
     if cfg.secondary == "joint_limits":
-        return cfg.k0 * jax.grad(lambda qq: joint_limit_distance(robot, qq))(q)
+        return cfg.k0 * joint_limit_grad(robot, q)
     return cfg.k0 * kin.dw_m
 
 

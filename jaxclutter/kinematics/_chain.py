@@ -155,14 +155,3 @@ def cross(u: Array, v: Array) -> Array:
         [u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]]
     )
 
-
-def jacobian_from_frames(frames: list[Frame]) -> Array:
-    """Geometric Jacobian (6, n) [linear; angular] in the base frame, Eq. (2.9)-(2.11).
-
-    For revolute joint i (1-based), ``J_P,i = z_{i-1} x (p_n - p_{i-1})`` and ``J_O,i = z_{i-1}``.
-    """
-    pe = frames[-1].p
-    cols = []
-    for f in frames[:-1]:
-        cols.append(jnp.concatenate([cross(f.z, pe - f.p), f.z]))
-    return jnp.stack(cols, axis=1)

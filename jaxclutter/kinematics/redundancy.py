@@ -22,9 +22,7 @@ def task_jacobian(robot: Robot, q: Array, task: str = "pose") -> Array:
     Returns:
       J_task: (m, n).
     """
-    rows = _task_rows(task)
-    q = check_q(robot, q)
-    return jacobian(robot, q)[rows]
+    return jacobian(robot, q)[_task_rows(task)]
 
 
 def _task_rows(task: str) -> slice:
