@@ -67,8 +67,8 @@ def pad_batch(tree: Any, multiple: int) -> tuple[Any, int]:
         return tree, b
 
     def _pad(x):
-        x = jnp.asarray(x)
-        return jnp.concatenate([x, jnp.repeat(x[-1:], pad, axis=0)], axis=0)
+        xp = np if isinstance(x, np.ndarray) else jnp  # host data stays on the host until sharded
+        return xp.concatenate([x, xp.repeat(x[-1:], pad, axis=0)], axis=0)
 
     return jax.tree_util.tree_map(_pad, tree), b
 
@@ -87,8 +87,12 @@ def replicate(tree: Any, mesh: Mesh) -> Any:
     return jax.device_put(tree, replicated(mesh))
 
 
-def map_batched(fn: Callable[..., Any], *args: Any, mesh: Mesh | None = None, chunk: int | None = None) -> Any:
+def map_batched(fn: Callable[..., Any], *args: Any, mesh: Mesh | None = None, chunk: int | None = None,
+                progress: Callable[[int], None] | None = None) -> Any:
     """Applies a batched function (already vmapped, typically jitted) over the leading axis.
+
+    Every call of ``fn`` sees the same batch shape (the last chunk is padded by repeating its last
+    row, and the padding is dropped from the outputs), so ``fn`` compiles once.
 
     Args:
       fn: maps arrays with a leading batch axis to outputs with the same leading axis.
@@ -96,6 +100,7 @@ def map_batched(fn: Callable[..., Any], *args: Any, mesh: Mesh | None = None, ch
       mesh: shard the batch over this mesh (None: default device, unchanged behaviour).
       chunk: process at most this many samples per call (bounds device memory); rounded up to a
         multiple of the mesh size.
+      progress: called with the number of samples done after each chunk.
 
     Returns:
       fn's outputs for all B samples, as NumPy arrays (gathered on the host).
@@ -104,16 +109,19 @@ def map_batched(fn: Callable[..., Any], *args: Any, mesh: Mesh | None = None, ch
     if not leaves:
         raise ValueError("map_batched: no inputs")
     b = int(leaves[0].shape[0])
+    if chunk is not None and chunk < 1:
+        raise ValueError(f"chunk must be >= 1, got {chunk}")
     n_dev = 1 if mesh is None else mesh.devices.size
-    step = b if chunk is None else max(n_dev, -(-int(chunk) // n_dev) * n_dev)
+    step = b if chunk is None or chunk >= b else int(chunk)
+    step = -(-step // n_dev) * n_dev
     outs = []
-    for start in range(0, b, max(step, 1)):
+    for start in range(0, b, step):
         part = jax.tree_util.tree_map(lambda x: x[start:start + step], args)
+        part, size = pad_batch(part, step)
         if mesh is not None:
-            part, size = pad_batch(part, n_dev)
             part = shard_batch(part, mesh)
-        else:
-            size = int(jax.tree_util.tree_leaves(part)[0].shape[0])
         out = fn(*part)
         outs.append(jax.tree_util.tree_map(lambda y: np.asarray(y)[:size], out))
+        if progress:
+            progress(min(start + step, b))
     return jax.tree_util.tree_map(lambda *ys: np.concatenate(ys, axis=0), *outs)

@@ -111,3 +111,26 @@ def test_bad_inputs():
         import numpy as np
 
         pad_batch((np.zeros((3, 2)), np.zeros((4, 2))), 2)
+
+
+def test_map_batched_pads_the_tail_and_compiles_once():
+    import jax
+    import numpy as np
+
+    from jaxclutter.parallel import map_batched
+
+    calls = []
+    f = jax.jit(lambda x: 2 * x)
+
+    def fn(x):
+        calls.append(x.shape)
+        return f(x)
+
+    x = np.arange(157, dtype=np.float32)[:, None]
+    seen = []
+    out = map_batched(fn, x, chunk=64, progress=seen.append)
+    np.testing.assert_array_equal(out, 2 * x)
+    assert set(calls) == {(64, 1)}  # the 29-row tail is padded to the chunk shape
+    assert seen == [64, 128, 157]
+    with pytest.raises(ValueError, match="chunk"):
+        map_batched(fn, x, chunk=0)

@@ -28,6 +28,7 @@ from jax import lax
 
 from jaxclutter import robots
 from jaxclutter.ik.clik import CLIKConfig, clik_step
+from jaxclutter.parallel import map_batched
 from jaxclutter.robot import Array, Robot, check_q
 
 N_CLASSES = 8
@@ -255,33 +256,6 @@ def label_pairs(q0: Any, goal: Any, config: LabelConfig | None = None, *, chunk:
     dtype = jnp.asarray(q0[:1] if np.issubdtype(q0.dtype, np.floating) else q0[:1].astype(float)).dtype
     robot = robots.planar3(dtype)
     fn = batched_labeler(config)
-    B = q0.shape[0]
-    if chunk is not None and chunk < 1:
-        raise ValueError(f"chunk must be >= 1, got {chunk}")
-    if mesh is not None:
-        from jaxclutter.parallel import map_batched
-
-        step = B if chunk is None else chunk
-        out = np.empty(B, np.int32)
-        for s in range(0, B, step):
-            e = min(s + step, B)
-            out[s:e] = map_batched(lambda q, g: fn(robot, q, g), jnp.asarray(q0[s:e], dtype),
-                                   jnp.asarray(goal[s:e], dtype), mesh=mesh)
-            if progress:
-                progress(e)
-        return out
-    if chunk is None or chunk >= B:
-        out = np.asarray(fn(robot, jnp.asarray(q0, dtype), jnp.asarray(goal, dtype)))
-        if progress:
-            progress(B)
-        return out
-    out = np.empty(B, np.int32)
-    for s in range(0, B, chunk):
-        e = min(s + chunk, B)
-        qc = np.zeros((chunk, 3), q0.dtype)
-        gc = np.zeros((chunk, 2), goal.dtype)
-        qc[: e - s], gc[: e - s] = q0[s:e], goal[s:e]
-        out[s:e] = np.asarray(fn(robot, jnp.asarray(qc, dtype), jnp.asarray(gc, dtype)))[: e - s]
-        if progress:
-            progress(e)
-    return out
+    np_dtype = np.dtype(dtype)
+    return map_batched(functools.partial(fn, robot), q0.astype(np_dtype), goal.astype(np_dtype),
+                       mesh=mesh, chunk=chunk, progress=progress)

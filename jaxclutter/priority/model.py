@@ -16,6 +16,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import time
 from pathlib import Path
@@ -27,6 +28,7 @@ import numpy as np
 import optax
 from flax import nnx
 
+from jaxclutter.parallel import map_batched
 from jaxclutter.priority.labels import N_CLASSES
 from jaxclutter.utils.io import atomic_write_json
 
@@ -180,13 +182,9 @@ def make_predict_fn(graphdef, batch: int = 65536):
 
     def predict(params, X):
         X = np.asarray(X, np.float32)
-        out = np.empty(len(X), np.int32)
-        for s in range(0, len(X), batch):
-            xc = X[s:s + batch]
-            pad = batch - len(xc) if len(X) > batch else 0
-            xp = np.concatenate([xc, np.zeros((pad, X.shape[1]), np.float32)]) if pad else xc
-            out[s:s + len(xc)] = np.asarray(fn(params, jnp.asarray(xp)))[: len(xc)]
-        return out
+        if len(X) == 0:
+            return np.empty(0, np.int32)
+        return map_batched(functools.partial(fn, params), X, chunk=batch)
 
     return predict
 
