@@ -286,6 +286,12 @@ def test_label_map_on_tiny_grid_matches_label_pairs():
     assert m.shape == (6, 6)
     g = grid_goals(6)
     np.testing.assert_array_equal(m.ravel(), label_pairs(np.tile(np.float32(q0), (36, 1)), g))
+    # Map orientation, built independently of grid_goals: row i is y = c[i], column j is x = c[j].
+    c = -3.0 + 1.0 * (np.arange(6) + 0.5)
+    for i in (1, 4):
+        row_goals = np.stack([c, np.full(6, c[i])], axis=1).astype(np.float32)
+        np.testing.assert_array_equal(m[i], label_pairs(np.tile(np.float32(q0), (6, 1)), row_goals))
+    assert not np.array_equal(m[1], m[4]) or not np.array_equal(m[:, 1], m[:, 4])  # the map is not constant
     # Corners of the [-3, 3]^2 grid (|goal| = 3.5 m) are out of reach.
     assert m[0, 0] == m[0, -1] == m[-1, 0] == m[-1, -1] == 1
     with pytest.raises(ValueError, match=r"q0 must have shape \(3,\)"):

@@ -84,7 +84,7 @@ def _cmd_map(args) -> int:
         graphdef, params = load_classifier(ckpt)
         pred = make_predict_fn(graphdef)
         net = lambda u: pred(params, u)  # noqa: E731
-    rows, maps = {}, {}
+    rows = {}
     for key, q0 in MAP_Q0.items():
         bars = _Bars()
         m = label_map(q0, n, cfg.dataset.label, chunk=min(n * n, 65536),
@@ -96,7 +96,6 @@ def _cmd_map(args) -> int:
             mn = predict_map(net, q0, n)
             rows[f"{key} network"] = areas(mn, (6.0 / n) ** 2)
             panels[f"network {key}"] = mn
-        maps.update(panels)
         plot_maps(panels, out / f"maps_{key}.png")
     table = area_table_markdown(rows)
     atomic_write_text(out / "areas.md", table + "\n")

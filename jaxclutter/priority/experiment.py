@@ -19,6 +19,7 @@ from jaxclutter.priority.dataset import DatasetConfig, features, generate_datase
 from jaxclutter.priority.labels import label_pairs
 from jaxclutter.priority.maps import (
     MAP_Q0,
+    THESIS_AREAS,
     area_table_markdown,
     areas,
     label_map,
@@ -157,8 +158,7 @@ def run(config: ExperimentConfig, outdir: str | Path, progress: Progress | None 
         "best_optimizer": best,
         "class_counts": data["counts"].tolist(),
         "n_samples": int(len(y)), "resample_rounds": int(data["rounds"]),
-        "areas": area_rows, "areas_thesis": {"no_optimization": 0.80, "manipulability": 0.93,
-                                             "joint_limits": 0.82, "union": 1.00},
+        "areas": area_rows, "areas_thesis": dict(THESIS_AREAS),
         "timings": timings, "results": results,
     }
     atomic_write_json(outdir / "metrics.json", metrics)
