@@ -3,6 +3,7 @@ trimesh's own collision manager."""
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 
@@ -230,9 +231,10 @@ def test_manifest_resume_and_corrupt_shards(tmp_path):
     out = tmp_path / "ds"
     man = generate(cfg, out)
     assert man["complete"] and man["counts"]["samples"] == 6 and man["shards_done"] == 2
-    assert man["counts"]["colliding"] + man["counts"]["free"] == 6
-    assert man["camera"]["fx"] == 390.0 and len(man["shards"][0]["sha256"]) == 64
+    assert man["camera"]["fx"] == 390.0
     data = load_dataset(out)
+    assert man["counts"]["free"] == int((data["collision"] == 0).sum())
+    assert man["shards"][0]["sha256"] == hashlib.sha256((out / "shard_00000.npz").read_bytes()).hexdigest()
     assert data["I_c"].shape == (6, 156, 156) and data["pc"].shape == (6, 256, 4)
     assert int(data["collision"].sum()) == man["counts"]["colliding"]
     np.testing.assert_array_equal(data["I_c"], compose_depth(data["I_s"], data["I_g"]))

@@ -98,7 +98,7 @@ def shard_path(out: Path, i: int) -> Path:
     return Path(out) / f"shard_{i:05d}.npz"
 
 
-def generate_shard(cfg: GenerationConfig, i: int, cam: Camera | None = None) -> dict[str, np.ndarray]:
+def generate_shard(cfg: GenerationConfig, i: int) -> dict[str, np.ndarray]:
     """Generates shard i in memory (deterministic in (cfg, i)).
 
     Returns:
@@ -107,7 +107,7 @@ def generate_shard(cfg: GenerationConfig, i: int, cam: Camera | None = None) -> 
     """
     if not 0 <= i < cfg.n_shards:
         raise ValueError(f"shard index i must be in [0, {cfg.n_shards}), got {i}")
-    cam = cam or Camera.d455(noise_std_1m=cfg.noise_std_1m)
+    cam = Camera.d455(noise_std_1m=cfg.noise_std_1m)
     gripper = make_gripper(cfg.opening)
     caster = MeshRaycaster(gripper.mesh)
     scfg = SampleConfig(cfg.n_points, cfg.n_points_gripper, cfg.max_tilt, cfg.crop)
@@ -164,8 +164,9 @@ def _write_shard(args) -> dict:
     cfg, i, out = args
     arrays = generate_shard(cfg, i)
     path = shard_path(out, i)
-    atomic_write_bytes(path, _shard_bytes(arrays))
-    return {"index": i, "file": path.name, "sha256": _sha256(path), **_shard_stats(arrays)}
+    data = _shard_bytes(arrays)
+    atomic_write_bytes(path, data)
+    return {"index": i, "file": path.name, "sha256": hashlib.sha256(data).hexdigest(), **_shard_stats(arrays)}
 
 
 def read_shard(path: str | Path, cfg: GenerationConfig | None = None) -> dict[str, np.ndarray]:
@@ -189,11 +190,9 @@ def _manifest(cfg: GenerationConfig, cam: Camera, shards: dict, complete: bool) 
     entries = [shards[i] for i in sorted(shards)]
     n = sum(e["samples"] for e in entries)
     col = sum(e["colliding"] for e in entries)
-    from jaxclutter.collision.scene import SPLITS as _S
-
     g = make_gripper(cfg.opening)
     return {"format": FORMAT, "config": dataclasses.asdict(cfg), "config_hash": cfg.config_hash(),
-            "seed": cfg.seed, "split": cfg.split, "families": list(_S[cfg.split]),
+            "seed": cfg.seed, "split": cfg.split, "families": list(SPLITS[cfg.split]),
             "camera": cam.to_dict(), "gripper": {"parts": list(PART_NAMES), "n_faces": g.n_faces,
                                                  "opening": g.opening},
             "depth_units": "raw uint16, z = d / depth_scale metres (Eq. 4.1), 0 = no return",

@@ -142,8 +142,7 @@ class SceneContext:
         if hit:
             for i, obj in enumerate(self._g_parts):
                 mask |= int(self._collides(obj, T_w_g)) << i
-        else:
-            self._g_all.setTransform(fcl.Transform(T_w_g[:3, :3], T_w_g[:3, 3]))
+        else:  # _collides has already placed _g_all at T_w_g
             ddata = fcl.DistanceData()
             self.manager.distance(self._g_all, ddata, fcl.defaultDistanceCallback)
             dist = max(float(ddata.result.min_distance), 0.0)
