@@ -33,29 +33,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxclutter.kinematics._chain import Frame, dh_step
+from jaxclutter.kinematics._chain import Frame, base_frame, dh_step
 from jaxclutter.kinematics._linalg import spd_solve
 from jaxclutter.robot import Array, Robot, check_q
 
 GRAVITY = (0.0, 0.0, -9.81)
-
-
-class Kinematics(NamedTuple):
-    """Frames and link motions of the chain at one state.
-
-    Attributes:
-      R: (n + 1, 3, 3) rotations of DH frames 0..n in the base frame (columns are the axes).
-      p: (n + 1, 3) origins of DH frames 0..n [m, base frame].
-      w, wd, a: (n, 3) angular velocity, angular acceleration and linear acceleration of the origin of
-        DH frame i (gravity included) of links 1..n, each expressed in its own frame i
-        [rad/s, rad/s^2, m/s^2].
-    """
-
-    R: Array
-    p: Array
-    w: Array
-    wd: Array
-    a: Array
 
 
 def _local(R: Array, v: Array) -> Array:
@@ -99,37 +81,19 @@ def _check_state(robot: Robot, q, qd, qdd):
     return q, qd, qdd
 
 
-def forward_kinematics(robot: Robot, q: Array, qd: Array, qdd: Array, g0: Array) -> Kinematics:
-    """Forward Newton-Euler pass (module docstring); unchecked, for the dynamics functions.
-
-    Args:
-      robot: the chain. q, qd, qdd: (n,) [rad, rad/s, rad/s^2]. g0: (3,) gravity [m/s^2, base].
-
-    Returns:
-      :class:`Kinematics`.
-    """
+def _frame_poses(robot: Robot, q: Array) -> tuple[Array, Array]:
+    """Rotations (n + 1, 3, 3) and origins (n + 1, 3) of DH frames 0..n at q [base frame, m]."""
     dtype = q.dtype
-    xs = (q + robot.offset.astype(dtype), jnp.cos(robot.alpha).astype(dtype), jnp.sin(robot.alpha).astype(dtype),
-          robot.a.astype(dtype), robot.d.astype(dtype), qd, qdd)
 
-    def step(carry, x):
-        R, p, w, wd, acc = carry
-        th, ca, sa, a, d, qd_i, qdd_i = x
-        z = R[:, 2]
-        f = dh_step(Frame(R[:, 0], R[:, 1], z, p), th, ca, sa, a, d)
-        R1 = jnp.stack([f.x, f.y, f.z], axis=1)
-        wd = wd + qdd_i * z + qd_i * jnp.cross(w, z)
-        w = w + qd_i * z
-        r = f.p - p
-        acc = acc + jnp.cross(wd, r) + jnp.cross(w, jnp.cross(w, r))
-        return (R1, f.p, w, wd, acc), (R1, f.p, _local(R1, w), _local(R1, wd), _local(R1, acc))
+    def step(f: Frame, x):
+        f = dh_step(f, *x)
+        return f, f
 
-    zero = jnp.zeros(3, dtype)
-    init = (jnp.eye(3, dtype=dtype), zero, zero, zero, -g0)
-    _, (R, p, w, wd, a) = jax.lax.scan(step, init, xs)
-    R = jnp.concatenate([jnp.eye(3, dtype=dtype)[None], R])
-    p = jnp.concatenate([zero[None], p])
-    return Kinematics(R, p, w, wd, a)
+    zero = jnp.zeros_like(q)
+    _, fs = jax.lax.scan(step, base_frame(dtype), soa_scan_inputs(robot, q, zero, zero)[:5])
+    R = jnp.concatenate([jnp.eye(3, dtype=dtype)[None], jnp.stack([fs.x, fs.y, fs.z], axis=-1)])
+    p = jnp.concatenate([jnp.zeros((1, 3), dtype), fs.p])
+    return R, p
 
 
 def _inertia_matrices(P: Array) -> Array:
@@ -296,19 +260,19 @@ def coriolis(robot: Robot, pi_full: Array, q: Array, qd: Array) -> Array:
     return rnea(robot, pi_full, q, qd, jnp.zeros_like(q), jnp.zeros(3, q.dtype))
 
 
-def link_jacobians(k: Kinematics) -> tuple[Array, Array]:
+def link_jacobians(R: Array, p: Array) -> tuple[Array, Array]:
     """Jacobians of the origins of DH frames 1..n, each in its own frame.
 
     Args:
-      k: the chain's :class:`Kinematics`.
+      R: (n + 1, 3, 3) rotations and p: (n + 1, 3) origins of DH frames 0..n (base frame).
 
     Returns:
       (Jv, Jw): (n, n, 3) each; ``Jv[i, j]`` is the linear velocity of the origin of frame i + 1 per
       unit ``qd_j`` in frame i + 1, zero for j > i (later joints do not move link i + 1).
     """
-    n = k.w.shape[0]
-    z, p0 = k.R[:-1, :, 2], k.p[:-1]  # joint axes and points (n, 3)
-    R1, p1 = k.R[1:], k.p[1:]
+    n = R.shape[0] - 1
+    z, p0 = R[:-1, :, 2], p[:-1]  # joint axes and points (n, 3)
+    R1, p1 = R[1:], p[1:]
     mask = (jnp.arange(n)[None, :] <= jnp.arange(n)[:, None])[..., None]
     lin = jnp.cross(z[None, :, :], p1[:, None, :] - p0[None, :, :])
     Jv = jnp.where(mask, _local(R1[:, None], lin), 0)
@@ -330,8 +294,7 @@ def mass_matrix(robot: Robot, pi_full: Array, q: Array) -> Array:
     """
     q = check_q(robot, q, "q")
     P = check_pi(robot, pi_full).astype(q.dtype).reshape(robot.n, 10)
-    z = jnp.zeros_like(q)
-    Jv, Jw = link_jacobians(forward_kinematics(robot, q, z, z, jnp.zeros(3, q.dtype)))
+    Jv, Jw = link_jacobians(*_frame_poses(robot, q))
     m, h, L = P[:, 0], P[:, 1:4], _inertia_matrices(P)
     Wh = jnp.cross(Jw, h[:, None, :])
     LJw = _base(L[:, None], Jw)
