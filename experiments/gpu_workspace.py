@@ -3,10 +3,15 @@
 
     PYTHONUNBUFFERED=1 PYTHONPATH=. python3 experiments/gpu_workspace.py
     WS_SMOKE=1 .venv/bin/python experiments/gpu_workspace.py   # tiny local dry run
+
+Sizes default to ``ExperimentConfig()``; these variables override them for a larger run:
+WS_N_UNIFORM, WS_MIN_PER_CLASS, WS_RESAMPLE (pairs per resampling round), WS_EPOCHS, WS_HIDDEN
+(e.g. ``1024,1024,1024``), WS_BATCH.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import shutil
 import sys
@@ -20,6 +25,17 @@ from bench_workspace import bench  # noqa: E402
 
 from jaxclutter.priority.experiment import ExperimentConfig, run  # noqa: E402
 from jaxclutter.utils.io import atomic_write_json  # noqa: E402
+
+
+def sized(cfg: ExperimentConfig, env) -> ExperimentConfig:
+    """``cfg`` with the WS_* size overrides of ``env`` applied (see the module docstring)."""
+    ds = {k: int(env[v]) for k, v in (("n_uniform", "WS_N_UNIFORM"), ("min_per_class", "WS_MIN_PER_CLASS"),
+                                        ("resample_per_round", "WS_RESAMPLE")) if env.get(v)}
+    tr = {k: int(env[v]) for k, v in (("epochs", "WS_EPOCHS"), ("batch_size", "WS_BATCH")) if env.get(v)}
+    if env.get("WS_HIDDEN"):
+        tr["hidden"] = tuple(int(x) for x in env["WS_HIDDEN"].split(","))
+    return dataclasses.replace(cfg, dataset=dataclasses.replace(cfg.dataset, **ds),
+                               adam=dataclasses.replace(cfg.adam, **tr), sgd=dataclasses.replace(cfg.sgd, **tr))
 
 
 def main() -> int:
@@ -36,7 +52,8 @@ def main() -> int:
               f"{b['numpy_rollouts_per_s']:.3g} rollouts/s, ratio {b['speedup']:.4g}, agree {b['numpy_agrees_on_subset']}",
               flush=True)
         atomic_write_json(out / "metrics.json", {"bench": b})
-    cfg = ExperimentConfig.quick() if smoke else ExperimentConfig()
+    cfg = sized(ExperimentConfig.quick() if smoke else ExperimentConfig(), os.environ)
+    print(f"config {cfg.to_json()}", flush=True)
 
     def say(stage, done, total):
         if stage.startswith("train") and done % 10:
