@@ -1,11 +1,12 @@
 """jaxclutter: batched JAX robotics for manipulation in clutter.
 
 Pure, unjitted, single-instance functions; batch with ``jax.vmap`` and compile with ``jax.jit`` at
-the call site. See :mod:`jaxclutter.robot` for the project-wide conventions.
+the call site. For large batches on a GPU, ``position_and_jacobian_batch`` and ``clik_rollout_batch``
+run hand-written Pallas kernels (and fall back to ``vmap`` elsewhere). See :mod:`jaxclutter.robot` for the project-wide conventions.
 """
 
 from jaxclutter import robots
-from jaxclutter.ik import CLIKConfig, Rollout, clik_rollout, clik_step
+from jaxclutter.ik import CLIKConfig, Rollout, clik_rollout, clik_rollout_batch, clik_step
 from jaxclutter.kinematics import (
     damped_pinv,
     fk,
@@ -15,6 +16,7 @@ from jaxclutter.kinematics import (
     link_poses,
     manipulability,
     null_space_projector,
+    position_and_jacobian_batch,
     quat_error,
     quat_to_rotation,
     rotation_to_quat,
@@ -28,5 +30,5 @@ __all__ = [
     "Robot", "robots", "to_urdf", "fk", "fk_and_jacobian", "jacobian", "link_poses",
     "manipulability", "joint_limit_distance", "damped_pinv", "null_space_projector",
     "quat_error", "quat_to_rotation", "rotation_to_quat", "CLIKConfig", "Rollout",
-    "clik_rollout", "clik_step",
+    "clik_rollout", "clik_step", "position_and_jacobian_batch", "clik_rollout_batch",
 ]

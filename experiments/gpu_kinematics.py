@@ -1,0 +1,155 @@
+"""GPU run for issue 2: batched FK + Jacobian and CLIK, Pallas kernels against ``vmap``, one process.
+
+    PYTHONUNBUFFERED=1 PYTHONPATH=. python3 experiments/gpu_kinematics.py --out $OUT        # one GPU
+    .venv/bin/python experiments/gpu_kinematics.py --smoke --out runs/gpu_kin_smoke          # CPU dry run
+
+Rows (all on the same float32 inputs, uniform in [-pi, pi] for FK + J; CLIK inputs as in
+``bench_kinematics._clik_inputs``):
+
+* FK + J: ``jax.jit(jax.vmap(position_and_jacobian))`` (the path of the main benchmark) against
+  ``position_and_jacobian_batch(backend="pallas")`` in both layouts and a few launch shapes; every
+  variant's outputs are compared with the vmap path first (max |difference|).
+* CLIK: ``jax.jit(jax.vmap(clik_rollout))`` against ``clik_rollout_batch(backend="pallas")``, same
+  outputs (q trajectory, errors, w_m, reached); agreement of the trajectories and of ``reached``.
+
+Timings: median of several calls after a warm-up (``bench_kinematics.median_time``), synchronised
+with ``block_until_ready``; compile time apart. ``--smoke`` runs tiny sizes with the kernels in
+interpret mode (no GPU needed) to check the script end to end.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+from bench_kinematics import _clik_inputs, _device_info, median_time  # noqa: E402
+
+from jaxclutter import robots  # noqa: E402
+from jaxclutter.ik import CLIKConfig, clik_rollout  # noqa: E402
+from jaxclutter.ik.batched import clik_rollout_batch  # noqa: E402
+from jaxclutter.kinematics import position_and_jacobian  # noqa: E402
+from jaxclutter.kinematics.batched import position_and_jacobian_batch  # noqa: E402
+from jaxclutter.utils.io import atomic_write_json  # noqa: E402
+
+
+def _time(compiled, args, repeats):
+    return median_time(lambda: compiled(*args), repeats, 0.05, jax.block_until_ready)
+
+
+def fk_rows(robot, sizes, kernels, repeats, interpret, log):
+    rows = []
+    rng = np.random.default_rng(0)
+    for B in sizes:
+        q = jnp.asarray(rng.uniform(-np.pi, np.pi, (B, robot.n)).astype(np.float32))
+        qT = jnp.asarray(np.asarray(q).T.copy())
+        base = jax.jit(jax.vmap(lambda x: position_and_jacobian(robot, x)))
+        variants = {"vmap": (base, q, "aos")}
+        for layout, block, warps in kernels:
+            f = jax.jit(lambda x, layout=layout, block=block, warps=warps: position_and_jacobian_batch(
+                robot, x, layout=layout, backend="pallas", block=block, num_warps=warps, interpret=interpret))
+            variants[f"pallas-{layout}-b{block}-w{warps}"] = (f, q if layout == "aos" else qT, layout)
+        ref = None
+        for name, (f, x, layout) in variants.items():
+            row = dict(robot=robot.name, batch=B, variant=name)
+            try:
+                t0 = time.perf_counter()
+                c = f.lower(x).compile()
+                row["compile_s"] = time.perf_counter() - t0
+                out = [np.asarray(o) for o in c(x)]
+                if layout == "soa":
+                    out = [np.moveaxis(o, -1, 0) for o in out]
+                if ref is None:
+                    ref = out
+                row["maxdiff_vs_vmap"] = max(float(np.max(np.abs(a - b))) for a, b in zip(out, ref))
+                del out
+                row["configs_per_s"] = B / _time(c, (x,), repeats)
+                row["useful_GB_per_s"] = row["configs_per_s"] * 4 * (12 + 7 * robot.n) / 1e9
+            except Exception as err:  # a variant that fails to build is reported, not fatal
+                row["error"] = f"{type(err).__name__}: {str(err)[:400]}"
+            rows.append(row)
+            log(json.dumps(row))
+    return rows
+
+
+def clik_rows(cases, B, horizon, kernels, repeats, interpret, log):
+    rows = []
+    for rname, task, secondary in cases:
+        robot = getattr(robots, rname)(jnp.float32)
+        cfg = CLIKConfig(horizon=horizon, task=task, secondary=secondary)
+        q0, goal = (jnp.asarray(a) for a in _clik_inputs(robot, task, B, 0))
+        variants = {"vmap": jax.jit(jax.vmap(lambda a, b: clik_rollout(robot, a, b, cfg)))}
+        for block, warps in kernels:
+            variants[f"pallas-b{block}-w{warps}"] = jax.jit(
+                lambda a, b, block=block, warps=warps: clik_rollout_batch(
+                    robot, a, b, cfg, backend="pallas", block=block, num_warps=warps, interpret=interpret))
+        ref = None
+        for name, f in variants.items():
+            row = dict(robot=rname, task=task, secondary=secondary, batch=B, horizon=horizon, variant=name)
+            try:
+                t0 = time.perf_counter()
+                c = f.lower(q0, goal).compile()
+                row["compile_s"] = time.perf_counter() - t0
+                out = c(q0, goal)
+                qs, reached = np.asarray(out.q), np.asarray(out.reached)
+                row["reached_frac"] = float(reached.mean())
+                row["nonfinite_frac"] = float(np.mean(~np.all(np.isfinite(qs), axis=(1, 2))))
+                if ref is None:
+                    ref = (qs, reached)
+                else:
+                    ok = np.all(np.isfinite(qs), axis=(1, 2)) & np.all(np.isfinite(ref[0]), axis=(1, 2))
+                    d = np.abs(qs[ok] - ref[0][ok]).max(axis=(1, 2))
+                    row["maxdiff_q_vs_vmap_median"] = float(np.median(d))
+                    row["maxdiff_q_vs_vmap_p99"] = float(np.quantile(d, 0.99))
+                    row["reached_agree_frac"] = float(np.mean(reached == ref[1]))
+                del out, qs
+                row["iterations_per_s"] = B * horizon / _time(c, (q0, goal), repeats)
+            except Exception as err:
+                row["error"] = f"{type(err).__name__}: {str(err)[:400]}"
+            rows.append(row)
+            log(json.dumps(row))
+    return rows
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--out", default="runs/gpu_kinematics")
+    p.add_argument("--smoke", action="store_true", help="tiny sizes, kernels in interpret mode (CPU)")
+    p.add_argument("--parts", default="fk,clik")
+    args = p.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    log = lambda s: print(s, flush=True)  # noqa: E731
+    res = {"device": _device_info(), "command": " ".join(sys.argv)}
+    log(json.dumps(res["device"]))
+    if args.smoke:
+        sizes, cb, ch, reps = (300,), 40, 5, 2
+        fk_k = [("aos", 128, 4), ("soa", 128, 4)]
+        clik_k = [(32, 1)]
+    else:
+        sizes, cb, ch, reps = (1_000_000, 4_194_304, 16_777_216, 33_554_432), 1_048_576, 50, 10
+        fk_k = [("aos", 128, 4), ("aos", 256, 4), ("aos", 512, 4), ("soa", 256, 4), ("soa", 512, 4)]
+        clik_k = [(128, 4), (64, 2), (256, 4)]
+    cases = (("jaco2", "pose", "none"), ("jaco2", "pose", "manipulability"), ("jaco2", "pose", "joint_limits"),
+             ("planar3", "position2d", "none"), ("planar3", "position2d", "manipulability"))
+    path = out / "gpu_kinematics.json"
+    if "fk" in args.parts:
+        res["fk_jacobian"] = fk_rows(robots.jaco2(jnp.float32), sizes, fk_k, reps, args.smoke, log)
+        atomic_write_json(path, res)
+    if "clik" in args.parts:
+        res["clik"] = clik_rows(cases, cb, ch, clik_k, max(3, reps // 2), args.smoke, log)
+        atomic_write_json(path, res)
+    log(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

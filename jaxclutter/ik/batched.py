@@ -1,0 +1,243 @@
+"""Batched CLIK rollouts: one Pallas GPU kernel for the whole rollout, or ``vmap`` of the scan.
+
+``clik_rollout_batch(robot, q0, goal, cfg)`` returns what ``jax.vmap(clik_rollout)`` returns (a
+:class:`~jaxclutter.ik.clik.Rollout` with a leading batch axis) with one of the backends
+
+* ``"pallas"``: a Pallas (Triton) kernel in which each program carries a block of configurations
+  through all ``cfg.horizon`` steps in registers, writing q, the errors and w_m of every step; the
+  step is :func:`lane_step`, the lane-wise transcription of ``clik._step`` (same formulas, same
+  order of the damped solve, the same pivot floor in the manipulability Cholesky factor).
+  GPU only, or ``interpret=True`` for tests.
+* ``"lanes"``: the same lane-wise step as XLA operations inside a ``lax.scan`` over steps.
+* ``"vmap"``: ``jax.vmap`` of :func:`~jaxclutter.ik.clik.clik_rollout`.
+
+``"auto"`` takes ``"pallas"`` on a GPU and ``"vmap"`` elsewhere. The kernel compiles the robot's
+DH constants and the config's gains in, so both must be concrete.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+from jax import lax
+
+from jaxclutter.ik.clik import GOAL_SIZE, CLIKConfig, Rollout, clik_rollout
+from jaxclutter.kinematics import lanes as ln
+from jaxclutter.kinematics.batched import check_batch
+from jaxclutter.robot import Array, Robot
+
+BACKENDS = ("auto", "pallas", "lanes", "vmap")
+_ROWS = {"pose": 6, "position": 3, "position2d": 2}
+
+
+class _Gains(NamedTuple):
+    """The float settings of a CLIKConfig (concrete)."""
+
+    dt: float
+    gain: float
+    gain_ori: float
+    damping: float
+    k0: float
+    tol_pos: float
+    tol_ori: float
+    max_joint_step: float
+
+
+def _gains(cfg: CLIKConfig) -> _Gains:
+    vals = []
+    for name in _Gains._fields:
+        v = getattr(cfg, name)
+        if isinstance(v, jax.core.Tracer):
+            raise ValueError(f"CLIKConfig.{name} must be concrete for the lane/pallas backends (it is traced)")
+        vals.append(float(v))
+    return _Gains(*vals)
+
+
+class LaneInfo(NamedTuple):
+    """Step diagnostics as lanes: position-error norm, orientation angle, manipulability."""
+
+    pos_err: ln.Lane
+    ori_err: ln.Lane
+    w_m: ln.Lane
+
+
+def _task(end: ln.LaneFrame, goal: list, task: str, g: _Gains):
+    """(gain-weighted error (m lanes), position-error norm, orientation angle), as ``clik._task_error``."""
+    if task in ("position2d", "position"):
+        ep = ln.vsub(goal, end.p[:len(goal)])
+        return [g.gain * e for e in ep], ln.norm(ep), 0.0
+    ep = ln.vsub(goal[:3], end.p)
+    quat = ln.rotation_to_quat(end.x, end.y, end.z)
+    conj = (quat[0], -quat[1], -quat[2], -quat[3])
+    qe = ln.quat_multiply(goal[3:], conj)
+    flip = qe[0] < 0
+    eo = [jnp.where(flip, -v, v) for v in qe[1:]]
+    angle = 2 * jnp.arctan2(ln.norm(eo), jnp.abs(qe[0]))
+    return [g.gain * e for e in ep] + [g.gain_ori * e for e in eo], ln.norm(ep), angle
+
+
+def _manipulability(J: list, eps: float) -> tuple[list, ln.Lane]:
+    """Cholesky factor of J J^T (pivot floor eps * trace, as ``clik._kinematics``) and w_m."""
+    m = len(J)
+    JJt = [[ln.dot(J[r], J[s]) for s in range(m)] for r in range(m)]
+    tr = ln.total([JJt[r][r] for r in range(m)])
+    L = ln.cholesky(JJt, min_pivot=eps * tr)
+    w = L[0][0]
+    for r in range(1, m):
+        w = w * L[r][r]
+    return L, w
+
+
+def lane_step(dh: ln.DHConstants, q: list, goal: list, task: str, secondary: str, g: _Gains, eps: float,
+              tiny: float):
+    """One CLIK step, Eq. (2.27), lane-wise: (q_next (n lanes), LaneInfo of q)."""
+    n, m = dh.n, _ROWS[task]
+    end, zs, ps = ln.chain(dh, q)
+    Jfull = ln.jacobian(zs, ps, end.p)
+    J = Jfull[:m]
+    L, w_m = _manipulability(J, eps)
+    Ke, pos_err, ori_err = _task(end, goal, task, g)
+    if secondary == "manipulability":
+        H = ln.hessian(zs, Jfull, m)
+        # M = (J J^T)^{-1} J column by column, then dw_m/dq_j = w_m <M, dJ/dq_j>
+        Mcols = [ln.cholesky_solve(L, [J[r][i] for r in range(m)]) for i in range(n)]
+        qd_a = [g.k0 * w_m * ln.total([ln.mul(Mcols[i][r], H[r][i][j]) for r in range(m) for i in range(n)])
+                for j in range(n)]
+    elif secondary == "joint_limits":
+        qd_a = []
+        for i in range(n):
+            lo, hi = dh.lower[i], dh.upper[i]
+            if math.isfinite(lo) and math.isfinite(hi):
+                rng = max(hi - lo, tiny)
+                qd_a.append(g.k0 * (-(q[i] - 0.5 * (lo + hi)) / (n * rng * rng)))
+            else:
+                qd_a.append(0.0)
+    else:
+        qd_a = [0.0] * n
+    A = [[ln.add(ln.dot(J[r], J[s]), g.damping ** 2 if r == s else 0.0) for s in range(m)] for r in range(m)]
+    rhs = [ln.sub(Ke[r], ln.dot(J[r], qd_a)) for r in range(m)]
+    y = ln.spd_solve(A, rhs)
+    dq = [ln.mul(ln.add(qd_a[i], ln.dot([J[r][i] for r in range(m)], y)), g.dt) for i in range(n)]
+    peak = jnp.abs(dq[0])
+    for i in range(1, n):
+        peak = jnp.maximum(peak, jnp.abs(dq[i]))
+    scale = jnp.minimum(1.0, g.max_joint_step / jnp.maximum(peak, tiny))
+    return [ln.add(q[i], ln.mul(dq[i], scale)) for i in range(n)], LaneInfo(pos_err, ori_err, w_m)
+
+
+def lane_evaluate(dh: ln.DHConstants, q: list, goal: list, task: str, g: _Gains, eps: float) -> LaneInfo:
+    """Diagnostics at q without a step (the rollout's last configuration)."""
+    end, zs, ps = ln.chain(dh, q)
+    J = ln.jacobian(zs, ps, end.p)[:_ROWS[task]]
+    _, w_m = _manipulability(J, eps)
+    _, pos_err, ori_err = _task(end, goal, task, g)
+    return LaneInfo(pos_err, ori_err, w_m)
+
+
+def _check_goal_batch(goal: Array, B: int, cfg: CLIKConfig, dtype) -> Array:
+    goal = jnp.asarray(goal)
+    m = GOAL_SIZE[cfg.task]
+    if goal.shape != (B, m):
+        raise ValueError(f"goal must have shape ({B}, {m}) for task {cfg.task!r}, got {goal.shape}")
+    if not isinstance(goal, jax.core.Tracer) and not bool(jnp.isfinite(goal).all()):
+        raise ValueError("goal contains NaN or inf")
+    goal = goal.astype(dtype)
+    if cfg.task == "pose":
+        goal = jnp.concatenate([goal[:, :3], goal[:, 3:] / jnp.linalg.norm(goal[:, 3:], axis=1, keepdims=True)], 1)
+    return goal
+
+
+def clik_rollout_batch(robot: Robot, q0: Array, goal: Array, cfg: CLIKConfig | None = None, *,
+                       backend: str = "auto", block: int = 128, num_warps: int = 4,
+                       interpret: bool = False) -> Rollout:
+    """CLIK rollouts for a batch of start configurations and goals.
+
+    Args:
+      robot: the chain (concrete for "pallas"/"lanes").
+      q0: (B, n) starts [rad]. goal: (B, m) goals of ``cfg.task`` (see :mod:`jaxclutter.ik.clik`).
+      cfg: settings (concrete for "pallas"/"lanes"); default ``CLIKConfig()``.
+      backend: "auto", "pallas", "lanes" or "vmap" (module docstring).
+      block, num_warps, interpret: kernel launch settings ("pallas" only; block a power of 2).
+
+    Returns:
+      Rollout with q (B, T + 1, n), pos_err / ori_err / w_m (B, T + 1), reached (B,).
+    """
+    cfg = CLIKConfig() if cfg is None else cfg
+    q0 = check_batch(robot, q0, "aos", "q0")
+    goal = _check_goal_batch(goal, q0.shape[0], cfg, q0.dtype)
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    if backend == "auto":
+        backend = "pallas" if jax.default_backend() == "gpu" else "vmap"
+    if backend == "vmap":
+        return jax.vmap(lambda a, b: clik_rollout(robot, a, b, cfg))(q0, goal)
+    dh, g = ln.dh_constants(robot), _gains(cfg)
+    fi = jnp.finfo(q0.dtype)
+    eps, tiny = float(fi.eps), float(fi.tiny)
+    if backend == "lanes":
+        return _lanes_rollout(dh, q0, goal, cfg, g, eps, tiny)
+    if block < 1 or block & (block - 1):
+        raise ValueError(f"block must be a power of 2, got {block}")
+    return _pallas_rollout(dh, q0, goal, cfg, g, eps, tiny, block, num_warps, interpret)
+
+
+def _lanes_rollout(dh, q0, goal, cfg, g, eps, tiny) -> Rollout:
+    gl = [goal[:, k] for k in range(goal.shape[1])]
+    like = q0[:, 0]
+
+    def body(qs, _):
+        qn, info = lane_step(dh, list(qs), gl, cfg.task, cfg.secondary, g, eps, tiny)
+        return tuple(ln.full(x, like) for x in qn), (jnp.stack(qs, 1), *(ln.full(x, like) for x in info))
+
+    qT, (qs, pe, oe, wm) = lax.scan(body, tuple(q0[:, i] for i in range(dh.n)), None, length=cfg.horizon)
+    last = lane_evaluate(dh, list(qT), gl, cfg.task, g, eps)
+    last = [ln.full(x, like) for x in last]
+    cat = lambda xs, x: jnp.concatenate([jnp.moveaxis(xs, 0, 1), x[:, None]], axis=1)  # noqa: E731
+    return Rollout(q=cat(qs, jnp.stack(qT, 1)), pos_err=cat(pe, last[0]), ori_err=cat(oe, last[1]),
+                   w_m=cat(wm, last[2]), reached=(last[0] <= g.tol_pos) & (last[1] <= g.tol_ori))
+
+
+def _pallas_rollout(dh, q0, goal, cfg, g, eps, tiny, block, num_warps, interpret) -> Rollout:
+    from jax.experimental import pallas as pl
+    from jax.experimental.pallas import triton as plt
+
+    B, n = q0.shape
+    T, mg = cfg.horizon, goal.shape[1]
+    i32 = jnp.int32
+
+    def kernel(q0_ref, goal_ref, q_ref, pe_ref, oe_ref, wm_ref, ok_ref):
+        start = pl.program_id(0) * block
+        rows = pl.ds(start, block)
+        mask = start + jnp.arange(block) < B
+        q = [plt.load(q0_ref.at[rows, i32(i)], mask=mask, other=0.0) for i in range(n)]
+        gl = [plt.load(goal_ref.at[rows, i32(k)], mask=mask, other=1.0) for k in range(mg)]
+        like = q[0]
+
+        def put(t, qs, info):
+            for i in range(n):
+                plt.store(q_ref.at[rows, t, i32(i)], qs[i], mask=mask)
+            for ref, v in zip((pe_ref, oe_ref, wm_ref), info):
+                plt.store(ref.at[rows, t], ln.full(v, like), mask=mask)
+
+        def body(t, qs):
+            qs = list(qs)
+            qn, info = lane_step(dh, qs, gl, cfg.task, cfg.secondary, g, eps, tiny)
+            put(t, qs, info)
+            return tuple(ln.full(x, like) for x in qn)
+
+        qT = list(lax.fori_loop(i32(0), i32(T), body, tuple(q)))
+        last = lane_evaluate(dh, qT, gl, cfg.task, g, eps)
+        put(i32(T), qT, last)
+        ok = (ln.full(last.pos_err, like) <= g.tol_pos) & (ln.full(last.ori_err, like) <= g.tol_ori)
+        plt.store(ok_ref.at[rows], ok.astype(jnp.int32), mask=mask)
+
+    f = jax.ShapeDtypeStruct
+    out = [f((B, T + 1, n), q0.dtype), f((B, T + 1), q0.dtype), f((B, T + 1), q0.dtype), f((B, T + 1), q0.dtype),
+           f((B,), jnp.int32)]
+    call = pl.pallas_call(kernel, out_shape=out, grid=(pl.cdiv(B, block),), interpret=interpret,
+                          compiler_params=plt.CompilerParams(num_warps=num_warps), name="clik_rollout")
+    qs, pe, oe, wm, ok = call(q0, goal)
+    return Rollout(q=qs, pos_err=pe, ori_err=oe, w_m=wm, reached=ok != 0)

@@ -1,0 +1,138 @@
+"""Batched FK + Jacobian for many configurations at once: a Pallas GPU kernel and XLA paths.
+
+``position_and_jacobian_batch(robot, q)`` gives what ``jax.vmap(position_and_jacobian)`` gives,
+computed by one of three backends:
+
+* ``"pallas"``: a Pallas (Triton) kernel, one program per block of configurations, the whole DH
+  recursion and Jacobian in registers (:mod:`jaxclutter.kinematics.lanes`). GPU only (or
+  ``interpret=True`` anywhere, for tests).
+* ``"lanes"``: the same lane-wise code as ordinary XLA operations on (B,) arrays.
+* ``"vmap"``: ``jax.vmap`` of :func:`~jaxclutter.kinematics.forward.position_and_jacobian`.
+
+``backend="auto"`` takes ``"pallas"`` on a GPU and ``"vmap"`` elsewhere.
+
+Layouts: ``"aos"`` (default): q (B, n) -> p (B, 3), R (B, 3, 3), J (B, 6, n);
+``"soa"``: q (n, B) -> p (3, B), R (3, 3, B), J (6, n, B) (batch last: on the GPU consecutive
+threads then read and write consecutive addresses).
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from jaxclutter.kinematics import lanes as ln
+from jaxclutter.kinematics.forward import position_and_jacobian
+from jaxclutter.robot import Array, Robot
+
+BACKENDS = ("auto", "pallas", "lanes", "vmap")
+LAYOUTS = ("aos", "soa")
+
+
+def check_batch(robot: Robot, q: Array, layout: str, name: str = "q") -> Array:
+    """Checks a batch of joint vectors and returns it as a float array.
+
+    Raises:
+      ValueError: wrong layout name, shape, integer dtype, or (when concrete) NaN/inf.
+    """
+    if layout not in LAYOUTS:
+        raise ValueError(f"layout must be one of {LAYOUTS}, got {layout!r}")
+    q = jnp.asarray(q)
+    want = f"(B, {robot.n})" if layout == "aos" else f"({robot.n}, B)"
+    axis = 1 if layout == "aos" else 0
+    if q.ndim != 2 or q.shape[axis] != robot.n:
+        raise ValueError(f"{name} must have shape {want} for layout {layout!r} of a {robot.n}-joint robot, "
+                         f"got {q.shape}")
+    if not jnp.issubdtype(q.dtype, jnp.floating):
+        raise ValueError(f"{name} must be a float array, got dtype {q.dtype}")
+    if not isinstance(q, jax.core.Tracer) and not bool(jnp.isfinite(q).all()):
+        raise ValueError(f"{name} contains NaN or inf")
+    return q
+
+
+def _pick(backend: str) -> str:
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    if backend == "auto":
+        return "pallas" if jax.default_backend() == "gpu" else "vmap"
+    return backend
+
+
+def lanes_position_and_jacobian(dh: ln.DHConstants, q: list) -> tuple[ln.Vec3, list, list]:
+    """Lane-wise p (3 lanes), R (3 rows of 3 lanes) and J (6 rows of n lanes)."""
+    end, zs, ps = ln.chain(dh, q)
+    R = [[end.x[r], end.y[r], end.z[r]] for r in range(3)]
+    return end.p, R, ln.jacobian(zs, ps, end.p)
+
+
+def position_and_jacobian_batch(robot: Robot, q: Array, *, layout: str = "aos", backend: str = "auto",
+                                block: int = 256, num_warps: int = 4, interpret: bool = False
+                                ) -> tuple[Array, Array, Array]:
+    """End-effector positions, rotations and geometric Jacobians of a batch of configurations.
+
+    Args:
+      robot: the chain (concrete for the "pallas" and "lanes" backends).
+      q: (B, n) joint angles [rad] ("aos") or (n, B) ("soa").
+      layout: "aos" or "soa" (module docstring).
+      backend: "auto", "pallas", "lanes" or "vmap" (module docstring).
+      block: configurations per kernel program (a power of 2; "pallas" only).
+      num_warps: warps per program ("pallas" only).
+      interpret: run the Pallas kernel in interpret mode (CPU tests).
+
+    Returns:
+      (p, R, J): "aos" (B, 3), (B, 3, 3), (B, 6, n); "soa" (3, B), (3, 3, B), (6, n, B).
+    """
+    q = check_batch(robot, q, layout)
+    backend = _pick(backend)
+    if backend == "vmap":
+        ax = 0 if layout == "aos" else -1
+        return jax.vmap(lambda x: position_and_jacobian(robot, x), in_axes=ax, out_axes=ax)(q)
+    dh = ln.dh_constants(robot)
+    if backend == "lanes":
+        cols = [q[:, i] for i in range(robot.n)] if layout == "aos" else [q[i] for i in range(robot.n)]
+        p, R, J = lanes_position_and_jacobian(dh, cols)
+        one = cols[0]
+        ax = 1 if layout == "aos" else 0
+        stack = lambda xs, axis: jnp.stack([ln.full(x, one) for x in xs], axis=axis)  # noqa: E731
+        if layout == "aos":
+            return stack(p, 1), jnp.stack([stack(r, 1) for r in R], 1), jnp.stack([stack(r, 1) for r in J], 1)
+        return stack(p, 0), jnp.stack([stack(r, 0) for r in R]), jnp.stack([stack(r, 0) for r in J])
+    if block < 1 or block & (block - 1):
+        raise ValueError(f"block must be a power of 2, got {block}")
+    return _pallas_fkj(dh, q, layout, block, num_warps, interpret)
+
+
+def _pallas_fkj(dh: ln.DHConstants, q: Array, layout: str, block: int, num_warps: int, interpret: bool):
+    from jax.experimental import pallas as pl
+    from jax.experimental.pallas import triton as plt
+
+    n = dh.n
+    aos = layout == "aos"
+    B = q.shape[0] if aos else q.shape[1]
+    i32 = jnp.int32
+
+    def at(ref, lead: tuple, rows):
+        """The ref's (block,) view at fixed leading indices, batch axis first (aos) or last (soa)."""
+        idx = tuple(i32(k) for k in lead)
+        return ref.at[(rows,) + idx] if aos else ref.at[idx + (rows,)]
+
+    def kernel(q_ref, p_ref, R_ref, J_ref):
+        start = pl.program_id(0) * block
+        rows = pl.ds(start, block)
+        mask = start + jnp.arange(block) < B
+        qs = [plt.load(at(q_ref, (i,), rows), mask=mask, other=0.0) for i in range(n)]
+        p, R, J = lanes_position_and_jacobian(dh, qs)
+        like = qs[0]
+        for r in range(3):
+            plt.store(at(p_ref, (r,), rows), ln.full(p[r], like), mask=mask)
+            for c in range(3):
+                plt.store(at(R_ref, (r, c), rows), ln.full(R[r][c], like), mask=mask)
+        for r in range(6):
+            for c in range(n):
+                plt.store(at(J_ref, (r, c), rows), ln.full(J[r][c], like), mask=mask)
+
+    shapes = [(B, 3), (B, 3, 3), (B, 6, n)] if aos else [(3, B), (3, 3, B), (6, n, B)]
+    out = [jax.ShapeDtypeStruct(s, q.dtype) for s in shapes]
+    call = pl.pallas_call(kernel, out_shape=out, grid=(pl.cdiv(B, block),), interpret=interpret,
+                          compiler_params=plt.CompilerParams(num_warps=num_warps), name="fk_jacobian")
+    return tuple(call(q))

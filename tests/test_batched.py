@@ -1,0 +1,141 @@
+"""Batched FK + Jacobian and CLIK (Pallas kernels in interpret mode, lane-wise XLA) against the
+single-instance code and the NumPy DH product; their CUDA lowering; bad input."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxclutter import robots
+from jaxclutter.ik import CLIKConfig
+from jaxclutter.ik.batched import clik_rollout_batch
+from jaxclutter.kinematics import fk, rotation_to_quat
+from jaxclutter.kinematics.batched import position_and_jacobian_batch
+
+import _kin_refs
+
+TOL_BATCH = 1e-13
+"""Same formulas as the single-instance code in a different order (constant folding of zeros and
+ones, products instead of exp-of-log sums): float64 round-off over <= 8 joints, measured <= 4e-16
+for FK + J and <= 1e-13 over 25 CLIK steps (errors amplified by the damped solve)."""
+
+KERNELS = [("lanes", {}), ("pallas", dict(interpret=True, block=16))]
+
+
+def _to_aos(out, layout):
+    if layout == "aos":
+        return out
+    return tuple(np.moveaxis(np.asarray(o), -1, 0) for o in out)
+
+
+@pytest.mark.parametrize("backend,kw", KERNELS)
+@pytest.mark.parametrize("layout", ["aos", "soa"])
+@pytest.mark.parametrize("name", ["jaco2", "planar3", "random3", "random11"])
+def test_fk_jacobian_batch_matches_numpy_dh_product(name, layout, backend, kw):
+    robot = (_kin_refs.random_dh_robot(int(name[6:])) if name.startswith("random")
+             else getattr(robots, name)(jnp.float64))
+    q = _kin_refs.random_q(robot, np.random.default_rng(7), 37)  # 37: not a multiple of the block
+    x = q if layout == "aos" else q.T.copy()
+    p, R, J = _to_aos(position_and_jacobian_batch(robot, x, layout=layout, backend=backend, **kw), layout)
+    for b in range(len(q)):
+        T = _kin_refs.numpy_dh_fk(robot, q[b])[-1]
+        np.testing.assert_allclose(p[b], T[:3, 3], atol=_kin_refs.TOL_NUMPY)
+        np.testing.assert_allclose(R[b], T[:3, :3], atol=_kin_refs.TOL_NUMPY)
+        np.testing.assert_allclose(J[b], _kin_refs.numpy_jacobian(robot, q[b]), atol=_kin_refs.TOL_NUMPY)
+    ref = position_and_jacobian_batch(robot, q, backend="vmap")
+    for a, r in zip((p, R, J), ref):
+        np.testing.assert_allclose(a, r, atol=TOL_BATCH)
+
+
+def test_fk_jacobian_batch_float32_pallas_equals_lanes():
+    robot = robots.jaco2(jnp.float32)
+    q = jnp.asarray(np.random.default_rng(1).uniform(-3, 3, (50, 7)), jnp.float32)
+    a = position_and_jacobian_batch(robot, q, backend="pallas", interpret=True, block=32)
+    b = position_and_jacobian_batch(robot, q, backend="lanes")
+    for x, y in zip(a, b):
+        assert x.dtype == jnp.float32
+        np.testing.assert_allclose(x, y, atol=1e-6)
+
+
+def _goals(robot, task, q):
+    T = np.stack([np.asarray(fk(robot, jnp.asarray(x))) for x in q])
+    if task == "pose":
+        quat = np.stack([np.asarray(rotation_to_quat(jnp.asarray(t[:3, :3]))) for t in T])
+        return np.concatenate([T[:, :3, 3], quat], 1)
+    return T[:, :3, 3] if task == "position" else T[:, :2, 3]
+
+
+CLIK_CASES = [("jaco2", "pose", "none"), ("jaco2", "pose", "manipulability"), ("jaco2", "pose", "joint_limits"),
+              ("jaco2", "position", "manipulability"), ("planar3", "position2d", "manipulability"),
+              ("planar3", "position2d", "joint_limits")]
+
+
+@pytest.mark.parametrize("backend,kw", KERNELS)
+@pytest.mark.parametrize("name,task,secondary", CLIK_CASES)
+def test_clik_rollout_batch_matches_vmap(name, task, secondary, backend, kw):
+    robot = getattr(robots, name)(jnp.float64)
+    rng = np.random.default_rng(3)
+    q_goal = rng.uniform(-1.5, 1.5, (21, robot.n))
+    q0 = q_goal + rng.normal(0, 0.15, q_goal.shape)
+    goal = _goals(robot, task, q_goal)
+    goal[-1, :2] = 5.0  # one unreachable goal
+    cfg = CLIKConfig(horizon=120, task=task, secondary=secondary)
+    ref = clik_rollout_batch(robot, q0, goal, cfg, backend="vmap")
+    out = clik_rollout_batch(robot, q0, goal, cfg, backend=backend, **kw)
+    assert out.q.shape == (21, 121, robot.n) and out.reached.shape == (21,)
+    for a, r in zip(out[:4], ref[:4]):
+        np.testing.assert_allclose(a, r, atol=1e-11)
+    np.testing.assert_array_equal(out.reached, ref.reached)
+    assert not bool(out.reached[-1])
+    assert int(ref.reached.sum()) >= 10  # the comparison covers converged rollouts too
+
+
+def test_kernels_lower_to_triton_for_cuda():
+    """The Pallas kernels lower to a Triton custom call for the GPU (checked without a GPU)."""
+    robot = robots.jaco2(jnp.float32)
+    q = jax.ShapeDtypeStruct((1000, 7), jnp.float32)
+    f = jax.jit(lambda x: position_and_jacobian_batch(robot, x, backend="pallas"))
+    assert "triton" in f.trace(q).lower(lowering_platforms=("cuda",)).as_text()
+    cfg = CLIKConfig(horizon=5, secondary="manipulability")
+    g = jax.jit(lambda a, b: clik_rollout_batch(robot, a, b, cfg, backend="pallas"))
+    goal = jax.ShapeDtypeStruct((1000, 7), jnp.float32)
+    assert "triton" in g.trace(q, goal).lower(lowering_platforms=("cuda",)).as_text()
+
+
+def test_auto_backend_on_cpu_is_vmap_and_jits():
+    robot = robots.planar3(jnp.float64)
+    q = np.random.default_rng(0).uniform(-1, 1, (8, 3))
+    a = jax.jit(lambda x: position_and_jacobian_batch(robot, x))(q)
+    b = position_and_jacobian_batch(robot, q, backend="vmap")
+    for x, y in zip(a, b):
+        np.testing.assert_array_equal(x, y)
+
+
+def test_bad_input_names_the_argument():
+    robot = robots.jaco2(jnp.float64)
+    q = np.zeros((4, 7))
+    with pytest.raises(ValueError, match=r"q must have shape \(B, 7\)"):
+        position_and_jacobian_batch(robot, np.zeros((4, 6)))
+    with pytest.raises(ValueError, match=r"shape \(7, B\)"):
+        position_and_jacobian_batch(robot, q, layout="soa")
+    with pytest.raises(ValueError, match="NaN"):
+        position_and_jacobian_batch(robot, np.full((4, 7), np.nan))
+    with pytest.raises(ValueError, match="float"):
+        position_and_jacobian_batch(robot, np.zeros((4, 7), np.int32))
+    with pytest.raises(ValueError, match="layout"):
+        position_and_jacobian_batch(robot, q, layout="cols")
+    with pytest.raises(ValueError, match="backend"):
+        position_and_jacobian_batch(robot, q, backend="cuda")
+    with pytest.raises(ValueError, match="power of 2"):
+        position_and_jacobian_batch(robot, q, backend="pallas", block=100, interpret=True)
+    with pytest.raises(ValueError, match="robot must be concrete"):
+        jax.jit(lambda r, x: position_and_jacobian_batch(r, x, backend="lanes"))(robot, q)
+    cfg = CLIKConfig(horizon=3)
+    with pytest.raises(ValueError, match=r"goal must have shape \(4, 7\)"):
+        clik_rollout_batch(robot, q, np.zeros((4, 3)), cfg)
+    with pytest.raises(ValueError, match="q0 contains NaN"):
+        clik_rollout_batch(robot, np.full((4, 7), np.nan), np.ones((4, 7)), cfg)
+    with pytest.raises(ValueError, match="CLIKConfig.dt must be concrete"):
+        jax.jit(lambda c: clik_rollout_batch(robot, q, np.ones((4, 7)), c, backend="lanes").q)(cfg)
