@@ -110,7 +110,7 @@ def test_auto_backend_on_cpu_is_vmap_and_jits():
     a = jax.jit(lambda x: position_and_jacobian_batch(robot, x))(q)
     b = position_and_jacobian_batch(robot, q, backend="vmap")
     for x, y in zip(a, b):
-        np.testing.assert_array_equal(x, y)
+        np.testing.assert_allclose(x, y, atol=1e-15)  # fused (jit) vs op-by-op rounding
 
 
 def test_bad_input_names_the_argument():

@@ -276,3 +276,19 @@ def test_damped_pinv_rejects_bad_J():
         damped_pinv(jnp.zeros((6, 3), jnp.float64))
     with pytest.raises(ValueError, match=r"J must be \(m, n\)"):
         null_space_projector(jnp.zeros(3, jnp.float64))
+
+
+@pytest.mark.parametrize("dtype,tol", [(jnp.float32, 1.5e-7), (jnp.float64, 4e-16)])
+def test_sincos_matches_numpy(dtype, tol):
+    """The joint-angle sin/cos (one Cody-Waite reduction, two polynomials) against float64 NumPy,
+    over a few turns, far out (4e4 rad) and at the quadrant boundaries."""
+    from jaxclutter.kinematics._trig import sincos
+
+    x = np.concatenate([np.random.default_rng(0).uniform(-20, 20, 20_000),
+                        np.random.default_rng(1).uniform(-4e4, 4e4, 2_000),
+                        np.arange(-8, 9) * np.pi / 4, [0.0, -0.0, 1e-30]]).astype(dtype)
+    s, c = jax.jit(sincos)(jnp.asarray(x))
+    assert s.dtype == dtype and c.dtype == dtype
+    xx = x.astype(np.float64)
+    np.testing.assert_allclose(np.asarray(s, np.float64), np.sin(xx), rtol=0, atol=tol)
+    np.testing.assert_allclose(np.asarray(c, np.float64), np.cos(xx), rtol=0, atol=tol)

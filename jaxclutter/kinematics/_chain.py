@@ -14,6 +14,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import lax
 
+from jaxclutter.kinematics._trig import sincos
 from jaxclutter.robot import Array, Robot
 
 
@@ -42,7 +43,7 @@ def dh_step(f: Frame, theta: Array, ca: Array, sa: Array, a: Array, d: Array) ->
     Returns:
       frame i.
     """
-    ct, st = jnp.cos(theta), jnp.sin(theta)
+    st, ct = sincos(theta)
     x1 = ct * f.x + st * f.y
     y1 = ct * f.y - st * f.x
     p = f.p + d * f.z + a * x1
@@ -71,21 +72,34 @@ def chain_frames(robot: Robot, q: Array) -> list[Frame]:
 
 
 def default_unroll(n: int) -> int:
-    """How many DH steps :func:`joint_axes` unrolls per ``lax.scan`` iteration.
+    """How many DH steps :func:`joint_axes` unrolls per ``lax.scan`` iteration: all of them.
 
-    XLA:CPU duplicates a fully unrolled chain into every output it feeds (each of the 6n Jacobian
-    entries recomputes the recursion; about 4x slower at batch 10k), while a rolled scan
-    materialises one frame per step. XLA:GPU fuses the unrolled chain into one kernel, which a
-    rolled scan would split into n launches with the frame round-tripping through memory.
+    With the frame carried as 12 scalars (see :func:`joint_axes`) the unrolled chain fuses on
+    XLA:CPU and XLA:GPU alike (measured on 2 CPU cores, Jaco2 batch 10k: unroll 7 about 10 %
+    faster than 1). An earlier version carried (3,) columns, and there XLA:CPU duplicated the
+    unrolled chain into each of the 6 n Jacobian entries (about 4x slower than a rolled scan).
     """
-    return 1 if jax.default_backend() == "cpu" else n
+    return n
+
+
+def _dh_step_scalars(f: tuple, ct: Array, st: Array, ca: Array, sa: Array, a: Array, d: Array) -> tuple:
+    """:func:`dh_step` on a frame flattened to 12 scalars (x, y, z columns, then p)."""
+    x, y, z, p = f[0:3], f[3:6], f[6:9], f[9:12]
+    x1 = tuple(ct * x[k] + st * y[k] for k in range(3))
+    y1 = tuple(ct * y[k] - st * x[k] for k in range(3))
+    pn = tuple(p[k] + d * z[k] + a * x1[k] for k in range(3))
+    y2 = tuple(ca * y1[k] + sa * z[k] for k in range(3))
+    z2 = tuple(ca * z[k] - sa * y1[k] for k in range(3))
+    return x1 + y2 + z2 + pn
 
 
 def joint_axes(robot: Robot, q: Array, unroll: int | None = None) -> tuple[Frame, Array, Array]:
     """The DH recursion as a ``lax.scan`` over joints: end frame plus every joint's axis and origin.
 
-    Same arithmetic as :func:`chain_frames` (one :func:`dh_step` per joint, sin/cos of theta
-    computed once), but the per-joint frames come out stacked, which is all the Jacobian needs.
+    Same arithmetic as :func:`chain_frames` (one :func:`dh_step` per joint), with sin/cos of all
+    joint angles computed up front (:func:`~jaxclutter.kinematics._trig.sincos`) and the frame
+    carried as 12 separate scalars: under ``vmap`` each becomes one contiguous (B,) array, which
+    XLA vectorises, where (B, 3) columns were 2.5x slower on the CPU.
 
     Args:
       robot: the chain.
@@ -98,16 +112,19 @@ def joint_axes(robot: Robot, q: Array, unroll: int | None = None) -> tuple[Frame
     """
     dtype = q.dtype
     ca, sa = jnp.cos(robot.alpha).astype(dtype), jnp.sin(robot.alpha).astype(dtype)
-    theta = q + robot.offset.astype(dtype)
+    st, ct = sincos(q + robot.offset.astype(dtype))
     a, d = robot.a.astype(dtype), robot.d.astype(dtype)
+    one, zero = jnp.ones((), dtype), jnp.zeros((), dtype)
+    f0 = (one, zero, zero, zero, one, zero, zero, zero, one, zero, zero, zero)
 
-    def step(f: Frame, row):
-        th, ca_i, sa_i, a_i, d_i = row
-        return dh_step(f, th, ca_i, sa_i, a_i, d_i), (f.z, f.p)
+    def step(f, row):
+        return _dh_step_scalars(f, *row), f[6:12]
 
     unroll = default_unroll(robot.n) if unroll is None else unroll
-    end, (z, p) = lax.scan(step, base_frame(dtype), (theta, ca, sa, a, d), unroll=unroll)
-    return end, z, p
+    end, zp = lax.scan(step, f0, (ct, st, ca, sa, a, d), unroll=unroll)
+    z, p = jnp.stack(zp[:3], axis=1), jnp.stack(zp[3:], axis=1)
+    frame = Frame(jnp.stack(end[0:3]), jnp.stack(end[3:6]), jnp.stack(end[6:9]), jnp.stack(end[9:12]))
+    return frame, z, p
 
 
 def jacobian_from_axes(z: Array, p: Array, pe: Array) -> Array:

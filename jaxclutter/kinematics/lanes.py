@@ -26,6 +26,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxclutter.kinematics._trig import sincos
 from jaxclutter.robot import Array, Robot
 
 Lane = Union[float, Array]
@@ -189,7 +190,8 @@ def chain(dh: DHConstants, q: Sequence[Lane]) -> tuple[LaneFrame, list[Vec3], li
         zs.append(f.z)
         ps.append(f.p)
         th = add(q[i], dh.offset[i])
-        f = dh_step(f, jnp.cos(th), jnp.sin(th), dh.ca[i], dh.sa[i], dh.a[i], dh.d[i])
+        st, ct = sincos(th)
+        f = dh_step(f, ct, st, dh.ca[i], dh.sa[i], dh.a[i], dh.d[i])
     return f, zs, ps
 
 
