@@ -92,8 +92,9 @@ def bench_cpu(samples: int, workers: int, seed: int = 0) -> dict:
             "config": man["config"]}
 
 
-def bench_jax(batch: int = 256, seed: int = 0) -> dict:
-    """JAX renderer vs embree on one 30-object scene (full image) and a batch of gripper crops."""
+def bench_jax(batch: int = 256, seed: int = 0, full_image: bool = True) -> dict:
+    """JAX renderer vs embree on one 30-object scene (full image, unless ``full_image`` is False)
+    and a batch of gripper crops."""
     import jax
     import jax.numpy as jnp
 
@@ -108,6 +109,20 @@ def bench_jax(batch: int = 256, seed: int = 0) -> dict:
     mesh = ctx.scene.combined()
     tris = jnp.asarray(transform_triangles(ctx.T_c_w, mesh.triangles), jnp.float32)
     dirs = jnp.asarray(pixel_rays(cam), jnp.float32)
+    out = {"device": jax.devices()[0].device_kind, "scene_faces": int(len(mesh.faces))}
+    if full_image:
+        out.update(_bench_full_image(ctx, mesh, tris, dirs))
+    return _bench_crops(out, ctx, cam, g, rng, batch)
+
+
+def _bench_full_image(ctx, mesh, tris, dirs) -> dict:
+    import jax
+    import jax.numpy as jnp
+
+    from jaxclutter.collision import pixel_rays
+    from jaxclutter.collision.render import render_depth_jax, transform_triangles
+
+    cam = ctx.cam
     full = jax.jit(render_depth_jax)
     t0 = time.perf_counter()
     full_c = full.lower(tris, dirs).compile()
@@ -116,8 +131,7 @@ def bench_jax(batch: int = 256, seed: int = 0) -> dict:
     t_full = _median_time(lambda: jax.block_until_ready(full_c(tris, dirs)))
     z_ref = ctx.z_scene.ravel()
     both = (z > 0) & (z_ref > 0)
-    out = {"device": jax.devices()[0].device_kind, "scene_faces": int(len(mesh.faces)),
-           "full_image_s": t_full, "full_image_compile_s": compile_full,
+    out = {"full_image_s": t_full, "full_image_compile_s": compile_full,
            "full_vs_embree_max_abs_dz_m": float(np.abs(z - z_ref)[both].max()),
            "full_pixels_over_1e-5m": int((np.abs(z - z_ref)[both] > 1e-5).sum()),
            "full_hit_mask_agreement": float(np.mean((z > 0) == (z_ref > 0)))}
@@ -132,6 +146,15 @@ def bench_jax(batch: int = 256, seed: int = 0) -> dict:
                 "full_f64_vs_embree_max_abs_dz_m": float(np.abs(z64 - z_ref)[both64].max()),
                 "full_f64_hit_mask_agreement": float(np.mean((z64 > 0) == (z_ref > 0)))})
     jax.config.update("jax_enable_x64", False)
+    return out
+
+
+def _bench_crops(out, ctx, cam, g, rng, batch) -> dict:
+    import jax
+    import jax.numpy as jnp
+
+    from jaxclutter.collision import CATEGORIES, MeshRaycaster, SampleConfig, pixel_rays, sample_pose
+    from jaxclutter.collision.render import render_depth_jax, transform_triangles
 
     # gripper crops: vmap over poses (and pixels inside render_depth_jax)
     cfg = SampleConfig()
@@ -181,6 +204,8 @@ def main(argv=None):
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     p.add_argument("--parts", default="stages,cpu", help="comma list of stages,cpu,jax")
     p.add_argument("--jax-batch", type=int, default=256, help="gripper crops per JAX batch")
+    p.add_argument("--skip-full", action="store_true",
+                   help="jax part: gripper crops only (the full 640x480 image compiled for over 9 min on an H100)")
     p.add_argument("--out", default="runs/bench")
     args = p.parse_args(argv)
     out = Path(args.out)
@@ -191,7 +216,7 @@ def main(argv=None):
     path = out / "bench_collision_data.json"
     parts = args.parts.split(",")
     if "jax" in parts:
-        res["jax"] = bench_jax(args.jax_batch)
+        res["jax"] = bench_jax(args.jax_batch, full_image=not args.skip_full)
         print("jax", json.dumps(res["jax"], indent=1), flush=True)
         atomic_write_json(path, res)
     if "stages" in parts:
