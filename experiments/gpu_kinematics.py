@@ -137,7 +137,7 @@ def main(argv=None) -> int:
     else:
         sizes, cb, ch, reps = (1_000_000, 4_194_304, 16_777_216, 33_554_432), 1_048_576, 50, 10
         fk_k = [("aos", 128, 4), ("aos", 256, 4), ("aos", 512, 4), ("soa", 256, 4), ("soa", 512, 4)]
-        clik_k = [(128, 4), (64, 2), (256, 4)]
+        clik_k = [(128, 4), (64, 2)]
     cases = (("jaco2", "pose", "none"), ("jaco2", "pose", "manipulability"), ("jaco2", "pose", "joint_limits"),
              ("planar3", "position2d", "none"), ("planar3", "position2d", "manipulability"))
     path = out / "gpu_kinematics.json"
