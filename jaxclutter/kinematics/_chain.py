@@ -72,14 +72,14 @@ def chain_frames(robot: Robot, q: Array) -> list[Frame]:
 
 
 def default_unroll(n: int) -> int:
-    """How many DH steps :func:`joint_axes` unrolls per ``lax.scan`` iteration: all of them.
+    """How many DH steps :func:`joint_axes` unrolls per ``lax.scan`` iteration.
 
-    With the frame carried as 12 scalars (see :func:`joint_axes`) the unrolled chain fuses on
-    XLA:CPU and XLA:GPU alike (measured on 2 CPU cores, Jaco2 batch 10k: unroll 7 about 10 %
-    faster than 1). An earlier version carried (3,) columns, and there XLA:CPU duplicated the
-    unrolled chain into each of the 6 n Jacobian entries (about 4x slower than a rolled scan).
+    CPU: 1 (rolled). Measured on the 2-core machine, Jaco2 batch 10k split over 2 XLA host devices:
+    1.09e7 configs/s rolled against 7.1e6 fully unrolled (on one device the two were within 10 %).
+    GPU: all n, so the chain fuses into one kernel instead of n launches with the frame
+    round-tripping through memory.
     """
-    return n
+    return 1 if jax.default_backend() == "cpu" else n
 
 
 def _dh_step_scalars(f: tuple, ct: Array, st: Array, ca: Array, sa: Array, a: Array, d: Array) -> tuple:
