@@ -2,7 +2,7 @@
 
 Pure, unjitted, single-instance functions; batch with ``jax.vmap`` and compile with ``jax.jit`` at
 the call site. For large batches on a GPU, ``position_and_jacobian_batch`` and ``clik_rollout_batch``
-run hand-written Pallas kernels (and fall back to ``vmap`` elsewhere). See :mod:`jaxclutter.robot` for the project-wide conventions.
+run hand-written Pallas kernels where they were measured faster (and ``vmap`` elsewhere). See :mod:`jaxclutter.robot` for the project-wide conventions.
 """
 
 from jaxclutter import robots

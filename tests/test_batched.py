@@ -139,3 +139,21 @@ def test_bad_input_names_the_argument():
         clik_rollout_batch(robot, np.full((4, 7), np.nan), np.ones((4, 7)), cfg)
     with pytest.raises(ValueError, match="CLIKConfig.dt must be concrete"):
         jax.jit(lambda c: clik_rollout_batch(robot, q, np.ones((4, 7)), c, backend="lanes").q)(cfg)
+
+
+def test_auto_backend_rule_on_gpu(monkeypatch):
+    """On a GPU "auto" takes the kernels only where they were measured faster (module docstrings)."""
+    import jaxclutter.ik.batched as ikb
+    import jaxclutter.kinematics.batched as kb
+
+    monkeypatch.setattr(jax, "default_backend", lambda: "gpu")
+    assert kb._pick("auto", "soa") == "pallas"
+    assert kb._pick("auto", "aos") == "vmap"
+    assert kb._pick("lanes", "aos") == "lanes"
+    calls = []
+    monkeypatch.setattr(ikb, "_pallas_rollout", lambda *a: calls.append("pallas") or "kernel")
+    cfg = CLIKConfig(horizon=2, task="position2d")
+    assert ikb.clik_rollout_batch(robots.jaco2(jnp.float64), np.zeros((2, 7)), np.ones((2, 7)),
+                                  CLIKConfig(horizon=2)) == "kernel"
+    out = ikb.clik_rollout_batch(robots.planar3(jnp.float64), np.zeros((2, 3)), np.ones((2, 2)), cfg)
+    assert calls == ["pallas"] and out.q.shape == (2, 3, 3)  # planar arm: vmap
