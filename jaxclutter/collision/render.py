@@ -155,5 +155,14 @@ def render_depth_jax(triangles_c, dirs_c, chunk: int = 256):
 
 
 def transform_triangles(T_a_b, triangles_b):
-    """(F, 3, 3) triangles in frame b -> frame a by the (4, 4) pose T_a_b (NumPy or JAX)."""
-    return triangles_b @ T_a_b[:3, :3].T + T_a_b[:3, 3]
+    """(F, 3, 3) triangles in frame b -> frame a by the (4, 4) pose T_a_b (NumPy or JAX).
+
+    JAX inputs use full float32 precision: on an H100 the default matmul precision (TF32-like)
+    moved the gripper by up to 6.7e-4 m and changed hit masks of the GPU crops against embree.
+    """
+    if isinstance(T_a_b, np.ndarray) and isinstance(triangles_b, np.ndarray):
+        return triangles_b @ T_a_b[:3, :3].T + T_a_b[:3, 3]
+    import jax
+    import jax.numpy as jnp
+
+    return jnp.matmul(triangles_b, T_a_b[:3, :3].T, precision=jax.lax.Precision.HIGHEST) + T_a_b[:3, 3]
