@@ -39,10 +39,10 @@ class ExperimentConfig:
     """Sizes of the chapter-5 experiment.
 
     Attributes:
-      dataset: dataset generation (full: 1.25 M uniform pairs, so the 80 % training split alone
-        holds at least 1 M samples, plus rare-class resampling). On one GPU labelling is nearly free
-        (1 M pairs in 0.2 s) and the classifier is data-limited (training NLL 0.015-0.03 while test
-        accuracy levels off at 96.4-96.9 %): a larger ``n_uniform`` is the next thing to try.
+      dataset: dataset generation (full: 5 M uniform pairs plus one rare-class resampling round of
+        800 k, about 5.8 M samples; labelled in 7.6 s on one H100). With the earlier 1.25 M pairs the
+        classifier was data-limited (test accuracy 96.4-96.9 % while training NLL kept falling); 4x
+        the data took it to 97.6-98.0 % (RESULTS.md).
       adam, sgd: the two training runs.
       map_size: goals per side of each workspace map (>= 400 for the full run).
       uniform_test: fresh uniform pairs labelled by rollouts for an unbiased accuracy.
@@ -50,11 +50,12 @@ class ExperimentConfig:
     """
 
     dataset: DatasetConfig = dataclasses.field(
-        default_factory=lambda: DatasetConfig(n_uniform=1_250_000, shard_size=250_000))
+        default_factory=lambda: DatasetConfig(n_uniform=5_000_000, shard_size=250_000, min_per_class=80_000,
+                                              resample_per_round=800_000))
     adam: TrainConfig = dataclasses.field(default_factory=lambda: TrainConfig(
-        optimizer="adam", learning_rate=2e-3, epochs=120, batch_size=4096, hidden=(512, 512, 512)))
+        optimizer="adam", learning_rate=2e-3, epochs=60, batch_size=4096, hidden=(512, 512, 512)))
     sgd: TrainConfig = dataclasses.field(default_factory=lambda: TrainConfig(
-        optimizer="sgd", learning_rate=0.2, epochs=120, batch_size=4096, hidden=(512, 512, 512)))
+        optimizer="sgd", learning_rate=0.2, epochs=60, batch_size=4096, hidden=(512, 512, 512)))
     map_size: int = 400
     uniform_test: int = 100_000
     target_accuracy: float = 0.97
