@@ -11,7 +11,8 @@
 * ``"lanes"``: the same lane-wise step as XLA operations inside a ``lax.scan`` over steps.
 * ``"vmap"``: ``jax.vmap`` of :func:`~jaxclutter.ik.clik.clik_rollout`.
 
-``"auto"`` takes ``"pallas"`` on a GPU for chains of more than 3 joints and ``"vmap"`` otherwise.
+``"auto"`` takes ``"pallas"`` on a GPU for chains of more than 3 joints and ``"vmap"`` otherwise
+(also whenever the robot or the config is traced).
 Measured on one H100 (float32, batch 1M, horizon 50; RESULTS.md): Jaco2 pose rollouts 3.3e9-4.3e9
 iterations/s with the kernel against 1.8e8-6.3e8 with ``vmap``; the 3-joint planar arm's 2-D task is
 cheap enough that ``vmap`` is faster there (4.2e9 against 2.8e9). The kernel compiles the robot's DH
@@ -174,7 +175,8 @@ def clik_rollout_batch(robot: Robot, q0: Array, goal: Array, cfg: CLIKConfig | N
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
     if backend == "auto":
-        backend = "pallas" if jax.default_backend() == "gpu" and robot.n > 3 else "vmap"
+        kernel = jax.default_backend() == "gpu" and robot.n > 3 and ln.is_concrete(robot, cfg)
+        backend = "pallas" if kernel else "vmap"
     if backend == "vmap":
         return jax.vmap(lambda a, b: clik_rollout(robot, a, b, cfg))(q0, goal)
     dh, g = ln.dh_constants(robot), _gains(cfg)

@@ -9,7 +9,8 @@ computed by one of three backends:
 * ``"lanes"``: the same lane-wise code as ordinary XLA operations on (B,) arrays.
 * ``"vmap"``: ``jax.vmap`` of :func:`~jaxclutter.kinematics.forward.position_and_jacobian`.
 
-``backend="auto"`` takes ``"pallas"`` on a GPU for the "soa" layout and ``"vmap"`` otherwise.
+``backend="auto"`` takes ``"pallas"`` on a GPU for the "soa" layout and ``"vmap"`` otherwise (also
+whenever the robot is traced, e.g. passed as a ``jit`` argument).
 Measured on one H100 (Jaco2, float32, RESULTS.md): the "soa" kernel writes 1.1e10 configs/s
 (2.7 TB/s, the card's copy rate) against 1.95e9 for ``vmap``; in the "aos" layout each thread's
 54 outputs are 216 bytes apart and the kernel reaches only 1.2e9, below ``vmap``.
@@ -53,11 +54,12 @@ def check_batch(robot: Robot, q: Array, layout: str, name: str = "q") -> Array:
     return q
 
 
-def _pick(backend: str, layout: str) -> str:
+def _pick(backend: str, layout: str, robot: Robot | None = None) -> str:
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
     if backend == "auto":
-        return "pallas" if jax.default_backend() == "gpu" and layout == "soa" else "vmap"
+        gpu = jax.default_backend() == "gpu" and ln.is_concrete(robot)
+        return "pallas" if gpu and layout == "soa" else "vmap"
     return backend
 
 
@@ -86,7 +88,7 @@ def position_and_jacobian_batch(robot: Robot, q: Array, *, layout: str = "aos", 
       (p, R, J): "aos" (B, 3), (B, 3, 3), (B, 6, n); "soa" (3, B), (3, 3, B), (6, n, B).
     """
     q = check_batch(robot, q, layout)
-    backend = _pick(backend, layout)
+    backend = _pick(backend, layout, robot)
     if backend == "vmap":
         ax = 0 if layout == "aos" else -1
         return jax.vmap(lambda x: position_and_jacobian(robot, x), in_axes=ax, out_axes=ax)(q)

@@ -62,6 +62,11 @@ def _snap(x: float) -> float:
     return float(x)
 
 
+def is_concrete(*trees) -> bool:
+    """True when no leaf of the pytrees is traced (so it can be compiled into a kernel)."""
+    return not any(isinstance(x, jax.core.Tracer) for t in trees for x in jax.tree_util.tree_leaves(t))
+
+
 def dh_constants(robot: Robot) -> DHConstants:
     """The DH constants of a concrete robot.
 
