@@ -69,14 +69,14 @@ def _cmd_train(args) -> int:
 
 
 def _cmd_map(args) -> int:
-    from jaxclutter.priority.maps import MAP_Q0, area_table_markdown, areas, label_map, plot_maps, predict_map
+    from jaxclutter.priority.maps import area_table_markdown, draw_thesis_maps
     from jaxclutter.priority.model import load_classifier, make_predict_fn
     from jaxclutter.utils.io import atomic_write_text
 
     cfg = _config(args)
     out = Path(args.out)
     n = cfg.map_size if args.size is None else args.size
-    net = None
+    net = ckpt = None
     names = ("adam", "sgd") if args.optimizer == "both" else (args.optimizer,)
     found = [out / f"ckpt_{k}" for k in names if (out / f"ckpt_{k}" / "train_config.json").exists()]
     if found:
@@ -84,19 +84,10 @@ def _cmd_map(args) -> int:
         graphdef, params = load_classifier(ckpt)
         pred = make_predict_fn(graphdef)
         net = lambda u: pred(params, u)  # noqa: E731
-    rows = {}
-    for key, q0 in MAP_Q0.items():
-        bars = _Bars()
-        m = label_map(q0, n, cfg.dataset.label, chunk=min(n * n, 65536),
-                      progress=lambda d, k=key: bars(f"map {k}", d, n * n))
-        bars.close()
-        rows[f"{key} rollouts"] = areas(m, (6.0 / n) ** 2)
-        panels = {f"rollouts {key}": m}
-        if net is not None:
-            mn = predict_map(net, q0, n)
-            rows[f"{key} network"] = areas(mn, (6.0 / n) ** 2)
-            panels[f"network {key}"] = mn
-        plot_maps(panels, out / f"maps_{key}.png")
+    bars = _Bars()
+    rows = draw_thesis_maps(n, cfg.dataset.label, out, predict=net, net_name=f"network ({ckpt.name[5:]})"
+                            if net is not None else "network", chunk=min(n * n, 65536), progress=bars)["areas"]
+    bars.close()
     table = area_table_markdown(rows)
     atomic_write_text(out / "areas.md", table + "\n")
     print(table)

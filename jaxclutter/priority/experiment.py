@@ -17,16 +17,7 @@ import numpy as np
 
 from jaxclutter.priority.dataset import DatasetConfig, features, generate_dataset, sample_uniform
 from jaxclutter.priority.labels import label_pairs
-from jaxclutter.priority.maps import (
-    MAP_Q0,
-    THESIS_AREAS,
-    area_table_markdown,
-    areas,
-    label_map,
-    plot_confusion,
-    plot_maps,
-    predict_map,
-)
+from jaxclutter.priority.maps import MAP_Q0, THESIS_AREAS, area_table_markdown, draw_thesis_maps, plot_confusion
 from jaxclutter.priority.model import TrainConfig, classification_report, make_predict_fn, train
 from jaxclutter.utils.io import atomic_write_bytes, atomic_write_json, atomic_write_text, run_metadata
 
@@ -126,23 +117,12 @@ def run(config: ExperimentConfig, outdir: str | Path, progress: Progress | None 
                        f"{name}: test accuracy {rep['accuracy']:.3f} (row-normalised)")
 
     best = max(("adam", "sgd"), key=lambda k: results[k]["test"]["accuracy"])
-    maps, area_rows = {}, {}
-    n = config.map_size
-    cell = (6.0 / n) ** 2
-    t_map = 0.0
-    for key, q0 in MAP_Q0.items():
-        t1 = time.perf_counter()
-        m_roll = label_map(q0, n, config.dataset.label, chunk=config.dataset.shard_size)
-        t_map += time.perf_counter() - t1
-        m_net = predict_map(trained[best], q0, n)
-        maps[f"{key}_rollout"], maps[f"{key}_network"] = m_roll, m_net
-        area_rows[f"{key} rollouts"] = areas(m_roll, cell)
-        area_rows[f"{key} network"] = areas(m_net, cell)
-        say("maps", len(maps) // 2, len(MAP_Q0))
-        q_txt = "[pi/4, pi/3, " + ("pi/3]" if q0[2] > 0 else "-pi/3]")
-        plot_maps({f"rollouts, q0 = {q_txt}": m_roll, f"network ({best}), q0 = {q_txt}": m_net},
-                  outdir / f"maps_{key}.png")
-        results[f"map_agreement_{key}"] = float(np.mean(m_roll == m_net))
+    drawn = draw_thesis_maps(config.map_size, config.dataset.label, outdir, predict=trained[best],
+                             net_name=f"network ({best})", chunk=config.dataset.shard_size)
+    maps, area_rows, t_map = drawn["maps"], drawn["areas"], drawn["rollout_seconds"]
+    for key, frac in drawn["agreement"].items():
+        results[f"map_agreement_{key}"] = frac
+    say("maps", len(MAP_Q0), len(MAP_Q0))
     timings["maps_rollout_s"] = t_map
     atomic_write_bytes(outdir / "maps.npz", _npz_bytes(**maps))
     _plot_training(results, outdir / "training.png")

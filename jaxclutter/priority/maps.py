@@ -69,6 +69,46 @@ def predict_map(predict: Callable[[np.ndarray], np.ndarray], q0, n: int) -> np.n
     return np.asarray(predict(u)).reshape(n, n)
 
 
+def draw_thesis_maps(n: int, config: LabelConfig | None, outdir: str | Path,
+                     predict: Callable[[np.ndarray], np.ndarray] | None = None, net_name: str = "network",
+                     chunk: int | None = None, progress: Callable[[str, int, int], None] | None = None) -> dict:
+    """Maps for both thesis start configurations (:data:`MAP_Q0`), by rollouts and (optionally) a
+    classifier, with their Table 5.2 areas; writes ``outdir/maps_<key>.png``.
+
+    Args:
+      n: grid points per side. config: rollout settings. outdir: folder for the figures.
+      predict: (N, 5) u -> (N,) classes, or None for rollout maps only.
+      net_name: the classifier's name in the figure titles.
+      chunk: pairs per labelling call. progress: ``(stage, done, total)`` per labelled chunk.
+
+    Returns:
+      dict with ``maps`` ({"<key>_rollout" | "<key>_network": (n, n)}), ``areas`` ({"<key> rollouts" |
+      "<key> network": areas dict}), ``agreement`` ({key: fraction of equal cells}) and
+      ``rollout_seconds`` (time spent labelling by rollouts).
+    """
+    import time
+
+    out = {"maps": {}, "areas": {}, "agreement": {}, "rollout_seconds": 0.0}
+    cell = (6.0 / n) ** 2
+    for key, q0 in MAP_Q0.items():
+        t0 = time.perf_counter()
+        tick = None if progress is None else (lambda d, k=key: progress(f"map {k}", d, n * n))
+        m = label_map(q0, n, config, chunk=chunk, progress=tick)
+        out["rollout_seconds"] += time.perf_counter() - t0
+        q_txt = "[pi/4, pi/3, " + ("pi/3]" if q0[2] > 0 else "-pi/3]")
+        out["maps"][f"{key}_rollout"] = m
+        out["areas"][f"{key} rollouts"] = areas(m, cell)
+        panels = {f"rollouts, q0 = {q_txt}": m}
+        if predict is not None:
+            mn = predict_map(predict, q0, n)
+            out["maps"][f"{key}_network"] = mn
+            out["areas"][f"{key} network"] = areas(mn, cell)
+            out["agreement"][key] = float(np.mean(m == mn))
+            panels[f"{net_name}, q0 = {q_txt}"] = mn
+        plot_maps(panels, Path(outdir) / f"maps_{key}.png")
+    return out
+
+
 def areas(classes: np.ndarray, cell_area: float | None = None) -> dict[str, float]:
     """Table 5.2 from a labelled grid: the area of each region normalised by the union's.
 
