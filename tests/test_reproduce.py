@@ -37,3 +37,20 @@ def test_cli_help_lists_subcommands(capsys):
     out = capsys.readouterr().out
     for cmd in ("reproduce", "workspace", "dynamics", "collision"):
         assert cmd in out
+
+
+def test_npz_bytes_round_trip_stored_and_deflated(tmp_path):
+    import numpy as np
+
+    from jaxclutter.utils.io import atomic_write_bytes, npz_bytes
+
+    arrays = {"a": np.arange(1000, dtype=np.int16), "b": np.linspace(0, 1, 7), "s": np.asarray('{"k": 1}')}
+    sizes = {}
+    for level in (None, 1, 6):
+        path = atomic_write_bytes(tmp_path / f"x{level}.npz", npz_bytes(arrays, level))
+        sizes[level] = path.stat().st_size
+        with np.load(path) as z:
+            assert set(z.files) == set(arrays)
+            for k, v in arrays.items():
+                np.testing.assert_array_equal(z[k], v)
+    assert sizes[6] < sizes[None] and sizes[1] < sizes[None]

@@ -14,9 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import io
 import json
-import zipfile
 from pathlib import Path
 from typing import Callable
 
@@ -27,7 +25,7 @@ from jaxclutter.collision.gripper import PART_NAMES, make_gripper
 from jaxclutter.collision.render import MeshRaycaster
 from jaxclutter.collision.samples import CATEGORIES, SampleConfig, SceneContext, make_sample, sample_pose
 from jaxclutter.collision.scene import SPLITS, make_scene
-from jaxclutter.utils.io import atomic_write_bytes, atomic_write_json
+from jaxclutter.utils.io import atomic_write_bytes, atomic_write_json, npz_bytes
 
 FORMAT = "jaxclutter.collision/1"
 
@@ -141,16 +139,6 @@ def generate_shard(cfg: GenerationConfig, i: int) -> dict[str, np.ndarray]:
     return out
 
 
-def _shard_bytes(arrays: dict) -> bytes:
-    """An .npz (readable by np.load) with fast deflate (level 1: ~3x faster than savez_compressed)."""
-    buf = io.BytesIO()
-    with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=1) as zf:
-        for key, val in arrays.items():
-            with zf.open(f"{key}.npy", "w", force_zip64=True) as f:
-                np.lib.format.write_array(f, np.asanyarray(val), allow_pickle=False)
-    return buf.getvalue()
-
-
 def _shard_stats(arrays: dict) -> dict:
     col = arrays["collision"].astype(bool)
     cat = arrays["category"]
@@ -164,7 +152,7 @@ def _write_shard(args) -> dict:
     cfg, i, out = args
     arrays = generate_shard(cfg, i)
     path = shard_path(out, i)
-    data = _shard_bytes(arrays)
+    data = npz_bytes(arrays, level=1)  # fast deflate: ~3x faster than savez_compressed
     atomic_write_bytes(path, data)
     return {"index": i, "file": path.name, "sha256": hashlib.sha256(data).hexdigest(), **_shard_stats(arrays)}
 

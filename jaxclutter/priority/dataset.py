@@ -12,7 +12,6 @@ Host-side module (file I/O, NumPy sampling); the labels come from
 from __future__ import annotations
 
 import dataclasses
-import io
 import json
 from pathlib import Path
 from typing import Callable
@@ -20,7 +19,7 @@ from typing import Callable
 import numpy as np
 
 from jaxclutter.priority.labels import N_CLASSES, LabelConfig, label_pairs
-from jaxclutter.utils.io import atomic_write_bytes, atomic_write_json
+from jaxclutter.utils.io import atomic_write_bytes, atomic_write_json, npz_bytes
 
 Q_LIMIT = float(np.deg2rad(120.0))
 """planar3 joint limit [rad]; q0 is sampled uniformly in [-Q_LIMIT, Q_LIMIT]^3."""
@@ -105,9 +104,7 @@ def class_counts(classes: np.ndarray) -> np.ndarray:
 
 
 def _save_npz(path: Path, **arrays) -> None:
-    buf = io.BytesIO()
-    np.savez(buf, **arrays)
-    atomic_write_bytes(path, buf.getvalue())
+    atomic_write_bytes(path, npz_bytes(arrays))
 
 
 def _load_npz(path: Path) -> dict[str, np.ndarray]:

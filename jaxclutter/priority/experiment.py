@@ -19,7 +19,7 @@ from jaxclutter.priority.dataset import DatasetConfig, features, generate_datase
 from jaxclutter.priority.labels import label_pairs
 from jaxclutter.priority.maps import MAP_Q0, THESIS_AREAS, area_table_markdown, draw_thesis_maps, plot_confusion
 from jaxclutter.priority.model import TrainConfig, classification_report, make_predict_fn, train
-from jaxclutter.utils.io import atomic_write_bytes, atomic_write_json, atomic_write_text, run_metadata
+from jaxclutter.utils.io import atomic_write_bytes, atomic_write_json, atomic_write_text, npz_bytes, run_metadata
 
 Progress = Callable[[str, int, int], None]
 """progress(stage, done, total): stage names a step ("label", "train adam", "map q0_pos" ...)."""
@@ -65,14 +65,6 @@ class ExperimentConfig:
         return {"dataset": self.dataset.to_json(), "adam": self.adam.to_json(), "sgd": self.sgd.to_json(),
                 "map_size": self.map_size, "uniform_test": self.uniform_test,
                 "target_accuracy": self.target_accuracy}
-
-
-def _npz_bytes(**arrays) -> bytes:
-    import io
-
-    buf = io.BytesIO()
-    np.savez_compressed(buf, **arrays)
-    return buf.getvalue()
 
 
 def _report(rep: dict) -> dict:
@@ -124,7 +116,7 @@ def run(config: ExperimentConfig, outdir: str | Path, progress: Progress | None 
         results[f"map_agreement_{key}"] = frac
     say("maps", len(MAP_Q0), len(MAP_Q0))
     timings["maps_rollout_s"] = t_map
-    atomic_write_bytes(outdir / "maps.npz", _npz_bytes(**maps))
+    atomic_write_bytes(outdir / "maps.npz", npz_bytes(maps, level=6))
     _plot_training(results, outdir / "training.png")
     table = area_table_markdown(area_rows)
     atomic_write_text(outdir / "areas.md", table + "\n")

@@ -30,6 +30,26 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
     return path
 
 
+def npz_bytes(arrays: dict[str, Any], level: int | None = None) -> bytes:
+    """The bytes of an ``.npz`` file (readable by ``np.load``) holding ``arrays``.
+
+    Args:
+      arrays: name -> array (no object arrays: written without pickle).
+      level: None stores the arrays uncompressed (``np.savez``); 1-9 deflates them at that zlib
+        level (``np.savez_compressed`` uses 6; 1 is about 3x faster and a little larger).
+    """
+    import io
+    import zipfile
+
+    buf = io.BytesIO()
+    mode = zipfile.ZIP_STORED if level is None else zipfile.ZIP_DEFLATED
+    with zipfile.ZipFile(buf, "w", compression=mode, compresslevel=level) as zf:
+        for key, val in arrays.items():
+            with zf.open(f"{key}.npy", "w", force_zip64=True) as f:
+                np.lib.format.write_array(f, np.asanyarray(val), allow_pickle=False)
+    return buf.getvalue()
+
+
 def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
     """Atomic text write (UTF-8)."""
     return atomic_write_bytes(path, text.encode("utf-8"))
