@@ -96,12 +96,9 @@ def position_and_jacobian_batch(robot: Robot, q: Array, *, layout: str = "aos", 
     if backend == "lanes":
         cols = [q[:, i] for i in range(robot.n)] if layout == "aos" else [q[i] for i in range(robot.n)]
         p, R, J = lanes_position_and_jacobian(dh, cols)
-        one = cols[0]
-        ax = 1 if layout == "aos" else 0
-        stack = lambda xs, axis: jnp.stack([ln.full(x, one) for x in xs], axis=axis)  # noqa: E731
-        if layout == "aos":
-            return stack(p, 1), jnp.stack([stack(r, 1) for r in R], 1), jnp.stack([stack(r, 1) for r in J], 1)
-        return stack(p, 0), jnp.stack([stack(r, 0) for r in R]), jnp.stack([stack(r, 0) for r in J])
+        ax = 1 if layout == "aos" else 0  # where the (3,) / (3, 3) / (6, n) axes go around the batch
+        stack = lambda xs: jnp.stack([ln.full(x, cols[0]) for x in xs], axis=ax)  # noqa: E731
+        return stack(p), jnp.stack([stack(r) for r in R], ax), jnp.stack([stack(r) for r in J], ax)
     if block < 1 or block & (block - 1):
         raise ValueError(f"block must be a power of 2, got {block}")
     return _pallas_fkj(dh, q, layout, block, num_warps, interpret)
