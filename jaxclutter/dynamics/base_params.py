@@ -27,7 +27,6 @@ import itertools
 import jax
 import jax.numpy as jnp
 import numpy as np
-import scipy.linalg
 
 from jaxclutter.dynamics.inertia import full_param_names
 from jaxclutter.dynamics.regressor import regressor
@@ -188,6 +187,8 @@ def base_parameters(robot: Robot, key: jax.Array, n_samples: int = 1000, rtol: f
             "(cos(pi/2) = -4e-8) couples parameters weakly and blurs the rank gap; build it with "
             "`with jax.enable_x64(True): robot = robots.jaco2(jnp.float64)`"
         )
+    import scipy.linalg  # not at module level: robots.jaco2() imports this package (scipy: +0.18 s)
+
     if n_samples * n < 10 * n:
         raise ValueError(f"n_samples must be at least 10 (W needs >= 10 n rows), got {n_samples}")
     if not 0.0 < rtol < 1.0:
