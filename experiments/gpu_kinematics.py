@@ -1,6 +1,8 @@
 """GPU run for issue 2: batched FK + Jacobian and CLIK, Pallas kernels against ``vmap``, one process.
 
     PYTHONUNBUFFERED=1 PYTHONPATH=. python3 experiments/gpu_kinematics.py --out $OUT        # one GPU
+    # pytorch-kinematics on the GPU: carry its wheels (.whl_kin: pytorch-kinematics 0.10.0,
+    # arm-pytorch-utilities 0.5.0, pytorch-seed 0.2.0; the device image has torch) and add --parts pk
     .venv/bin/python experiments/gpu_kinematics.py --smoke --out runs/gpu_kin_smoke          # CPU dry run
 
 Rows (all on the same float32 inputs, uniform in [-pi, pi] for FK + J; CLIK inputs as in
@@ -80,6 +82,62 @@ def fk_rows(robot, sizes, kernels, repeats, interpret, log):
     return rows
 
 
+def competitor_rows(robot, sizes, repeats, interpret, log):
+    """pytorch-kinematics (compiled and plain, on CUDA when available) and NumPy on the host, beside
+    jaxclutter's vmap and batch-last kernel, same inputs, with ratios (the issue's GPU benchmark row)."""
+    import torch
+    import pytorch_kinematics as pk
+    from bench_kinematics import _dh_numpy, numpy_position_and_jacobian
+
+    from jaxclutter.urdf import to_urdf
+
+    dev = "cuda" if torch.cuda.is_available() else "cpu"
+    chain = pk.build_serial_chain_from_urdf(to_urdf(robot).encode(), "ee_link").to(dtype=torch.float32, device=dev)
+    plain = lambda th: chain.jacobian_tensor(th, ret_eef_pose=True)  # noqa: E731
+    compiled = torch.compile(plain, fullgraph=True, dynamic=True)
+    sync = torch.cuda.synchronize if dev == "cuda" else (lambda: None)
+    rows, rng = [], np.random.default_rng(0)
+    for B in sizes:
+        q_np = rng.uniform(-np.pi, np.pi, (B, robot.n)).astype(np.float32)
+        q, qT = jnp.asarray(q_np), jnp.asarray(q_np.T.copy())
+        row = dict(robot=robot.name, batch=B, torch_device=dev)
+        vm = jax.jit(jax.vmap(lambda x: position_and_jacobian(robot, x))).lower(q).compile()
+        ker = jax.jit(lambda x: position_and_jacobian_batch(robot, x, layout="soa", backend="pallas",
+                                                            interpret=interpret)).lower(qT).compile()
+        J_ref = np.asarray(vm(q)[2])
+        row["vmap"] = B / _time(vm, (q,), repeats)
+        row["pallas_soa"] = B / _time(ker, (qT,), repeats)
+        th = torch.from_numpy(q_np).to(dev)
+        for name, fn in (("pk_compiled", compiled), ("pk_plain", plain)):
+            try:
+                with torch.no_grad():
+                    t0 = time.perf_counter()
+                    J_pk, _ = fn(th)
+                    sync()
+                    row[f"{name}_first_call_s"] = time.perf_counter() - t0
+                    row[f"{name}_maxdiff_J"] = float(np.max(np.abs(J_pk.cpu().numpy() - J_ref)))
+                    del J_pk
+
+                    def call(fn=fn):
+                        out = fn(th)
+                        sync()
+                        return out
+                    row[name] = B / median_time(call, repeats, 0.05)
+            except Exception as err:  # e.g. out of memory at the largest batch
+                row[f"{name}_error"] = f"{type(err).__name__}: {str(err)[:300]}"
+        nb = min(B, 100_000)
+        dh = _dh_numpy(robot, np.float32)
+        row["numpy_host_batch"] = nb
+        row["numpy_host"] = nb / median_time(lambda: numpy_position_and_jacobian(dh, q_np[:nb]), 3, 0.05)
+        for k in ("pk_compiled", "pk_plain", "numpy_host"):
+            if k in row:
+                row[f"pallas_soa_over_{k}"] = row["pallas_soa"] / row[k]
+                row[f"vmap_over_{k}"] = row["vmap"] / row[k]
+        rows.append(row)
+        log(json.dumps(row))
+    return rows
+
+
 def clik_rows(cases, B, horizon, kernels, repeats, interpret, log):
     rows = []
     for rname, task, secondary in cases:
@@ -123,7 +181,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--out", default="runs/gpu_kinematics")
     p.add_argument("--smoke", action="store_true", help="tiny sizes, kernels in interpret mode (CPU)")
-    p.add_argument("--parts", default="fk,clik")
+    p.add_argument("--parts", default="fk,clik", help="comma list of fk, clik, pk (pytorch-kinematics + NumPy rows)")
     args = p.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -143,6 +201,10 @@ def main(argv=None) -> int:
     path = out / "gpu_kinematics.json"
     if "fk" in args.parts:
         res["fk_jacobian"] = fk_rows(robots.jaco2(jnp.float32), sizes, fk_k, reps, args.smoke, log)
+        atomic_write_json(path, res)
+    if "pk" in args.parts:
+        res["competitors"] = competitor_rows(robots.jaco2(jnp.float32), (1_000, 2_000) if args.smoke else
+                                             (100_000, 1_000_000, 4_194_304), reps, args.smoke, log)
         atomic_write_json(path, res)
     if "clik" in args.parts:
         res["clik"] = clik_rows(cases, cb, ch, clik_k, max(3, reps // 2), args.smoke, log)
