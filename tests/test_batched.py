@@ -130,6 +130,11 @@ def test_bad_input_names_the_argument():
         position_and_jacobian_batch(robot, q, backend="cuda")
     with pytest.raises(ValueError, match="power of 2"):
         position_and_jacobian_batch(robot, q, backend="pallas", block=100, interpret=True)
+    if jax.default_backend() != "gpu":
+        with pytest.raises(ValueError, match="needs a GPU"):
+            position_and_jacobian_batch(robot, q, backend="pallas")
+        with pytest.raises(ValueError, match="needs a GPU"):
+            clik_rollout_batch(robot, q, np.ones((4, 7)), CLIKConfig(horizon=2), backend="pallas")
     with pytest.raises(ValueError, match="robot must be concrete"):
         jax.jit(lambda r, x: position_and_jacobian_batch(r, x, backend="lanes"))(robot, q)
     cfg = CLIKConfig(horizon=3)

@@ -67,6 +67,13 @@ def is_concrete(*trees) -> bool:
     return not any(isinstance(x, jax.core.Tracer) for t in trees for x in jax.tree_util.tree_leaves(t))
 
 
+def check_kernel_platform(interpret: bool) -> None:
+    """Raises a ValueError when a Pallas (Triton) kernel is asked for without a GPU or interpret mode."""
+    if not interpret and jax.default_backend() != "gpu":
+        raise ValueError(f"backend='pallas' needs a GPU (default backend here: {jax.default_backend()!r}); "
+                         "use backend='auto' or 'vmap', or interpret=True for testing")
+
+
 def dh_constants(robot: Robot) -> DHConstants:
     """The DH constants of a concrete robot.
 
