@@ -152,12 +152,6 @@ def norm(u: Sequence[Lane]) -> Lane:
     return jnp.sqrt(dot(u, u))
 
 
-def where(c: Array, a: Lane, b: Lane) -> Lane:
-    if isinstance(a, (int, float)) and isinstance(b, (int, float)) and a == b:
-        return a
-    return jnp.where(c, a, b)
-
-
 def full(x: Lane, like: Array) -> Array:
     """A lane as an array of ``like``'s shape and dtype (broadcasts Python-float constants)."""
     if isinstance(x, (int, float)):
