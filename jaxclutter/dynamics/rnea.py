@@ -42,12 +42,12 @@ GRAVITY = (0.0, 0.0, -9.81)
 
 def _local(R: Array, v: Array) -> Array:
     """``R^T v`` for R (..., 3, 3) and v (..., 3), element-wise."""
-    return jnp.sum(R * v[..., :, None], axis=-2)
+    return R[..., 0, :] * v[..., 0:1] + R[..., 1, :] * v[..., 1:2] + R[..., 2, :] * v[..., 2:3]
 
 
 def _base(R: Array, v: Array) -> Array:
     """``R v`` for R (..., 3, 3) and v (..., 3), element-wise."""
-    return jnp.sum(R * v[..., None, :], axis=-1)
+    return R[..., :, 0] * v[..., None, 0] + R[..., :, 1] * v[..., None, 1] + R[..., :, 2] * v[..., None, 2]
 
 
 def check_pi(robot: Robot, pi_full: Array, name: str = "pi_full") -> Array:
