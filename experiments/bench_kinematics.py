@@ -23,9 +23,10 @@ What is timed, in one process on the same inputs (float32 joint angles, uniform 
     the forward kinematics), ``updateFramePlacements`` and ``getFrameJacobian`` (float64, its only
     dtype), as a user would.
   - ``numpy``: the DH recursion vectorised over the batch in NumPy (float32).
-* CLIK iterations per second = batch * horizon / time of ``jax.jit(jax.vmap(clik_rollout))``
-  (full trajectory, errors and manipulability written per step), against the same CLIK law in
-  NumPy vectorised over the batch with a Python loop over the steps.
+* CLIK iterations per second = batch * horizon / time of ``jax.jit(jax.vmap(clik_rollout))`` and of
+  ``clik_rollout_batch`` (backend "auto": the lane-wise scan on CPU, the Pallas kernel on a GPU for
+  n > 3), both writing the full trajectory, errors and manipulability per step, against the same
+  CLIK law in NumPy vectorised over the batch with a Python loop over the steps.
 
 Compile time (``jax.jit(f).lower(...).compile()``; first call for torch.compile) is reported
 separately; every timing is the median of several runs after a warm-up, synchronised with
@@ -548,6 +549,21 @@ def bench_clik(cfg: BenchConfig, robots_by_name: dict, log, mesh=None, save=None
             t = median_time(lambda: compiled(robot, x0, g, ccfg), max(3, cfg.repeats // 2), cfg.min_sample_s,
                             jax.block_until_ready)
             row["jaxclutter_it_s"] = throughput(B * cfg.clik_horizon, t)
+            # The batched entry point with backend="auto" (lane-wise scan on CPU, Pallas kernel on GPU
+            # for n > 3, else vmap): same outputs, timed the same way.
+            from jaxclutter.ik.batched import _auto, clik_rollout_batch
+
+            row["batched_backend"] = _auto(robot, ccfg)
+            fb = jax.jit(lambda a, b: clik_rollout_batch(robot, a, b, ccfg))
+            cb = fb.lower(x0, g).compile()
+            ob = cb(x0, g)
+            qb, qv = np.asarray(ob.q), np.asarray(out.q)
+            okb = np.all(np.isfinite(qb), axis=(1, 2)) & np.all(np.isfinite(qv), axis=(1, 2))
+            row["batched_maxdiff_q_vs_vmap"] = float(np.max(np.abs(qb[okb] - qv[okb]))) if okb.any() else None
+            row["batched_reached_agree"] = float(np.mean(np.asarray(ob.reached) == np.asarray(out.reached)))
+            del ob, qb, qv
+            tb = median_time(lambda: cb(x0, g), max(3, cfg.repeats // 2), cfg.min_sample_s, jax.block_until_ready)
+            row["batched_it_s"] = throughput(B * cfg.clik_horizon, tb)
             nb = min(B, cfg.numpy_clik_batch)
             dh = _dh_numpy(robot, np.float32)
             traj = numpy_clik_rollout(dh, q0[:nb], goal[:nb], task, secondary, cfg.clik_horizon)
@@ -565,6 +581,7 @@ def bench_clik(cfg: BenchConfig, robots_by_name: dict, log, mesh=None, save=None
             row["numpy_batch"] = nb
             row["numpy_it_s"] = throughput(nb * cfg.clik_horizon, t)
             row["x_numpy"] = row["jaxclutter_it_s"] / row["numpy_it_s"]
+            row["x_batched_numpy"] = row["batched_it_s"] / row["numpy_it_s"]
             rows.append(row)
             log("  " + " ".join(f"{k}={format_rate(v) if k.endswith('it_s') else v}" for k, v in row.items()))
             del out, x0, g
@@ -616,8 +633,9 @@ def render_markdown(result: dict[str, Any]) -> str:
                            "pk-compiled_threads", "pk-plain", "pinocchio", "numpy", "x_pk-compiled", "x_pk-plain", "x_pinocchio",
                            "x_numpy", "jaxclutter_compile_s")
                if any(c in r for r in result["fk_jacobian"])]
-    clik_cols = ["robot", "task", "secondary", "batch", "horizon", "jaxclutter_it_s", "numpy_it_s",
-                 "numpy_batch", "x_numpy", "reached_frac", "jaxclutter_nonfinite_frac", "compile_s",
+    clik_cols = ["robot", "task", "secondary", "batch", "horizon", "jaxclutter_it_s", "batched_backend",
+                 "batched_it_s", "numpy_it_s", "numpy_batch", "x_numpy", "x_batched_numpy", "reached_frac",
+                 "batched_maxdiff_q_vs_vmap", "batched_reached_agree", "jaxclutter_nonfinite_frac", "compile_s",
                  "numpy_maxdiff_q"]
     d = result["device"]
     return "\n\n".join([

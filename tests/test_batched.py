@@ -146,8 +146,8 @@ def test_bad_input_names_the_argument():
         jax.jit(lambda c: clik_rollout_batch(robot, q, np.ones((4, 7)), c, backend="lanes").q)(cfg)
 
 
-def test_auto_backend_rule_on_gpu(monkeypatch):
-    """On a GPU "auto" takes the kernels only where they were measured faster (module docstrings)."""
+def test_auto_backend_rules(monkeypatch):
+    """"auto" takes the kernels only where they were measured faster (module docstrings)."""
     import jaxclutter.ik.batched as ikb
     import jaxclutter.kinematics.batched as kb
 
@@ -166,3 +166,6 @@ def test_auto_backend_rule_on_gpu(monkeypatch):
         robots.jaco2(jnp.float64), CLIKConfig(horizon=2))
     assert calls == ["pallas"] and traced.shape == (2, 3, 7)  # traced robot/config: vmap, no error
     assert kb._pick("auto", "soa", jax.tree_util.tree_map(lambda x: x, robots.jaco2())) == "pallas"
+    monkeypatch.setattr(jax, "default_backend", lambda: "cpu")
+    assert ikb._auto(robots.jaco2(jnp.float64), CLIKConfig()) == "lanes"
+    assert ikb._auto(robots.planar3(jnp.float64), CLIKConfig(task="position2d")) == "lanes"

@@ -11,8 +11,10 @@
 * ``"lanes"``: the same lane-wise step as XLA operations inside a ``lax.scan`` over steps.
 * ``"vmap"``: ``jax.vmap`` of :func:`~jaxclutter.ik.clik.clik_rollout`.
 
-``"auto"`` takes ``"pallas"`` on a GPU for chains of more than 3 joints and ``"vmap"`` otherwise
-(also whenever the robot or the config is traced).
+``"auto"`` takes ``"pallas"`` on a GPU for chains of more than 3 joints, ``"lanes"`` on other
+backends (CPU), and ``"vmap"`` otherwise and whenever the robot or the config is traced. On the
+2-core CPU (float32, batch 1,000, horizon 300) the lane-wise scan ran Jaco2 pose rollouts 4.6x (no
+secondary objective) and 6x (manipulability) faster than ``vmap``, planar3 1.6-1.9x.
 Measured on one H100 (float32, batch 1M, horizon 50; RESULTS.md): Jaco2 pose rollouts 3.3e9-4.3e9
 iterations/s with the kernel against 1.8e8-6.3e8 with ``vmap``; the 3-joint planar arm's 2-D task is
 cheap enough that ``vmap`` is faster there (4.2e9 against 2.8e9). The kernel compiles the robot's DH
@@ -154,6 +156,15 @@ def _check_goal_batch(goal: Array, B: int, cfg: CLIKConfig, dtype) -> Array:
     return goal
 
 
+def _auto(robot: Robot, cfg: CLIKConfig) -> str:
+    """The backend "auto" resolves to (module docstring)."""
+    if not ln.is_concrete(robot, cfg):
+        return "vmap"
+    if jax.default_backend() == "gpu":
+        return "pallas" if robot.n > 3 else "vmap"
+    return "lanes"
+
+
 def clik_rollout_batch(robot: Robot, q0: Array, goal: Array, cfg: CLIKConfig | None = None, *,
                        backend: str = "auto", block: int = 128, num_warps: int = 4,
                        interpret: bool = False) -> Rollout:
@@ -175,8 +186,7 @@ def clik_rollout_batch(robot: Robot, q0: Array, goal: Array, cfg: CLIKConfig | N
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
     if backend == "auto":
-        kernel = jax.default_backend() == "gpu" and robot.n > 3 and ln.is_concrete(robot, cfg)
-        backend = "pallas" if kernel else "vmap"
+        backend = _auto(robot, cfg)
     if backend == "vmap":
         return jax.vmap(lambda a, b: clik_rollout(robot, a, b, cfg))(q0, goal)
     dh, g = ln.dh_constants(robot), _gains(cfg)
