@@ -196,7 +196,7 @@ def clik_rollout_batch(robot: Robot, q0: Array, goal: Array, cfg: CLIKConfig | N
         return _lanes_rollout(dh, q0, goal, cfg, g, eps, tiny)
     if block < 1 or block & (block - 1):
         raise ValueError(f"block must be a power of 2, got {block}")
-    ln.check_kernel_platform(interpret)
+    ln.check_kernel_platform(interpret, q0)
     return _pallas_rollout(dh, q0, goal, cfg, g, eps, tiny, block, num_warps, interpret)
 
 

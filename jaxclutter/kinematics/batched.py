@@ -101,7 +101,7 @@ def position_and_jacobian_batch(robot: Robot, q: Array, *, layout: str = "aos", 
         return stack(p), jnp.stack([stack(r) for r in R], ax), jnp.stack([stack(r) for r in J], ax)
     if block < 1 or block & (block - 1):
         raise ValueError(f"block must be a power of 2, got {block}")
-    ln.check_kernel_platform(interpret)
+    ln.check_kernel_platform(interpret, q)
     return _pallas_fkj(dh, q, layout, block, num_warps, interpret)
 
 

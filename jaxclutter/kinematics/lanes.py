@@ -67,9 +67,11 @@ def is_concrete(*trees) -> bool:
     return not any(isinstance(x, jax.core.Tracer) for t in trees for x in jax.tree_util.tree_leaves(t))
 
 
-def check_kernel_platform(interpret: bool) -> None:
-    """Raises a ValueError when a Pallas (Triton) kernel is asked for without a GPU or interpret mode."""
-    if not interpret and jax.default_backend() != "gpu":
+def check_kernel_platform(interpret: bool, x) -> None:
+    """Raises a ValueError when a Pallas (Triton) kernel is called eagerly (``x`` concrete) without a
+    GPU or interpret mode. Under ``jit`` (``x`` traced) it stays silent: the trace may be lowered for
+    another platform, e.g. ``.lower(lowering_platforms=("cuda",))`` on a CPU host."""
+    if not interpret and jax.default_backend() != "gpu" and not isinstance(x, jax.core.Tracer):
         raise ValueError(f"backend='pallas' needs a GPU (default backend here: {jax.default_backend()!r}); "
                          "use backend='auto' or 'vmap', or interpret=True for testing")
 
