@@ -33,10 +33,11 @@ from jax import lax
 from jaxclutter.ik.clik import GOAL_SIZE, CLIKConfig, Rollout, clik_rollout
 from jaxclutter.kinematics import lanes as ln
 from jaxclutter.kinematics.batched import check_batch
+from jaxclutter.kinematics.redundancy import TASK_ROWS
 from jaxclutter.robot import Array, Robot
 
 BACKENDS = ("auto", "pallas", "lanes", "vmap")
-_ROWS = {"pose": 6, "position": 3, "position2d": 2}
+_ROWS = {task: rows.stop for task, rows in TASK_ROWS.items()}  # Jacobian rows per task: 6, 3, 2
 
 
 class _Gains(NamedTuple):
