@@ -10,6 +10,7 @@ import pytest
 
 from jaxclutter import robots
 from jaxclutter.ik import CLIKConfig
+from jaxclutter.ik import clik_rollout as jc_clik_rollout
 from jaxclutter.ik.batched import clik_rollout_batch
 from jaxclutter.kinematics import fk, rotation_to_quat
 from jaxclutter.kinematics.batched import position_and_jacobian_batch
@@ -92,6 +93,15 @@ def test_clik_rollout_batch_matches_vmap(name, task, secondary, backend, kw):
     assert int(ref.reached.sum()) >= 10  # the comparison covers converged rollouts too
 
 
+@pytest.mark.parametrize("backend,kw", KERNELS + [("vmap", {})])
+def test_empty_batch_gives_empty_outputs(backend, kw):
+    robot = robots.jaco2(jnp.float64)
+    p, R, J = position_and_jacobian_batch(robot, np.zeros((0, 7)), backend=backend, **kw)
+    assert p.shape == (0, 3) and R.shape == (0, 3, 3) and J.shape == (0, 6, 7)
+    out = clik_rollout_batch(robot, np.zeros((0, 7)), np.zeros((0, 7)), CLIKConfig(horizon=2), backend=backend, **kw)
+    assert out.q.shape == (0, 3, 7) and out.reached.shape == (0,)
+
+
 def test_kernels_lower_to_triton_for_cuda():
     """The Pallas kernels lower to a Triton custom call for the GPU (checked without a GPU)."""
     robot = robots.jaco2(jnp.float32)
@@ -140,6 +150,10 @@ def test_bad_input_names_the_argument():
     cfg = CLIKConfig(horizon=3)
     with pytest.raises(ValueError, match=r"goal must have shape \(4, 7\)"):
         clik_rollout_batch(robot, q, np.zeros((4, 3)), cfg)
+    with pytest.raises(ValueError, match="quaternions"):
+        clik_rollout_batch(robot, q, np.zeros((4, 7)), cfg)
+    with pytest.raises(ValueError, match="quaternion"):
+        jc_clik_rollout(robot, np.zeros(7), np.zeros(7), cfg)
     with pytest.raises(ValueError, match="q0 contains NaN"):
         clik_rollout_batch(robot, np.full((4, 7), np.nan), np.ones((4, 7)), cfg)
     with pytest.raises(ValueError, match="CLIKConfig.dt must be concrete"):

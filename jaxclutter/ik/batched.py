@@ -152,6 +152,9 @@ def _check_goal_batch(goal: Array, B: int, cfg: CLIKConfig, dtype) -> Array:
     if not isinstance(goal, jax.core.Tracer) and not bool(jnp.isfinite(goal).all()):
         raise ValueError("goal contains NaN or inf")
     goal = goal.astype(dtype)
+    if cfg.task == "pose" and not isinstance(goal, jax.core.Tracer) and B and \
+            not bool((jnp.linalg.norm(goal[:, 3:], axis=1) > 0).all()):
+        raise ValueError("goal quaternions (columns 3:7) must be nonzero")
     if cfg.task == "pose":
         goal = jnp.concatenate([goal[:, :3], goal[:, 3:] / jnp.linalg.norm(goal[:, 3:], axis=1, keepdims=True)], 1)
     return goal
@@ -193,7 +196,7 @@ def clik_rollout_batch(robot: Robot, q0: Array, goal: Array, cfg: CLIKConfig | N
     dh, g = ln.dh_constants(robot), _gains(cfg)
     fi = jnp.finfo(q0.dtype)
     eps, tiny = float(fi.eps), float(fi.tiny)
-    if backend == "lanes":
+    if backend == "lanes" or q0.shape[0] == 0:  # an empty batch has no kernel grid to launch
         return _lanes_rollout(dh, q0, goal, cfg, g, eps, tiny)
     if block < 1 or block & (block - 1):
         raise ValueError(f"block must be a power of 2, got {block}")

@@ -126,6 +126,8 @@ def check_goal(goal: Array, cfg: CLIKConfig, dtype) -> Array:
     if not isinstance(goal, jax.core.Tracer) and not np.all(np.isfinite(np.asarray(goal))):
         raise ValueError(f"goal contains NaN or inf: {goal}")
     goal = goal.astype(dtype)
+    if cfg.task == "pose" and not isinstance(goal, jax.core.Tracer) and not np.linalg.norm(np.asarray(goal[3:])) > 0:
+        raise ValueError("goal quaternion (entries 3:7) must be nonzero")
     if cfg.task == "pose":
         quat = goal[3:] / jnp.linalg.norm(goal[3:])
         goal = jnp.concatenate([goal[:3], quat])

@@ -93,6 +93,8 @@ def position_and_jacobian_batch(robot: Robot, q: Array, *, layout: str = "aos", 
         ax = 0 if layout == "aos" else -1
         return jax.vmap(lambda x: position_and_jacobian(robot, x), in_axes=ax, out_axes=ax)(q)
     dh = ln.dh_constants(robot)
+    if q.size == 0:
+        backend = "lanes"  # an empty batch: no kernel grid to launch, same (empty) outputs
     if backend == "lanes":
         cols = [q[:, i] for i in range(robot.n)] if layout == "aos" else [q[i] for i in range(robot.n)]
         p, R, J = lanes_position_and_jacobian(dh, cols)
