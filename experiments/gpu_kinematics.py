@@ -182,6 +182,8 @@ def main(argv=None) -> int:
     p.add_argument("--out", default="runs/gpu_kinematics")
     p.add_argument("--smoke", action="store_true", help="tiny sizes, kernels in interpret mode (CPU)")
     p.add_argument("--parts", default="fk,clik", help="comma list of fk, clik, pk (pytorch-kinematics + NumPy rows)")
+    p.add_argument("--clik-cases", default=None,
+                   help="comma list of robot:task:secondary (default: all five), e.g. planar3:position2d:manipulability")
     args = p.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -198,6 +200,10 @@ def main(argv=None) -> int:
         clik_k = [(128, 4), (64, 2)]
     cases = (("jaco2", "pose", "none"), ("jaco2", "pose", "manipulability"), ("jaco2", "pose", "joint_limits"),
              ("planar3", "position2d", "none"), ("planar3", "position2d", "manipulability"))
+    if args.clik_cases:
+        cases = tuple(tuple(c.split(":")) for c in args.clik_cases.split(","))
+        if any(len(c) != 3 for c in cases):
+            p.error(f"--clik-cases entries must be robot:task:secondary, got {args.clik_cases!r}")
     path = out / "gpu_kinematics.json"
     if "fk" in args.parts:
         res["fk_jacobian"] = fk_rows(robots.jaco2(jnp.float32), sizes, fk_k, reps, args.smoke, log)
