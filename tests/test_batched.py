@@ -73,9 +73,9 @@ CLIK_CASES = [("jaco2", "pose", "none"), ("jaco2", "pose", "manipulability"), ("
               ("planar3", "position2d", "joint_limits")]
 
 
-@pytest.mark.parametrize("backend,kw", KERNELS)
 @pytest.mark.parametrize("name,task,secondary", CLIK_CASES)
-def test_clik_rollout_batch_matches_vmap(name, task, secondary, backend, kw):
+def test_clik_rollout_batch_matches_vmap(name, task, secondary):
+    """Both lane-wise backends against the vmap reference (computed once per case)."""
     robot = getattr(robots, name)(jnp.float64)
     rng = np.random.default_rng(3)
     q_goal = rng.uniform(-1.5, 1.5, (21, robot.n))
@@ -84,13 +84,14 @@ def test_clik_rollout_batch_matches_vmap(name, task, secondary, backend, kw):
     goal[-1, :2] = 5.0  # one unreachable goal
     cfg = CLIKConfig(horizon=120, task=task, secondary=secondary)
     ref = clik_rollout_batch(robot, q0, goal, cfg, backend="vmap")
-    out = clik_rollout_batch(robot, q0, goal, cfg, backend=backend, **kw)
-    assert out.q.shape == (21, 121, robot.n) and out.reached.shape == (21,)
-    for a, r in zip(out[:4], ref[:4]):
-        np.testing.assert_allclose(a, r, atol=1e-11)
-    np.testing.assert_array_equal(out.reached, ref.reached)
-    assert not bool(out.reached[-1])
     assert int(ref.reached.sum()) >= 10  # the comparison covers converged rollouts too
+    for backend, kw in KERNELS:
+        out = clik_rollout_batch(robot, q0, goal, cfg, backend=backend, **kw)
+        assert out.q.shape == (21, 121, robot.n) and out.reached.shape == (21,)
+        for a, r in zip(out[:4], ref[:4]):
+            np.testing.assert_allclose(a, r, atol=1e-11, err_msg=backend)
+        np.testing.assert_array_equal(out.reached, ref.reached, err_msg=backend)
+        assert not bool(out.reached[-1])
 
 
 @pytest.mark.parametrize("backend,kw", KERNELS + [("vmap", {})])
