@@ -1,5 +1,6 @@
-"""Benchmark: rollouts/s of ``label_pairs`` (one jit+vmap, 3 fused CLIK rollouts per pair) against
-the plain NumPy loop implementation of the same three rollouts (``numpy_reference``), same inputs.
+"""Benchmark: rollouts/s of ``label_pairs`` (its batch labeller ``labels.labeler``: lane-wise on the CPU,
+vmap on a GPU; 3 CLIK rollouts per pair) against the plain NumPy loop implementation of the same three
+rollouts (``numpy_reference``), same inputs; ``vmap`` of ``label_pair`` is timed beside it.
 
     .venv/bin/python experiments/bench_workspace.py --pairs 20000 --np-pairs 20 --out runs/bench_workspace
 
@@ -11,6 +12,7 @@ of ``--repeats`` synchronised runs. The NumPy loop labels the first ``--np-pairs
 from __future__ import annotations
 
 import argparse
+import functools
 import statistics
 import sys
 import time
@@ -24,7 +26,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from jaxclutter import robots  # noqa: E402
 from jaxclutter.priority.dataset import sample_uniform  # noqa: E402
-from jaxclutter.priority.labels import LabelConfig, batched_labeler  # noqa: E402
+from jaxclutter.priority.labels import LabelConfig, batched_labeler, labeler  # noqa: E402
 from jaxclutter.priority.numpy_reference import label_pairs_np  # noqa: E402
 from jaxclutter.utils.io import atomic_write_json, run_metadata  # noqa: E402
 
@@ -33,20 +35,24 @@ def bench(pairs: int, np_pairs: int, repeats: int = 3, seed: int = 0, config: La
     """Times label_pairs on ``pairs`` uniform pairs and the NumPy loop on the first ``np_pairs``."""
     config = LabelConfig() if config is None else config
     q0, goal = sample_uniform(np.random.default_rng(seed), pairs)
-    robot = robots.planar3(jnp.float32)
-    fn = batched_labeler(config)
     qd, gd = jax.device_put(jnp.asarray(q0)), jax.device_put(jnp.asarray(goal))
-    t0 = time.perf_counter()
-    compiled = fn.lower(robot, qd, gd).compile()
-    compile_s = time.perf_counter() - t0
-    out = jax.block_until_ready(compiled(robot, qd, gd))  # warm-up
-    times = []
-    for _ in range(repeats):
+
+    def timed(fn):
         t0 = time.perf_counter()
-        out = jax.block_until_ready(compiled(robot, qd, gd))
-        times.append(time.perf_counter() - t0)
+        compiled = jax.jit(fn).lower(qd, gd).compile()
+        c_s = time.perf_counter() - t0
+        out = jax.block_until_ready(compiled(qd, gd))  # warm-up
+        ts = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            out = jax.block_until_ready(compiled(qd, gd))
+            ts.append(time.perf_counter() - t0)
+        return c_s, ts, np.asarray(out)
+
+    # what label_pairs runs on this backend, and (for the ratio) vmap of label_pair
+    compile_s, times, classes = timed(labeler(config, np.float32))
+    _, vmap_times, vmap_classes = timed(functools.partial(batched_labeler(config), robots.planar3(jnp.float32)))
     jax_s = statistics.median(times)
-    classes = np.asarray(out)
     t0 = time.perf_counter()
     ref = label_pairs_np(q0[:np_pairs], goal[:np_pairs], config)
     np_s = time.perf_counter() - t0
@@ -60,6 +66,9 @@ def bench(pairs: int, np_pairs: int, repeats: int = 3, seed: int = 0, config: La
         "jax_clik_steps_per_s": jax_rate * (config.horizon + 1),
         "numpy_seconds": np_s, "numpy_rollouts_per_s": np_rate, "speedup": jax_rate / np_rate,
         "numpy_agrees_on_subset": bool(np.array_equal(ref, classes[:np_pairs])),
+        "labeler": "lanes" if jax.default_backend() == "cpu" else "vmap",
+        "vmap_pairs_per_s": pairs / statistics.median(vmap_times),
+        "vmap_classes_equal": bool(np.array_equal(vmap_classes, classes)),
         "class_counts": np.bincount(classes, minlength=9)[1:].tolist(),
     }
 
@@ -76,7 +85,8 @@ def main(argv=None) -> int:
     print(f"device {r['meta']['device_kind']}: label_pairs {r['jax_pairs_per_s']:.4g} pairs/s "
           f"({r['jax_rollouts_per_s']:.4g} rollouts/s, compile {r['compile_s']:.1f} s); NumPy loop "
           f"{r['numpy_rollouts_per_s']:.4g} rollouts/s; ratio {r['speedup']:.4g}x; "
-          f"agree on subset: {r['numpy_agrees_on_subset']}")
+          f"agree on subset: {r['numpy_agrees_on_subset']}; labeller {r['labeler']}, vmap "
+          f"{r['vmap_pairs_per_s']:.4g} pairs/s, classes equal {r['vmap_classes_equal']}")
     return 0
 
 

@@ -313,3 +313,18 @@ def test_planar3_is_the_reference_robot():
     np.testing.assert_allclose(np.asarray(r.a), 1.0)
     np.testing.assert_allclose(np.asarray(r.upper), LIMIT)
     np.testing.assert_allclose(np.asarray(r.lower), -LIMIT)
+
+
+def test_lanes_labeller_equals_vmap_labeller():
+    """The CPU labeller (lane-wise) and vmap of label_pair give the same classes, float64 and float32."""
+    import functools
+
+    from jaxclutter.priority.labels import LabelConfig, batched_labeler, lanes_labeler
+
+    cfg = LabelConfig()
+    for dt, (q0, goal) in ((np.float64, _reference_pairs(60, seed=8)),
+                           (np.float32, [x.astype(np.float32) for x in _reference_pairs(200, seed=9)])):
+        a = np.asarray(lanes_labeler(cfg, np.dtype(dt))(q0, goal))
+        b = np.asarray(functools.partial(batched_labeler(cfg), robots.planar3(dt))(q0, goal))
+        assert len(np.unique(b)) >= 3
+        np.testing.assert_array_equal(a, b)

@@ -214,11 +214,79 @@ def batched_labeler(config: LabelConfig) -> Callable[[Robot, Array, Array], Arra
     return jax.jit(jax.vmap(lambda r, q, g: label_pair(r, q, g, config), in_axes=(None, 0, 0)))
 
 
+def rollout_ok_lanes(robot: Robot, q0: Array, goal: Array, cfgs: tuple[CLIKConfig, ...], w_min: float) -> Array:
+    """:func:`rollout_ok` for a batch, written lane-wise (:func:`jaxclutter.ik.batched.lane_step`).
+
+    Every scalar of the three rollouts is a (B,) array and the robot's DH constants and limits are
+    compiled in, which XLA:CPU runs about 2x faster than ``vmap`` of :func:`rollout_ok` (no tiny
+    batched matmuls); same formulas and the same success rule.
+
+    Args:
+      robot: the concrete chain. q0: (B, n) starts [rad]. goal: (B, 2) [m]. cfgs, w_min: as rollout_ok.
+
+    Returns:
+      zeta: (B, k) bool.
+    """
+    from jaxclutter.ik.batched import _gains, lane_step
+    from jaxclutter.kinematics import lanes as ln
+
+    horizon = cfgs[0].horizon
+    if any(c.horizon != horizon for c in cfgs):
+        raise ValueError("rollout_ok_lanes: all CLIK configs must share one horizon")
+    dh = ln.dh_constants(robot)
+    fi = jnp.finfo(q0.dtype)
+    gains = [_gains(c) for c in cfgs]
+    gl = [goal[:, 0], goal[:, 1]]
+    like = q0[:, 0]
+    lim = [(lo, hi) for lo, hi in zip(dh.lower, dh.upper)]
+
+    def body(carry, _):
+        qs, ok, _ = carry
+        new_q, new_ok, errs = [], [], []
+        for i, cfg in enumerate(cfgs):
+            q = list(qs[i])
+            q_next, info = lane_step(dh, q, gl, cfg.task, cfg.secondary, gains[i], float(fi.eps), float(fi.tiny))
+            inside = ln.full(info.w_m, like) >= w_min
+            for j, (lo, hi) in enumerate(lim):
+                inside = inside & (q[j] >= lo) & (q[j] <= hi)
+            new_q.append(tuple(ln.full(x, like) for x in q_next))
+            new_ok.append(ok[i] & inside)
+            errs.append(ln.full(info.pos_err, like))
+        return (tuple(new_q), tuple(new_ok), tuple(errs)), None
+
+    q_init = tuple(q0[:, j] for j in range(robot.n))
+    init = (tuple(q_init for _ in cfgs), tuple(jnp.ones_like(like, bool) for _ in cfgs),
+            tuple(jnp.zeros_like(like) for _ in cfgs))
+    (_, ok, err), _ = lax.scan(body, init, None, length=horizon + 1)  # as rollout_ok: q_0 ... q_T checked
+    return jnp.stack([o & (e <= c.tol_pos) for o, e, c in zip(ok, err, cfgs)], axis=1)
+
+
+@functools.lru_cache(maxsize=16)
+def lanes_labeler(config: LabelConfig, dtype: Any) -> Callable[[Array, Array], Array]:
+    """Jitted lane-wise labeller on ``planar3`` for one configuration and dtype (cached): ((B, 3), (B, 2)) -> (B,)."""
+    robot = robots.planar3(dtype)
+    cfgs = config.clik_configs()
+    return jax.jit(lambda q, g: classes_from_zeta(rollout_ok_lanes(robot, q, g, cfgs, config.w_min)))
+
+
+def labeler(config: LabelConfig, dtype: Any) -> Callable[[Array, Array], Array]:
+    """The jitted batch labeller :func:`label_pairs` uses here: ((B, 3), (B, 2)) -> (B,) classes.
+
+    On the CPU the lane-wise :func:`lanes_labeler` (2-core machine, float32, 20k pairs: 1.09e5 against
+    1.8e4 pairs/s for ``vmap``, identical classes); on a GPU ``vmap`` of :func:`label_pair`, which
+    was faster there for the 3-joint arm (see :mod:`jaxclutter.ik.batched`).
+    """
+    if jax.default_backend() == "cpu":
+        return lanes_labeler(config, np.dtype(dtype))
+    return functools.partial(batched_labeler(config), robots.planar3(dtype))
+
+
 def label_pairs(q0: Any, goal: Any, config: LabelConfig | None = None, *, chunk: int | None = None,
                 progress: Callable[[int], None] | None = None, mesh: Any = None) -> np.ndarray:
     """Table 5.1 classes of a batch of start/goal pairs on ``planar3`` (all three algorithms).
 
-    One jit+vmap of :func:`label_pair` over the batch; no Python loop over samples or time. With
+    One jitted batch call (:func:`labeler`: lane-wise on the CPU, ``vmap`` of :func:`label_pair` on a
+    GPU) over the batch; no Python loop over samples or time. With
     ``chunk`` the batch is cut into padded chunks of that size (one compilation), which bounds
     memory and lets ``progress`` report.
 
@@ -254,8 +322,6 @@ def label_pairs(q0: Any, goal: Any, config: LabelConfig | None = None, *, chunk:
         raise ValueError(f"config must be a LabelConfig or None, got {type(config).__name__}")
     q0, goal = check_pairs(q0, goal)
     dtype = jnp.asarray(q0[:1] if np.issubdtype(q0.dtype, np.floating) else q0[:1].astype(float)).dtype
-    robot = robots.planar3(dtype)
-    fn = batched_labeler(config)
     np_dtype = np.dtype(dtype)
-    return map_batched(functools.partial(fn, robot), q0.astype(np_dtype), goal.astype(np_dtype),
-                       mesh=mesh, chunk=chunk, progress=progress)
+    return map_batched(labeler(config, np_dtype), q0.astype(np_dtype), goal.astype(np_dtype), mesh=mesh,
+                       chunk=chunk, progress=progress)
