@@ -30,13 +30,14 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 
-from jaxclutter.ik.clik import GOAL_SIZE, CLIKConfig, Rollout, clik_rollout
+from jaxclutter.ik.clik import CLIKConfig, Rollout, check_goal, clik_rollout
 from jaxclutter.kinematics import lanes as ln
+from jaxclutter.kinematics._linalg import cholesky_unrolled, solve_unrolled, spd_solve_unrolled
 from jaxclutter.kinematics.batched import check_batch
 from jaxclutter.kinematics.redundancy import TASK_ROWS
 from jaxclutter.robot import Array, Robot
 
-BACKENDS = ("auto", "pallas", "lanes", "vmap")
+BACKENDS = ln.BACKENDS
 _ROWS = {task: rows.stop for task, rows in TASK_ROWS.items()}  # Jacobian rows per task: 6, 3, 2
 
 
@@ -91,7 +92,7 @@ def _manipulability(J: list, eps: float) -> tuple[list, ln.Lane]:
     m = len(J)
     JJt = [[ln.dot(J[r], J[s]) for s in range(m)] for r in range(m)]
     tr = ln.total([JJt[r][r] for r in range(m)])
-    L = ln.cholesky(JJt, min_pivot=eps * tr)
+    L = cholesky_unrolled(JJt, min_pivot=eps * tr)
     w = L[0][0]
     for r in range(1, m):
         w = w * L[r][r]
@@ -110,7 +111,7 @@ def lane_step(dh: ln.DHConstants, q: list, goal: list, task: str, secondary: str
     if secondary == "manipulability":
         H = ln.hessian(zs, Jfull, m)
         # M = (J J^T)^{-1} J column by column, then dw_m/dq_j = w_m <M, dJ/dq_j>
-        Mcols = [ln.cholesky_solve(L, [J[r][i] for r in range(m)]) for i in range(n)]
+        Mcols = [solve_unrolled(L, [J[r][i] for r in range(m)]) for i in range(n)]
         qd_a = [g.k0 * w_m * ln.total([ln.mul(Mcols[i][r], H[r][i][j]) for r in range(m) for i in range(n)])
                 for j in range(n)]
     elif secondary == "joint_limits":
@@ -126,7 +127,7 @@ def lane_step(dh: ln.DHConstants, q: list, goal: list, task: str, secondary: str
         qd_a = [0.0] * n
     A = [[ln.add(ln.dot(J[r], J[s]), g.damping ** 2 if r == s else 0.0) for s in range(m)] for r in range(m)]
     rhs = [ln.sub(Ke[r], ln.dot(J[r], qd_a)) for r in range(m)]
-    y = ln.spd_solve(A, rhs)
+    y = spd_solve_unrolled(A, rhs)
     dq = [ln.mul(ln.add(qd_a[i], ln.dot([J[r][i] for r in range(m)], y)), g.dt) for i in range(n)]
     peak = jnp.abs(dq[0])
     for i in range(1, n):
@@ -142,22 +143,6 @@ def lane_evaluate(dh: ln.DHConstants, q: list, goal: list, task: str, g: _Gains,
     _, w_m = _manipulability(J, eps)
     _, pos_err, ori_err = _task(end, goal, task, g)
     return LaneInfo(pos_err, ori_err, w_m)
-
-
-def _check_goal_batch(goal: Array, B: int, cfg: CLIKConfig, dtype) -> Array:
-    goal = jnp.asarray(goal)
-    m = GOAL_SIZE[cfg.task]
-    if goal.shape != (B, m):
-        raise ValueError(f"goal must have shape ({B}, {m}) for task {cfg.task!r}, got {goal.shape}")
-    if not isinstance(goal, jax.core.Tracer) and not bool(jnp.isfinite(goal).all()):
-        raise ValueError("goal contains NaN or inf")
-    goal = goal.astype(dtype)
-    if cfg.task == "pose" and not isinstance(goal, jax.core.Tracer) and B and \
-            not bool((jnp.linalg.norm(goal[:, 3:], axis=1) > 0).all()):
-        raise ValueError("goal quaternions (columns 3:7) must be nonzero")
-    if cfg.task == "pose":
-        goal = jnp.concatenate([goal[:, :3], goal[:, 3:] / jnp.linalg.norm(goal[:, 3:], axis=1, keepdims=True)], 1)
-    return goal
 
 
 def _auto(robot: Robot, cfg: CLIKConfig) -> str:
@@ -186,9 +171,8 @@ def clik_rollout_batch(robot: Robot, q0: Array, goal: Array, cfg: CLIKConfig | N
     """
     cfg = CLIKConfig() if cfg is None else cfg
     q0 = check_batch(robot, q0, "aos", "q0")
-    goal = _check_goal_batch(goal, q0.shape[0], cfg, q0.dtype)
-    if backend not in BACKENDS:
-        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    goal = check_goal(goal, cfg, q0.dtype, batch=q0.shape[0])
+    ln.check_backend(backend)
     if backend == "auto":
         backend = _auto(robot, cfg)
     if backend == "vmap":
@@ -198,9 +182,7 @@ def clik_rollout_batch(robot: Robot, q0: Array, goal: Array, cfg: CLIKConfig | N
     eps, tiny = float(fi.eps), float(fi.tiny)
     if backend == "lanes" or q0.shape[0] == 0:  # an empty batch has no kernel grid to launch
         return _lanes_rollout(dh, q0, goal, cfg, g, eps, tiny)
-    if block < 1 or block & (block - 1):
-        raise ValueError(f"block must be a power of 2, got {block}")
-    ln.check_kernel_platform(interpret, q0)
+    ln.check_kernel_launch(block, interpret, q0)
     return _pallas_rollout(dh, q0, goal, cfg, g, eps, tiny, block, num_warps, interpret)
 
 

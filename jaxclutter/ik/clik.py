@@ -116,21 +116,34 @@ class Rollout(NamedTuple):
     reached: Array
 
 
-def check_goal(goal: Array, cfg: CLIKConfig, dtype) -> Array:
-    """Checks the goal shape for the configured task and normalises a pose goal's quaternion."""
+def check_goal(goal: Array, cfg: CLIKConfig, dtype, batch: int | None = None) -> Array:
+    """Checks the goal shape for the configured task and normalises pose goals' quaternions.
+
+    Args:
+      goal: (m,) one goal, or (batch, m) when ``batch`` is given.
+      cfg: settings (``cfg.task`` fixes m). dtype: dtype of the result.
+      batch: number of goals of a batch, or None for a single goal.
+
+    Raises:
+      ValueError: wrong shape, NaN/inf, or (pose task) a zero quaternion, when concrete.
+    """
     goal = jnp.asarray(goal)
     m = GOAL_SIZE[cfg.task]
-    if goal.shape != (m,):
-        raise ValueError(f"goal must have shape ({m},) for task {cfg.task!r}, got {goal.shape}")
+    shape = (m,) if batch is None else (batch, m)
+    if goal.shape != shape:
+        raise ValueError(f"goal must have shape {shape} for task {cfg.task!r}, got {goal.shape}")
+    concrete = not isinstance(goal, jax.core.Tracer)
     # NumPy, not jnp: a concrete goal closed over inside jit must not become a traced bool.
-    if not isinstance(goal, jax.core.Tracer) and not np.all(np.isfinite(np.asarray(goal))):
-        raise ValueError(f"goal contains NaN or inf: {goal}")
+    bad = ~np.isfinite(np.asarray(goal)).reshape(-1, m).all(axis=1) if concrete else None
+    if concrete and bad.any():
+        raise ValueError(f"goal contains NaN or inf: {goal}" if batch is None else
+                         f"goal contains NaN or inf in {int(bad.sum())} of {batch} rows, first at row {int(np.argmax(bad))}")
     goal = goal.astype(dtype)
-    if cfg.task == "pose" and not isinstance(goal, jax.core.Tracer) and not np.linalg.norm(np.asarray(goal[3:])) > 0:
-        raise ValueError("goal quaternion (entries 3:7) must be nonzero")
     if cfg.task == "pose":
-        quat = goal[3:] / jnp.linalg.norm(goal[3:])
-        goal = jnp.concatenate([goal[:3], quat])
+        if concrete and not (np.linalg.norm(np.asarray(goal).reshape(-1, m)[:, 3:], axis=1) > 0).all():
+            raise ValueError("goal quaternions (entries 3:7) must be nonzero")
+        quat = goal[..., 3:] / jnp.linalg.norm(goal[..., 3:], axis=-1, keepdims=True)
+        goal = jnp.concatenate([goal[..., :3], quat], axis=-1)
     return goal
 
 

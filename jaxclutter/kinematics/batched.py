@@ -29,7 +29,7 @@ from jaxclutter.kinematics import lanes as ln
 from jaxclutter.kinematics.forward import position_and_jacobian
 from jaxclutter.robot import Array, Robot
 
-BACKENDS = ("auto", "pallas", "lanes", "vmap")
+BACKENDS = ln.BACKENDS
 LAYOUTS = ("aos", "soa")
 
 
@@ -55,8 +55,7 @@ def check_batch(robot: Robot, q: Array, layout: str, name: str = "q") -> Array:
 
 
 def _pick(backend: str, layout: str, robot: Robot | None = None) -> str:
-    if backend not in BACKENDS:
-        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    ln.check_backend(backend)
     if backend == "auto":
         gpu = jax.default_backend() == "gpu" and ln.is_concrete(robot)
         return "pallas" if gpu and layout == "soa" else "vmap"
@@ -101,9 +100,7 @@ def position_and_jacobian_batch(robot: Robot, q: Array, *, layout: str = "aos", 
         ax = 1 if layout == "aos" else 0  # where the (3,) / (3, 3) / (6, n) axes go around the batch
         stack = lambda xs: jnp.stack([ln.full(x, cols[0]) for x in xs], axis=ax)  # noqa: E731
         return stack(p), jnp.stack([stack(r) for r in R], ax), jnp.stack([stack(r) for r in J], ax)
-    if block < 1 or block & (block - 1):
-        raise ValueError(f"block must be a power of 2, got {block}")
-    ln.check_kernel_platform(interpret, q)
+    ln.check_kernel_launch(block, interpret, q)
     return _pallas_fkj(dh, q, layout, block, num_warps, interpret)
 
 

@@ -67,10 +67,26 @@ def is_concrete(*trees) -> bool:
     return not any(isinstance(x, jax.core.Tracer) for t in trees for x in jax.tree_util.tree_leaves(t))
 
 
-def check_kernel_platform(interpret: bool, x) -> None:
-    """Raises a ValueError when a Pallas (Triton) kernel is called eagerly (``x`` concrete) without a
-    GPU or interpret mode. Under ``jit`` (``x`` traced) it stays silent: the trace may be lowered for
-    another platform, e.g. ``.lower(lowering_platforms=("cuda",))`` on a CPU host."""
+BACKENDS = ("auto", "pallas", "lanes", "vmap")
+"""Backends of the batched entry points (:mod:`jaxclutter.kinematics.batched`, :mod:`jaxclutter.ik.batched`)."""
+
+
+def check_backend(backend: str) -> None:
+    """Raises a ValueError for a backend name not in :data:`BACKENDS`."""
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+
+
+def check_kernel_launch(block: int, interpret: bool, x) -> None:
+    """Checks a Pallas (Triton) launch: ``block`` a power of 2, and a GPU or interpret mode when the
+    kernel is called eagerly (``x`` concrete). Under ``jit`` (``x`` traced) the platform is not checked:
+    the trace may be lowered for another one, e.g. ``.lower(lowering_platforms=("cuda",))`` on a CPU host.
+
+    Raises:
+      ValueError: naming what is wrong.
+    """
+    if block < 1 or block & (block - 1):
+        raise ValueError(f"block must be a power of 2, got {block}")
     if not interpret and jax.default_backend() != "gpu" and not isinstance(x, jax.core.Tracer):
         raise ValueError(f"backend='pallas' needs a GPU (default backend here: {jax.default_backend()!r}); "
                          "use backend='auto' or 'vmap', or interpret=True for testing")
@@ -256,52 +272,3 @@ def quat_multiply(a: Sequence[Lane], b: Sequence[Lane]) -> tuple[Lane, Lane, Lan
             total([mul(w1, x2), mul(x1, w2), mul(y1, z2), -mul(z1, y2)]),
             total([mul(w1, y2), -mul(x1, z2), mul(y1, w2), mul(z1, x2)]),
             total([mul(w1, z2), mul(x1, y2), -mul(y1, x2), mul(z1, w2)]))
-
-
-# --- small SPD algebra (as jaxclutter.kinematics._linalg, lane-wise) -------------------------------
-
-
-def cholesky(A: Sequence[Sequence[Lane]], min_pivot: Lane | None = None) -> list[list[Lane]]:
-    """Lower Cholesky factor of an SPD (m, m) matrix given as rows of lanes."""
-    m = len(A)
-    L: list[list[Lane]] = [[0.0] * m for _ in range(m)]
-    for j in range(m):
-        s = A[j][j]
-        for k in range(j):
-            s = sub(s, mul(L[j][k], L[j][k]))
-        if min_pivot is not None:
-            s = jnp.maximum(s, min_pivot)
-        L[j][j] = jnp.sqrt(s)
-        inv = 1.0 / L[j][j]
-        for i in range(j + 1, m):
-            s = A[i][j]
-            for k in range(j):
-                s = sub(s, mul(L[i][k], L[j][k]))
-            L[i][j] = mul(s, inv)
-    return L
-
-
-def cholesky_solve(L: Sequence[Sequence[Lane]], b: Sequence[Lane]) -> list[Lane]:
-    """Solves ``L L^T x = b`` for one right-hand side of m lanes."""
-    m = len(L)
-    y: list[Lane] = []
-    for i in range(m):
-        y.append(sub(b[i], dot(L[i][:i], y)) / L[i][i])
-    x: list[Lane] = [0.0] * m
-    for i in reversed(range(m)):
-        s = y[i]
-        for k in range(i + 1, m):
-            s = sub(s, mul(L[k][i], x[k]))
-        x[i] = s / L[i][i]
-    return x
-
-
-def spd_solve(A: Sequence[Sequence[Lane]], b: Sequence[Lane]) -> list[Lane]:
-    """``A x = b`` for SPD A (m, m) (closed form for m <= 2, else Cholesky), as ``_linalg.spd_solve``."""
-    m = len(A)
-    if m == 1:
-        return [b[0] / A[0][0]]
-    if m == 2:
-        det = A[0][0] * A[1][1] - A[0][1] * A[1][0]
-        return [(A[1][1] * b[0] - A[0][1] * b[1]) / det, (A[0][0] * b[1] - A[1][0] * b[0]) / det]
-    return cholesky_solve(cholesky(A), b)
