@@ -146,6 +146,10 @@ def test_bad_input_names_the_argument():
             position_and_jacobian_batch(robot, q, backend="pallas")
         with pytest.raises(ValueError, match="needs a GPU"):
             clik_rollout_batch(robot, q, np.ones((4, 7)), CLIKConfig(horizon=2), backend="pallas")
+    q_ok, q_nan = jnp.zeros((4, 7)), jnp.full((4, 7), jnp.nan)  # concrete arrays closed over inside jit
+    assert jax.jit(lambda: position_and_jacobian_batch(robot, q_ok)[2])().shape == (4, 6, 7)
+    with pytest.raises(ValueError, match="NaN"):
+        jax.jit(lambda: position_and_jacobian_batch(robot, q_nan)[2])()
     with pytest.raises(ValueError, match="robot must be concrete"):
         jax.jit(lambda r, x: position_and_jacobian_batch(r, x, backend="lanes"))(robot, q)
     cfg = CLIKConfig(horizon=3)

@@ -49,8 +49,11 @@ def check_batch(robot: Robot, q: Array, layout: str, name: str = "q") -> Array:
                          f"got {q.shape}")
     if not jnp.issubdtype(q.dtype, jnp.floating):
         raise ValueError(f"{name} must be a float array, got dtype {q.dtype}")
-    if not isinstance(q, jax.core.Tracer) and not bool(jnp.isfinite(q).all()):
-        raise ValueError(f"{name} contains NaN or inf")
+    if not isinstance(q, jax.core.Tracer):
+        with jax.ensure_compile_time_eval():  # a concrete q closed over inside jit: still checked eagerly
+            finite = bool(jnp.isfinite(q).all())  # on the device: only the flag comes back
+        if not finite:
+            raise ValueError(f"{name} contains NaN or inf")
     return q
 
 
