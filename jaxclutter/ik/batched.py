@@ -54,7 +54,8 @@ class _Gains(NamedTuple):
     max_joint_step: float
 
 
-def _gains(cfg: CLIKConfig) -> _Gains:
+def concrete_gains(cfg: CLIKConfig) -> _Gains:
+    """The float settings of a concrete CLIKConfig as Python floats (for compiling them into a kernel)."""
     vals = []
     for name in _Gains._fields:
         v = getattr(cfg, name)
@@ -177,7 +178,7 @@ def clik_rollout_batch(robot: Robot, q0: Array, goal: Array, cfg: CLIKConfig | N
         backend = _auto(robot, cfg)
     if backend == "vmap":
         return jax.vmap(lambda a, b: clik_rollout(robot, a, b, cfg))(q0, goal)
-    dh, g = ln.dh_constants(robot), _gains(cfg)
+    dh, g = ln.dh_constants(robot), concrete_gains(cfg)
     fi = jnp.finfo(q0.dtype)
     eps, tiny = float(fi.eps), float(fi.tiny)
     if backend == "lanes" or q0.shape[0] == 0:  # an empty batch has no kernel grid to launch

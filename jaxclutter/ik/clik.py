@@ -132,16 +132,17 @@ def check_goal(goal: Array, cfg: CLIKConfig, dtype, batch: int | None = None) ->
     shape = (m,) if batch is None else (batch, m)
     if goal.shape != shape:
         raise ValueError(f"goal must have shape {shape} for task {cfg.task!r}, got {goal.shape}")
-    concrete = not isinstance(goal, jax.core.Tracer)
-    # NumPy, not jnp: a concrete goal closed over inside jit must not become a traced bool.
-    bad = ~np.isfinite(np.asarray(goal)).reshape(-1, m).all(axis=1) if concrete else None
-    if concrete and bad.any():
-        raise ValueError(f"goal contains NaN or inf: {goal}" if batch is None else
-                         f"goal contains NaN or inf in {int(bad.sum())} of {batch} rows, first at row {int(np.argmax(bad))}")
+    if not isinstance(goal, jax.core.Tracer):
+        # NumPy, not jnp: a concrete goal closed over inside jit must not become a traced bool.
+        rows = np.asarray(goal).reshape(-1, m)
+        bad = ~np.isfinite(rows).all(axis=1)
+        if bad.any():
+            raise ValueError(f"goal contains NaN or inf: {goal}" if batch is None else
+                             f"goal contains NaN or inf in {int(bad.sum())} of {batch} rows, first at row {int(np.argmax(bad))}")
+        if cfg.task == "pose" and not (np.linalg.norm(rows[:, 3:], axis=1) > 0).all():
+            raise ValueError("goal quaternions (entries 3:7) must be nonzero")
     goal = goal.astype(dtype)
     if cfg.task == "pose":
-        if concrete and not (np.linalg.norm(np.asarray(goal).reshape(-1, m)[:, 3:], axis=1) > 0).all():
-            raise ValueError("goal quaternions (entries 3:7) must be nonzero")
         quat = goal[..., 3:] / jnp.linalg.norm(goal[..., 3:], axis=-1, keepdims=True)
         goal = jnp.concatenate([goal[..., :3], quat], axis=-1)
     return goal

@@ -27,7 +27,9 @@ import numpy as np
 from jax import lax
 
 from jaxclutter import robots
+from jaxclutter.ik.batched import concrete_gains, lane_step
 from jaxclutter.ik.clik import CLIKConfig, clik_step
+from jaxclutter.kinematics import lanes as ln
 from jaxclutter.parallel import map_batched
 from jaxclutter.robot import Array, Robot, check_q
 
@@ -227,15 +229,12 @@ def rollout_ok_lanes(robot: Robot, q0: Array, goal: Array, cfgs: tuple[CLIKConfi
     Returns:
       zeta: (B, k) bool.
     """
-    from jaxclutter.ik.batched import _gains, lane_step
-    from jaxclutter.kinematics import lanes as ln
-
     horizon = cfgs[0].horizon
     if any(c.horizon != horizon for c in cfgs):
         raise ValueError("rollout_ok_lanes: all CLIK configs must share one horizon")
     dh = ln.dh_constants(robot)
     fi = jnp.finfo(q0.dtype)
-    gains = [_gains(c) for c in cfgs]
+    gains = [concrete_gains(c) for c in cfgs]
     gl = [goal[:, 0], goal[:, 1]]
     like = q0[:, 0]
     lim = [(lo, hi) for lo, hi in zip(dh.lower, dh.upper)]

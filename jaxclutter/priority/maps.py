@@ -6,6 +6,7 @@ A map labels a square grid of goals over [-3, 3]^2 for one fixed q0, by rollouts
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 from typing import Callable
 
@@ -86,8 +87,6 @@ def draw_thesis_maps(n: int, config: LabelConfig | None, outdir: str | Path,
       "<key> network": areas dict}), ``agreement`` ({key: fraction of equal cells}) and
       ``rollout_seconds`` (time spent labelling by rollouts).
     """
-    import time
-
     out = {"maps": {}, "areas": {}, "agreement": {}, "rollout_seconds": 0.0}
     cell = (6.0 / n) ** 2
     for key, q0 in MAP_Q0.items():
