@@ -25,7 +25,7 @@ What is timed, in one process on the same inputs (float32 joint angles, uniform 
   - ``numpy``: the DH recursion vectorised over the batch in NumPy (float32).
 * CLIK iterations per second = batch * horizon / time of ``jax.jit(jax.vmap(clik_rollout))`` and of
   ``clik_rollout_batch`` (backend "auto": the lane-wise scan on CPU, the Pallas kernel on a GPU for
-  n > 3), both writing the full trajectory, errors and manipulability per step, against the same
+  n > 3 or the manipulability objective), both writing the full trajectory, errors and manipulability per step, against the same
   CLIK law in NumPy vectorised over the batch with a Python loop over the steps.
 
 Compile time (``jax.jit(f).lower(...).compile()``; first call for torch.compile) is reported
@@ -550,7 +550,7 @@ def bench_clik(cfg: BenchConfig, robots_by_name: dict, log, mesh=None, save=None
                             jax.block_until_ready)
             row["jaxclutter_it_s"] = throughput(B * cfg.clik_horizon, t)
             # The batched entry point with backend="auto" (lane-wise scan on CPU, Pallas kernel on GPU
-            # for n > 3, else vmap): same outputs, timed the same way.
+            # for n > 3 or manipulability, else vmap): same outputs, timed the same way.
             from jaxclutter.ik.batched import _auto, clik_rollout_batch
 
             row["batched_backend"] = _auto(robot, ccfg)

@@ -181,9 +181,15 @@ def test_auto_backend_rules(monkeypatch):
                                   CLIKConfig(horizon=2)) == "kernel"
     out = ikb.clik_rollout_batch(robots.planar3(jnp.float64), np.zeros((2, 3)), np.ones((2, 2)), cfg)
     assert calls == ["pallas"] and out.q.shape == (2, 3, 3)  # planar arm: vmap
+    out = ikb.clik_rollout_batch(robots.planar3(jnp.float64), np.zeros((2, 3)), np.ones((2, 2)),
+                                 CLIKConfig(horizon=2, task="position2d", secondary="joint_limits"))
+    assert calls == ["pallas"] and out.q.shape == (2, 3, 3)  # planar arm, joint limits: vmap
+    assert ikb.clik_rollout_batch(robots.planar3(jnp.float64), np.zeros((2, 3)), np.ones((2, 2)),
+                                  CLIKConfig(horizon=2, task="position2d", secondary="manipulability")) == "kernel"
+    calls.clear()
     traced = jax.jit(lambda r, c: ikb.clik_rollout_batch(r, np.zeros((2, 7)), np.ones((2, 7)), c).q)(
         robots.jaco2(jnp.float64), CLIKConfig(horizon=2))
-    assert calls == ["pallas"] and traced.shape == (2, 3, 7)  # traced robot/config: vmap, no error
+    assert calls == [] and traced.shape == (2, 3, 7)  # traced robot/config: vmap, no error
     assert kb._pick("auto", "soa", jax.tree_util.tree_map(lambda x: x, robots.jaco2())) == "pallas"
     monkeypatch.setattr(jax, "default_backend", lambda: "cpu")
     assert ikb._auto(robots.jaco2(jnp.float64), CLIKConfig()) == "lanes"
