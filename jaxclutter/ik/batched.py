@@ -11,18 +11,17 @@
 * ``"lanes"``: the same lane-wise step as XLA operations inside a ``lax.scan`` over steps.
 * ``"vmap"``: ``jax.vmap`` of :func:`~jaxclutter.ik.clik.clik_rollout`.
 
-``"auto"`` takes ``"pallas"`` on a GPU for chains of more than 3 joints and, for shorter chains, with the
-manipulability objective; ``"lanes"`` on other backends (CPU), and ``"vmap"`` otherwise and whenever
-the robot or the config is traced. On the
-2-core CPU (float32, batch 1,000, horizon 300) the lane-wise scan ran Jaco2 pose rollouts 4.6x (no
-secondary objective) and 6x (manipulability) faster than ``vmap``, planar3 1.6-1.9x.
-Measured on one H100 (float32, batch 1M, horizon 50; RESULTS.md): Jaco2 pose rollouts 3.3e9-4.3e9
-iterations/s with the kernel against 1.8e8-6.3e8 with ``vmap``; the 3-joint planar arm's 2-D task is
-cheap enough that ``vmap`` is faster there (4.2e9 against 2.8e9). On one H200 (same sizes, all three
-secondaries in one process) the planar arm's kernel lost to ``vmap`` without a secondary objective and
-with joint limits (3.3e9 against 4.9e9 / 4.8e9) and won with manipulability (3.6e9 against 2.8e9).
-The kernel compiles the robot's DH constants and the
-config's gains in, so both must be concrete.
+``"auto"`` takes ``"pallas"`` on a GPU for chains of more than 3 joints and, for shorter chains,
+with the manipulability objective; ``"lanes"`` on other backends (CPU), and ``"vmap"`` otherwise and
+whenever the robot or the config is traced. On the 2-core CPU (float32, batch 1,000, horizon 300)
+the lane-wise scan ran Jaco2 pose rollouts 4.6x (no secondary objective) and 6x (manipulability)
+faster than ``vmap``, planar3 1.6-1.9x. Measured on one H100 (float32, batch 1M, horizon 50;
+RESULTS.md): Jaco2 pose rollouts 3.3e9-4.3e9 iterations/s with the kernel against 1.8e8-6.3e8 with
+``vmap``; the 3-joint planar arm's 2-D task is cheap enough that ``vmap`` is faster there (4.2e9
+against 2.8e9). On one H200 (same sizes, all three secondaries in one process) the planar arm's
+kernel lost to ``vmap`` without a secondary objective and with joint limits (3.3e9 against 4.9e9 /
+4.8e9) and won with manipulability (3.6e9 against 2.8e9). The kernel compiles the robot's DH
+constants and the config's gains in, so both must be concrete.
 """
 
 from __future__ import annotations
