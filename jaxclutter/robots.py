@@ -11,25 +11,18 @@ from __future__ import annotations
 
 import functools
 import json
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from jaxclutter.robot import Robot
+from jaxclutter.utils.data import data_root
 
 
 def data_dir() -> Path:
-    """Folder of the project's data files: ``data/`` of a source checkout, else the installed copy."""
-    here = Path(__file__).resolve().parent
-    checkout = here.parent / "data"
-    if (checkout / "robots").is_dir():
-        return checkout
-    installed = Path(str(resources.files("jaxclutter") / "_data"))
-    if (installed / "robots").is_dir():
-        return installed
-    raise FileNotFoundError(f"jaxclutter data folder not found (looked in {checkout} and {installed})")
+    """Folder of the project's data files (:func:`jaxclutter.utils.data.data_root`)."""
+    return data_root()
 
 
 @functools.lru_cache(maxsize=None)

@@ -13,13 +13,11 @@ the host-side generator and the JAX renderer share them.
 from __future__ import annotations
 
 import dataclasses
-import json
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-_DATA = Path(__file__).resolve().parents[2] / "data" / "collision" / "d455_640x480.json"
+from jaxclutter.utils.data import read_json
 
 
 def _xp(*arrays):
@@ -64,7 +62,7 @@ class Camera:
     @staticmethod
     def d455(**overrides) -> "Camera":
         """RealSense-D455-like camera from ``data/collision/d455_640x480.json`` (fields overridable)."""
-        cfg = json.loads(_DATA.read_text())
+        cfg = read_json("collision", "d455_640x480.json")
         cfg = {k: v for k, v in cfg.items() if not k.startswith("_")}
         cfg["T_w_c"] = tuple(tuple(float(x) for x in row) for row in cfg["T_w_c"])
         cfg.update(overrides)

@@ -1,0 +1,158 @@
+"""The one benchmark timer and machine description (host-side; never traced).
+
+Every benchmark in ``experiments/`` and every timed chapter uses these, so a figure in RESULTS.md
+always means the same thing:
+
+* :func:`median_time`: warm-up call, then the median of ``repeats`` samples; each sample runs the
+  function ``k`` times back to back (``k`` doubled until one sample lasts ``min_sample_s``, so
+  microsecond calls are not lost in timer noise) and synchronises the last result (``sync``, e.g.
+  ``jax.block_until_ready``) before the clock stops.
+* :func:`compile_time`: ``jax.jit(f).lower(*args).compile()`` timed apart from steady state.
+* :func:`interleaved`: several timers sampled in turn, so a competitor and ours see the same
+  machine state (thermal, other load) in each round.
+* :func:`machine`: versions, CPU, devices and their kinds, for every results JSON.
+* :func:`write_result`: one results file (``{"machine": ..., "config": ..., **payload}``), atomic.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import time
+from dataclasses import asdict, is_dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from jaxclutter.utils.io import atomic_write_json
+
+
+def median_time(fn: Callable[[], Any], repeats: int = 5, min_sample_s: float = 0.02,
+                sync: Callable[[Any], Any] | None = None, warmup: int = 1) -> float:
+    """Median wall time of one call of ``fn`` [s].
+
+    Args:
+      fn: the call to time (no arguments).
+      repeats: number of samples (>= 1); the median is returned.
+      min_sample_s: a sample runs ``fn`` k times, k doubled until the sample lasts this long
+        (at most 65,536 calls); the per-call time is the sample's time / k.
+      sync: applied to the last result of a sample before the clock stops
+        (``jax.block_until_ready`` for JAX); None for host code that is done when it returns.
+      warmup: calls before timing (compilation, caches).
+    """
+    if repeats < 1:
+        raise ValueError(f"repeats must be >= 1, got {repeats}")
+    if warmup < 0:
+        raise ValueError(f"warmup must be >= 0, got {warmup}")
+    sync = sync if sync is not None else (lambda x: x)
+    for _ in range(warmup):
+        sync(fn())
+    k = 1
+    while True:
+        t0 = time.perf_counter()
+        for _ in range(k):
+            out = fn()
+        sync(out)
+        dt = time.perf_counter() - t0
+        if dt >= min_sample_s or k >= 1 << 16:
+            break
+        k *= 2
+    samples = [dt / k]
+    for _ in range(repeats - 1):
+        t0 = time.perf_counter()
+        for _ in range(k):
+            out = fn()
+        sync(out)
+        samples.append((time.perf_counter() - t0) / k)
+    samples.sort()
+    return samples[len(samples) // 2]
+
+
+def jax_time(fn: Callable[..., Any], *args: Any, repeats: int = 5, min_sample_s: float = 0.02) -> float:
+    """:func:`median_time` of ``fn(*args)`` synchronised with ``jax.block_until_ready`` [s]."""
+    import jax
+
+    return median_time(lambda: fn(*args), repeats, min_sample_s, jax.block_until_ready)
+
+
+def compile_time(fn: Callable[..., Any], *args: Any, **jit_kwargs: Any) -> tuple[Callable[..., Any], float]:
+    """Compiles ``jax.jit(fn, **jit_kwargs)`` for ``args``; returns (compiled, seconds to lower + compile)."""
+    import jax
+
+    t0 = time.perf_counter()
+    compiled = jax.jit(fn, **jit_kwargs).lower(*args).compile()
+    return compiled, time.perf_counter() - t0
+
+
+def interleaved(timers: dict[str, Callable[[], float]], rounds: int) -> dict[str, float]:
+    """Median over ``rounds`` of each timer's sample [s], taking the timers in turn each round."""
+    if rounds < 1:
+        raise ValueError(f"rounds must be >= 1, got {rounds}")
+    samples: dict[str, list[float]] = {name: [] for name in timers}
+    for _ in range(rounds):
+        for name, timer in timers.items():
+            samples[name].append(timer())
+    return {name: sorted(v)[len(v) // 2] for name, v in samples.items()}
+
+
+def throughput(items: int, seconds: float) -> float:
+    """Items per second (configs/s, iterations/s, queries/s)."""
+    if seconds <= 0:
+        raise ValueError(f"seconds must be > 0, got {seconds}")
+    return items / seconds
+
+
+def _cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def machine() -> dict[str, Any]:
+    """Versions and hardware of this process: the ``machine`` entry of every results JSON.
+
+    Names the CPU and core count, JAX's backend and every device's kind (e.g. ``NVIDIA H100 80GB
+    HBM3``), and the versions of the packages the numbers depend on.
+    """
+    import jax
+
+    from jaxclutter import __version__
+
+    versions = {"jaxclutter": __version__, "jax": jax.__version__, "numpy": np.__version__,
+                "python": platform.python_version()}
+    for name in ("jaxlib", "flax", "optax", "mujoco", "cvxpy", "torch"):
+        try:
+            from importlib.metadata import version
+
+            versions[name] = version(name)
+        except Exception:  # noqa: BLE001 - a missing optional package is simply not listed
+            continue
+    devs = jax.devices()
+    return {
+        "versions": versions,
+        "platform": platform.platform(),
+        "cpu": _cpu_model(),
+        "cpu_count": os.cpu_count(),
+        "backend": jax.default_backend(),
+        "device_kind": devs[0].device_kind,
+        "devices": [d.device_kind for d in devs],
+        "x64": bool(jax.config.jax_enable_x64),
+    }
+
+
+def write_result(path: str | os.PathLike, payload: dict[str, Any], config: Any = None) -> Path:
+    """Writes one results JSON atomically: ``{"machine": machine(), "config": config, **payload}``.
+
+    Args:
+      path: the file (its folder is created).
+      payload: the measured numbers (NumPy/JAX scalars and arrays become JSON numbers and lists).
+      config: the run's configuration (a dataclass or a dict), recorded beside the numbers.
+    """
+    if config is not None and is_dataclass(config):
+        config = asdict(config)
+    return atomic_write_json(path, {"machine": machine(), "config": config, **payload})
