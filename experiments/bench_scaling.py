@@ -20,8 +20,8 @@ import jax
 import numpy as np
 
 from jaxclutter.parallel import make_mesh
-from jaxclutter.priority import label_pairs
-from jaxclutter.priority.model import TrainConfig, train
+from jaxclutter.workspace import label_pairs
+from jaxclutter.workspace.model import TrainConfig, train
 from jaxclutter.utils.io import atomic_write_json, run_metadata
 
 

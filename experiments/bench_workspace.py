@@ -25,9 +25,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from jaxclutter import robots  # noqa: E402
-from jaxclutter.priority.dataset import sample_uniform  # noqa: E402
-from jaxclutter.priority.labels import LabelConfig, batched_labeler, labeler  # noqa: E402
-from jaxclutter.priority.numpy_reference import label_pairs_np  # noqa: E402
+from jaxclutter.workspace.dataset import sample_uniform  # noqa: E402
+from jaxclutter.workspace.labels import LabelConfig, batched_labeler, labeler  # noqa: E402
+from jaxclutter.workspace.numpy_reference import label_pairs_np  # noqa: E402
 from jaxclutter.utils.io import atomic_write_json, run_metadata  # noqa: E402
 
 

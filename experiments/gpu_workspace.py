@@ -23,7 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_workspace import bench  # noqa: E402
 
-from jaxclutter.priority.experiment import ExperimentConfig, run  # noqa: E402
+from jaxclutter.workspace.experiment import ExperimentConfig, run  # noqa: E402
 from jaxclutter.utils.io import atomic_write_json  # noqa: E402
 
 

@@ -12,7 +12,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from jaxclutter.priority.experiment import ExperimentConfig, run  # noqa: E402
+from jaxclutter.workspace.experiment import ExperimentConfig, run  # noqa: E402
 
 
 def main(argv=None) -> int:

@@ -3,7 +3,13 @@
 Pure, unjitted, single-instance functions; batch with ``jax.vmap`` and compile with ``jax.jit`` at
 the call site. For large batches on a GPU, ``position_and_jacobian_batch`` and ``clik_rollout_batch``
 run hand-written Pallas kernels where they were measured faster (and ``vmap`` elsewhere). See :mod:`jaxclutter.robot` for the project-wide conventions.
+
+The subpackages ``jc.dynamics``, ``jc.collision`` and ``jc.workspace`` (thesis ch. 5) are attributes
+of the package from the start but are imported on first access (PEP 562), so that
+``import jaxclutter`` stays light.
 """
+
+import importlib
 
 from jaxclutter import robots
 from jaxclutter.ik import CLIKConfig, Rollout, clik_rollout, clik_rollout_batch, clik_step
@@ -16,6 +22,7 @@ from jaxclutter.kinematics import (
     link_poses,
     manipulability,
     null_space_projector,
+    position_and_jacobian,
     position_and_jacobian_batch,
     quat_error,
     quat_to_rotation,
@@ -30,5 +37,19 @@ __all__ = [
     "Robot", "robots", "to_urdf", "fk", "fk_and_jacobian", "jacobian", "link_poses",
     "manipulability", "joint_limit_distance", "damped_pinv", "null_space_projector",
     "quat_error", "quat_to_rotation", "rotation_to_quat", "CLIKConfig", "Rollout",
-    "clik_rollout", "clik_step", "position_and_jacobian_batch", "clik_rollout_batch",
+    "clik_rollout", "clik_step", "position_and_jacobian", "position_and_jacobian_batch", "clik_rollout_batch",
+    "dynamics", "collision", "workspace",
 ]
+
+_LAZY_SUBPACKAGES = ("dynamics", "collision", "workspace")
+
+
+def __getattr__(name):
+    """Import the subpackages of ``_LAZY_SUBPACKAGES`` on first attribute access (PEP 562)."""
+    if name in _LAZY_SUBPACKAGES:
+        return importlib.import_module(f"jaxclutter.{name}")
+    raise AttributeError(f"module 'jaxclutter' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

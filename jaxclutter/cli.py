@@ -14,7 +14,7 @@ from pathlib import Path
 # "module:function" registering subcommands; later chapters append their line.
 COMMANDS: list[str] = [
     "jaxclutter.collision.cli:register",
-    "jaxclutter.priority.cli:register",
+    "jaxclutter.workspace.cli:register",
     "jaxclutter.dynamics.cli:register",
 ]
 

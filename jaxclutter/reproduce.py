@@ -38,7 +38,7 @@ CHAPTERS: list[tuple[str, str]] = [
     ("kinematics", "jaxclutter.ik.demo:reproduce"),
     ("dynamics", "jaxclutter.dynamics.demo:reproduce"),
     ("collision_data", "jaxclutter.collision.experiment:reproduce"),
-    ("workspace", "jaxclutter.priority.experiment:reproduce"),
+    ("workspace", "jaxclutter.workspace.experiment:reproduce"),
 ]
 
 

@@ -65,9 +65,9 @@ WORKER = textwrap.dedent(
         np.testing.assert_allclose(np.asarray(p8[k]), np.asarray(p1[k]), rtol=1e-5, atol=1e-6)
 
     # Chapter 5 entry points with a mesh: label_pairs (float64 inputs) and data-parallel training.
-    from jaxclutter.priority import label_pairs
-    from jaxclutter.priority.labels import LabelConfig
-    from jaxclutter.priority.model import TrainConfig, train
+    from jaxclutter.workspace import label_pairs
+    from jaxclutter.workspace.labels import LabelConfig
+    from jaxclutter.workspace.model import TrainConfig, train
 
     lcfg = LabelConfig(horizon=60)
     kq, kg = jax.random.split(jax.random.PRNGKey(2))

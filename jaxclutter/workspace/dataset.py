@@ -1,7 +1,7 @@
 """Dataset of labelled start/goal pairs (thesis 5.2.1): uniform sampling plus rare-class resampling.
 
 Host-side module (file I/O, NumPy sampling); the labels come from
-:func:`jaxclutter.priority.label_pairs`. A dataset folder holds
+:func:`jaxclutter.workspace.label_pairs`. A dataset folder holds
 
 * ``config.json``: the :class:`DatasetConfig` (with its :class:`LabelConfig`) it was made with;
 * ``shards/shard_NNN.npz``: one file per labelling job (q0, goal, classes), each written atomically,
@@ -18,7 +18,7 @@ from typing import Callable
 
 import numpy as np
 
-from jaxclutter.priority.labels import N_CLASSES, LabelConfig, label_pairs
+from jaxclutter.workspace.labels import N_CLASSES, LabelConfig, label_pairs
 from jaxclutter.utils.io import atomic_write_bytes, atomic_write_json, npz_bytes
 
 Q_LIMIT = float(np.deg2rad(120.0))

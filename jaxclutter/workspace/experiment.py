@@ -15,10 +15,10 @@ from typing import Any, Callable
 
 import numpy as np
 
-from jaxclutter.priority.dataset import DatasetConfig, features, generate_dataset, sample_uniform
-from jaxclutter.priority.labels import label_pairs
-from jaxclutter.priority.maps import MAP_Q0, THESIS_AREAS, area_table_markdown, draw_thesis_maps, plot_confusion
-from jaxclutter.priority.model import TrainConfig, classification_report, make_predict_fn, train
+from jaxclutter.workspace.dataset import DatasetConfig, features, generate_dataset, sample_uniform
+from jaxclutter.workspace.labels import label_pairs
+from jaxclutter.workspace.maps import MAP_Q0, THESIS_AREAS, area_table_markdown, draw_thesis_maps, plot_confusion
+from jaxclutter.workspace.model import TrainConfig, classification_report, make_predict_fn, train
 from jaxclutter.utils.io import atomic_write_bytes, atomic_write_json, atomic_write_text, npz_bytes, run_metadata
 
 Progress = Callable[[str, int, int], None]

@@ -29,13 +29,13 @@ class _Bars:
 
 
 def _config(args):
-    from jaxclutter.priority.experiment import ExperimentConfig
+    from jaxclutter.workspace.experiment import ExperimentConfig
 
     return ExperimentConfig.quick() if args.quick else ExperimentConfig()
 
 
 def _cmd_label(args) -> int:
-    from jaxclutter.priority.dataset import generate_dataset
+    from jaxclutter.workspace.dataset import generate_dataset
 
     cfg = _config(args)
     bars = _Bars()
@@ -47,8 +47,8 @@ def _cmd_label(args) -> int:
 
 
 def _cmd_train(args) -> int:
-    from jaxclutter.priority.dataset import features, load_dataset
-    from jaxclutter.priority.model import classification_report, make_predict_fn, train
+    from jaxclutter.workspace.dataset import features, load_dataset
+    from jaxclutter.workspace.model import classification_report, make_predict_fn, train
 
     cfg = _config(args)
     data = load_dataset(Path(args.out) / "dataset")
@@ -69,8 +69,8 @@ def _cmd_train(args) -> int:
 
 
 def _cmd_map(args) -> int:
-    from jaxclutter.priority.maps import area_table_markdown, draw_thesis_maps
-    from jaxclutter.priority.model import load_classifier, make_predict_fn
+    from jaxclutter.workspace.maps import area_table_markdown, draw_thesis_maps
+    from jaxclutter.workspace.model import load_classifier, make_predict_fn
     from jaxclutter.utils.io import atomic_write_text
 
     cfg = _config(args)

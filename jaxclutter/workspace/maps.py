@@ -1,7 +1,7 @@
 """Workspace maps (thesis Fig. 5.3, 5.6) and the area table (Table 5.2).
 
 A map labels a square grid of goals over [-3, 3]^2 for one fixed q0, by rollouts
-(:func:`jaxclutter.priority.label_pairs`) or by a classifier. Host-side plotting lives here too.
+(:func:`jaxclutter.workspace.label_pairs`) or by a classifier. Host-side plotting lives here too.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from typing import Callable
 
 import numpy as np
 
-from jaxclutter.priority.labels import N_CLASSES, LabelConfig, label_pairs
+from jaxclutter.workspace.labels import N_CLASSES, LabelConfig, label_pairs
 
 MAP_Q0 = {
     "q0_pos": (np.pi / 4, np.pi / 3, np.pi / 3),   # Fig. 5.3

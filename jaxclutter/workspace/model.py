@@ -29,7 +29,7 @@ import optax
 from flax import nnx
 
 from jaxclutter.parallel import map_batched
-from jaxclutter.priority.labels import N_CLASSES
+from jaxclutter.workspace.labels import N_CLASSES
 from jaxclutter.utils.io import atomic_write_json
 
 INPUT_SCALE = np.array([np.deg2rad(120.0)] * 3 + [3.0, 3.0], np.float32)

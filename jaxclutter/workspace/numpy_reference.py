@@ -1,6 +1,6 @@
 """Plain NumPy loop implementation of the three labelling rollouts (host-side, never traced).
 
-An independent reference for :func:`jaxclutter.priority.label_pairs` (tests) and its competitor
+An independent reference for :func:`jaxclutter.workspace.label_pairs` (tests) and its competitor
 in ``experiments/bench_workspace.py``. It shares no code with the JAX path: the planar arm's
 kinematics are written in closed form (``phi_i = q_1 + ... + q_i``), the manipulability gradient
 is a central finite difference in float64 and the joint-limit gradient is analytic.
@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from jaxclutter.priority.labels import LabelConfig
+from jaxclutter.workspace.labels import LabelConfig
 
 LINKS = np.array([1.0, 1.0, 1.0])
 """planar3 link lengths [m] (thesis 5.2)."""
@@ -52,7 +52,7 @@ def joint_limit_grad_np(q: np.ndarray) -> np.ndarray:
 
 
 def rollout_ok_np(q0: np.ndarray, goal: np.ndarray, secondary: str, cfg: LabelConfig) -> bool:
-    """One rollout of F1/F2/F3 with the success rule of :func:`jaxclutter.priority.label_pair`."""
+    """One rollout of F1/F2/F3 with the success rule of :func:`jaxclutter.workspace.label_pair`."""
     q = np.array(q0, dtype=np.float64)
     goal = np.asarray(goal, dtype=np.float64)
     ok = True

@@ -1,7 +1,7 @@
-"""Tests of jaxclutter.priority (thesis ch. 5): labelling, dataset, classifier, maps, CLI.
+"""Tests of jaxclutter.workspace (thesis ch. 5): labelling, dataset, classifier, maps, CLI.
 
 References: a plain NumPy loop implementation with closed-form planar kinematics and a
-finite-difference manipulability gradient (``jaxclutter.priority.numpy_reference``), hand-worked
+finite-difference manipulability gradient (``jaxclutter.workspace.numpy_reference``), hand-worked
 class tables and area counts. Sizes are tiny; the whole file runs in about a minute on 2 CPU cores.
 """
 
@@ -13,11 +13,11 @@ import pytest
 
 from jaxclutter import robots
 from jaxclutter.cli import main as cli_main
-from jaxclutter.priority import CLASS_TABLE, LabelConfig, classes_from_zeta, label_pairs, zeta_from_classes
-from jaxclutter.priority.dataset import DatasetConfig, features, generate_dataset, load_dataset
-from jaxclutter.priority.maps import REGIONS, areas, grid_goals, label_map
-from jaxclutter.priority.model import TrainConfig, classification_report, make_predict_fn, train
-from jaxclutter.priority.numpy_reference import label_pairs_np, planar_ee_and_jacobian
+from jaxclutter.workspace import CLASS_TABLE, LabelConfig, classes_from_zeta, label_pairs, zeta_from_classes
+from jaxclutter.workspace.dataset import DatasetConfig, features, generate_dataset, load_dataset
+from jaxclutter.workspace.maps import REGIONS, areas, grid_goals, label_map
+from jaxclutter.workspace.model import TrainConfig, classification_report, make_predict_fn, train
+from jaxclutter.workspace.numpy_reference import label_pairs_np, planar_ee_and_jacobian
 
 LIMIT = np.deg2rad(120.0)
 N_REF = 240
@@ -123,7 +123,7 @@ def test_label_config_and_classes_bad_inputs():
 
 
 def test_single_instance_label_pair_equals_batched():
-    from jaxclutter.priority import label_pair
+    from jaxclutter.workspace import label_pair
 
     q0, goal = _reference_pairs(4, seed=6)
     robot = robots.planar3(jnp.float64)
@@ -319,7 +319,7 @@ def test_lanes_labeller_equals_vmap_labeller():
     """The CPU labeller (lane-wise) and vmap of label_pair give the same classes, float64 and float32."""
     import functools
 
-    from jaxclutter.priority.labels import LabelConfig, batched_labeler, lanes_labeler
+    from jaxclutter.workspace.labels import LabelConfig, batched_labeler, lanes_labeler
 
     cfg = LabelConfig()
     for dt, (q0, goal) in ((np.float64, _reference_pairs(60, seed=8)),
