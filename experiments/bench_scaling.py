@@ -59,8 +59,8 @@ def main() -> None:
         t_label = _median_time(lambda: label_pairs(q0, goal, mesh=mesh), args.repeats)
         # Epoch 1 includes compilation; the steady-state epoch time is the median of the later ones.
         cfg = TrainConfig(batch_size=args.batch, epochs=1 + args.repeats, hidden=(256, 256, 256))
-        hist = train(cfg, X, y, X[:0], y[:0], mesh=mesh)["history"]
-        t_epoch = float(np.median(np.diff([h["seconds"] for h in hist])))
+        hist = train(cfg, X, y, X[:0], y[:0], mesh=mesh).history
+        t_epoch = float(np.median(np.diff([h.seconds for h in hist])))
         rows.append({"devices": k, "label_s": t_label, "rollouts_per_s": 3 * args.pairs / t_label,
                      "epoch_s": t_epoch, "train_samples_per_s": len(X) / t_epoch})
         print(f"{k} device(s): label {t_label:.3f} s ({3 * args.pairs / t_label:.3g} rollouts/s), "

@@ -81,7 +81,10 @@ WORKER = textwrap.dedent(
     tcfg = TrainConfig(batch_size=64, epochs=2, hidden=(16, 16, 16))
     r1 = train(tcfg, X, c1, X[:32], c1[:32])
     r8 = train(tcfg, X, c1, X[:32], c1[:32], mesh=make_mesh(8))
-    l1 = jax.tree_util.tree_leaves(r1["params"]); l8 = jax.tree_util.tree_leaves(r8["params"])
+    from flax import nnx
+
+    l1 = jax.tree_util.tree_leaves(nnx.state(r1.model, nnx.Param))
+    l8 = jax.tree_util.tree_leaves(nnx.state(r8.model, nnx.Param))
     assert len(l8[0].sharding.device_set) == 8
     for a, b in zip(l1, l8):
         np.testing.assert_allclose(np.asarray(b), np.asarray(a), rtol=1e-4, atol=1e-5)

@@ -16,7 +16,7 @@ from jaxclutter.cli import main as cli_main
 from jaxclutter.workspace import CLASS_TABLE, LabelConfig, classes_from_zeta, label_pairs, zeta_from_classes
 from jaxclutter.workspace.dataset import DatasetConfig, features, generate_dataset, load_dataset
 from jaxclutter.workspace.maps import REGIONS, areas, grid_goals, label_map
-from jaxclutter.workspace.model import TrainConfig, classification_report, make_predict_fn, train
+from jaxclutter.workspace.model import TrainConfig, classification_report, load_classifier, predict_classes, train
 from jaxclutter.workspace.numpy_reference import label_pairs_np, planar_ee_and_jacobian
 
 LIMIT = np.deg2rad(120.0)
@@ -195,10 +195,10 @@ def test_training_reduces_the_loss(tiny_dataset):
     for opt, lr in (("adam", 3e-3), ("sgd", 0.1)):
         r = train(TrainConfig(optimizer=opt, learning_rate=lr, epochs=12, batch_size=64, hidden=(32, 32, 32)),
                   X, y, X[:50], y[:50])
-        losses = [h["loss"] for h in r["history"]]
+        losses = [h.loss for h in r.history]
         assert len(losses) == 12
         assert losses[-1] < 0.8 * losses[0], (opt, losses)
-    pred = make_predict_fn(r["graphdef"])(r["params"], X)
+    pred = predict_classes(r.model, X)
     assert pred.shape == y.shape and pred.min() >= 1 and pred.max() <= 8
 
 
@@ -212,19 +212,22 @@ def test_checkpoint_resume_matches_uninterrupted_run(tiny_dataset, tmp_path):
     full = train(cfg, X, y, X[:20], y[:20], ckpt_dir=tmp_path / "a")
 
     def crash(row):
-        if row["epoch"] == 2:
+        if row.epoch == 2:
             raise _Crash
 
     with pytest.raises(_Crash):
         train(cfg, X, y, X[:20], y[:20], ckpt_dir=tmp_path / "b", progress=crash)
     resumed = train(cfg, X, y, X[:20], y[:20], ckpt_dir=tmp_path / "b")
-    assert resumed["resumed_from"] == 2
-    assert [h["epoch"] for h in resumed["history"]] == [1, 2, 3, 4]
-    assert resumed["history"][-1]["loss"] == pytest.approx(full["history"][-1]["loss"], rel=1e-5)
-    import jax
+    assert resumed.resumed_from == 2
+    assert [h.epoch for h in resumed.history] == [1, 2, 3, 4]
+    assert resumed.history[-1].loss == pytest.approx(full.history[-1].loss, rel=1e-5)
+    from jaxclutter.learn import parameter_leaves
 
-    for pa, pb in zip(jax.tree.leaves(full["params"]), jax.tree.leaves(resumed["params"])):
-        np.testing.assert_allclose(np.asarray(pa), np.asarray(pb), rtol=1e-5, atol=1e-6)
+    for pa, pb in zip(parameter_leaves(full.model), parameter_leaves(resumed.model), strict=True):
+        np.testing.assert_allclose(pa, pb, rtol=1e-5, atol=1e-6)
+    # The CLI's loader rebuilds the same network from the folder (config travels as the run's meta).
+    for pa, pb in zip(parameter_leaves(full.model), parameter_leaves(load_classifier(tmp_path / "a")), strict=True):
+        np.testing.assert_array_equal(pa, pb)
     with pytest.raises(ValueError, match="another TrainConfig"):
         train(TrainConfig(epochs=5, batch_size=64, hidden=(16, 16, 16)), X, y, X[:20], y[:20],
               ckpt_dir=tmp_path / "b")

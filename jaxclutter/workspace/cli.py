@@ -48,7 +48,7 @@ def _cmd_label(args) -> int:
 
 def _cmd_train(args) -> int:
     from jaxclutter.workspace.dataset import features, load_dataset
-    from jaxclutter.workspace.model import classification_report, make_predict_fn, train
+    from jaxclutter.workspace.model import classification_report, predict_classes, train
 
     cfg = _config(args)
     data = load_dataset(Path(args.out) / "dataset")
@@ -58,19 +58,19 @@ def _cmd_train(args) -> int:
             continue
         bars = _Bars()
         r = train(tcfg, X[s == 0], y[s == 0], X[s == 1], y[s == 1],
-                  ckpt_dir=Path(args.out) / f"ckpt_{tcfg.optimizer}", target_accuracy=cfg.target_accuracy,
-                  progress=lambda row, t=tcfg: bars(f"train {t.optimizer}", row["epoch"], t.epochs))
+                  ckpt_dir=Path(args.out) / f"ckpt_{tcfg.optimizer}",
+                  progress=lambda row, t=tcfg: bars(f"train {t.optimizer}", row.epoch, t.epochs))
         bars.close()
-        rep = classification_report(y[s == 2], make_predict_fn(r["graphdef"])(r["params"], X[s == 2]))
-        resumed = f" (resumed after epoch {r['resumed_from']})" if r["resumed_from"] else ""
+        rep = classification_report(y[s == 2], predict_classes(r.model, X[s == 2]))
+        resumed = f" (resumed after epoch {r.resumed_from})" if r.resumed_from else ""
         print(f"{tcfg.optimizer}: test accuracy {rep['accuracy']:.4f}, balanced {rep['balanced_accuracy']:.4f}, "
-              f"{r['seconds']:.1f} s{resumed}")
+              f"{r.seconds:.1f} s{resumed}")
     return 0
 
 
 def _cmd_map(args) -> int:
     from jaxclutter.workspace.maps import area_table_markdown, draw_thesis_maps
-    from jaxclutter.workspace.model import load_classifier, make_predict_fn
+    from jaxclutter.workspace.model import load_classifier, predict_classes
     from jaxclutter.utils.io import atomic_write_text
 
     cfg = _config(args)
@@ -81,9 +81,8 @@ def _cmd_map(args) -> int:
     found = [out / f"ckpt_{k}" for k in names if (out / f"ckpt_{k}" / "train_config.json").exists()]
     if found:
         ckpt = found[0]
-        graphdef, params = load_classifier(ckpt)
-        pred = make_predict_fn(graphdef)
-        net = lambda u: pred(params, u)  # noqa: E731
+        model = load_classifier(ckpt)
+        net = lambda u: predict_classes(model, u)  # noqa: E731
     bars = _Bars()
     rows = draw_thesis_maps(n, cfg.dataset.label, out, predict=net, net_name=f"network ({ckpt.name[5:]})"
                             if net is not None else "network", chunk=min(n * n, 65536), progress=bars)["areas"]

@@ -18,7 +18,7 @@ import numpy as np
 from jaxclutter.workspace.dataset import DatasetConfig, features, generate_dataset, sample_uniform
 from jaxclutter.workspace.labels import label_pairs
 from jaxclutter.workspace.maps import MAP_Q0, THESIS_AREAS, area_table_markdown, draw_thesis_maps, plot_confusion
-from jaxclutter.workspace.model import TrainConfig, classification_report, make_predict_fn, train
+from jaxclutter.workspace.model import TrainConfig, classification_report, predict_classes, time_to_target, train
 from jaxclutter.utils.io import atomic_write_bytes, atomic_write_json, atomic_write_text, npz_bytes, run_metadata
 
 Progress = Callable[[str, int, int], None]
@@ -93,17 +93,16 @@ def run(config: ExperimentConfig, outdir: str | Path, progress: Progress | None 
     trained = {}
     for name, tcfg in (("adam", config.adam), ("sgd", config.sgd)):
         r = train(tcfg, X[split == 0], y[split == 0], X[split == 1], y[split == 1],
-                  ckpt_dir=outdir / f"ckpt_{name}", target_accuracy=config.target_accuracy,
-                  progress=lambda row, n=name, e=tcfg.epochs: say(f"train {n}", row["epoch"], e))
-        predict = make_predict_fn(r["graphdef"])
-        p = lambda u, pr=predict, params=r["params"]: pr(params, u)  # noqa: E731
+                  ckpt_dir=outdir / f"ckpt_{name}",
+                  progress=lambda row, n=name, e=tcfg.epochs: say(f"train {n}", row.epoch, e))
+        p = lambda u, model=r.model: predict_classes(model, u)  # noqa: E731
         rep = classification_report(y[split == 2], p(X[split == 2]))
         rep_u = classification_report(uy, p(Xu))
         trained[name] = p
         results[name] = {
-            "test": _report(rep), "uniform_test": _report(rep_u), "history": r["history"],
-            "train_seconds": r["seconds"], "time_to_target_s": r["time_to_target"],
-            "resumed_from": r["resumed_from"],
+            "test": _report(rep), "uniform_test": _report(rep_u), "history": r.history_json(),
+            "train_seconds": r.seconds, "time_to_target_s": time_to_target(r.history, config.target_accuracy),
+            "resumed_from": r.resumed_from,
         }
         plot_confusion(rep["confusion_row_normalised"], outdir / f"confusion_{name}.png",
                        f"{name}: test accuracy {rep['accuracy']:.3f} (row-normalised)")

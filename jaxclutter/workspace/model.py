@@ -8,29 +8,25 @@
   the first layer need not learn the arm's forward kinematics. ``encoding="raw"`` is the thesis's
   plain scaled u.
 * Loss: negative log-likelihood of the softmax, Eq. (5.5), averaged over the batch.
-* :func:`train`: SGD (with momentum) or Adam through optax; one jitted call runs a whole epoch as a
-  ``lax.scan`` over minibatches; orbax checkpoints after every epoch, and a run resumes from the
-  latest checkpoint in its folder.
+* :func:`train`: SGD (with momentum) or Adam through the project's one training engine,
+  :func:`jaxclutter.learn.fit` (a jitted ``lax.scan`` epoch, orbax checkpoints after every epoch,
+  resume from the latest one, the best validation-accuracy checkpoint kept beside it). Classes are
+  1..8 here and 0..7 inside the engine.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import functools
-import json
-import time
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optax
 from flax import nnx
 
-from jaxclutter.parallel import map_batched
+from jaxclutter import learn
 from jaxclutter.workspace.labels import N_CLASSES
-from jaxclutter.utils.io import atomic_write_json
 
 INPUT_SCALE = np.array([np.deg2rad(120.0)] * 3 + [3.0, 3.0], np.float32)
 """u is divided by this (joint limit, goal extent) so every input lies in [-1, 1]."""
@@ -81,7 +77,7 @@ class Classifier(nnx.Module):
 
 def nll_loss(logits: jax.Array, classes: jax.Array) -> jax.Array:
     """Mean NLL of the softmax, Eq. (5.4)-(5.5). logits (B, 8); classes (B,) in 1..8. Returns ()."""
-    return optax.softmax_cross_entropy_with_integer_labels(logits, classes - 1).mean()
+    return learn.softmax_ce(logits, classes - 1).mean()
 
 
 @dataclasses.dataclass(frozen=True)
@@ -126,94 +122,34 @@ class TrainConfig:
         d["hidden"] = list(self.hidden)
         return d
 
+    def engine_config(self) -> learn.TrainConfig:
+        """The :class:`jaxclutter.learn.TrainConfig` of this run (warm-up cosine schedule, NLL loss)."""
+        return learn.TrainConfig(epochs=self.epochs, batch_size=self.batch_size, optimizer=self.optimizer,
+                                 learning_rate=self.learning_rate, momentum=self.momentum, loss="softmax_ce",
+                                 monitor="val_accuracy", seed=self.seed)
 
-def make_optimizer(cfg: TrainConfig, steps_per_epoch: int) -> optax.GradientTransformation:
-    """optax SGD or Adam with a warm-up + cosine learning-rate schedule."""
-    total = max(cfg.epochs * steps_per_epoch, 1)
-    sched = optax.warmup_cosine_decay_schedule(0.0, cfg.learning_rate, max(total // 50, 1), total,
-                                               end_value=cfg.learning_rate * 0.01)
-    if cfg.optimizer == "adam":
-        return optax.adam(sched)
-    return optax.sgd(sched, momentum=cfg.momentum, nesterov=True)
-
-
-def make_epoch_fn(graphdef, tx: optax.GradientTransformation, batch_size: int, mesh: Any = None):
-    """Jitted epoch: (params, opt_state, X (N, 5), y (N,), key) -> (params, opt_state, mean loss).
-
-    With a ``mesh`` (data parallel, :mod:`jaxclutter.parallel`) the caller replicates params, optimiser
-    state and data; each minibatch is constrained to be split over the mesh's batch axis, so every
-    device computes the gradient of its slice and XLA all-reduces the mean.
-    """
-    if mesh is not None:
-        from jax.sharding import NamedSharding, PartitionSpec as P
-
-        from jaxclutter.parallel import BATCH_AXIS
-
-        x_spec = NamedSharding(mesh, P(None, BATCH_AXIS, None))
-        y_spec = NamedSharding(mesh, P(None, BATCH_AXIS))
-
-    def loss_fn(params, xb, yb):
-        return nll_loss(nnx.merge(graphdef, params)(xb), yb)
-
-    def step(carry, batch):
-        params, opt_state = carry
-        loss, grads = jax.value_and_grad(loss_fn)(params, *batch)
-        updates, opt_state = tx.update(grads, opt_state, params)
-        return (optax.apply_updates(params, updates), opt_state), loss
-
-    @jax.jit
-    def epoch(params, opt_state, X, y, key):
-        n_steps = X.shape[0] // batch_size
-        perm = jax.random.permutation(key, X.shape[0])[: n_steps * batch_size]
-        xb = X[perm].reshape(n_steps, batch_size, X.shape[1])
-        yb = y[perm].reshape(n_steps, batch_size)
-        if mesh is not None:
-            xb = jax.lax.with_sharding_constraint(xb, x_spec)
-            yb = jax.lax.with_sharding_constraint(yb, y_spec)
-        (params, opt_state), losses = jax.lax.scan(step, (params, opt_state), (xb, yb))
-        return params, opt_state, losses.mean()
-
-    return epoch
-
-
-def make_predict_fn(graphdef, batch: int = 65536):
-    """Host helper: (params, X (N, 5)) -> classes (N,) int32 in 1..8, in jitted chunks."""
-    fn = jax.jit(lambda params, x: jnp.argmax(nnx.merge(graphdef, params)(x), axis=-1).astype(jnp.int32) + 1)
-
-    def predict(params, X):
-        X = np.asarray(X, np.float32)
-        if len(X) == 0:
-            return np.empty(0, np.int32)
-        return map_batched(functools.partial(fn, params), X, chunk=batch)
-
-    return predict
-
-
-def _checkpoint_manager(ckpt_dir: Path):
-    import orbax.checkpoint as ocp
-
-    return ocp.CheckpointManager(ckpt_dir.resolve(), options=ocp.CheckpointManagerOptions(max_to_keep=2, create=True))
+    def make_model(self, rngs: nnx.Rngs) -> "Classifier":
+        """The :class:`Classifier` of these settings (the ``make_model`` of :func:`jaxclutter.learn.fit`)."""
+        return Classifier(self.hidden, self.encoding, rngs=rngs)
 
 
 def train(cfg: TrainConfig, X_train: np.ndarray, y_train: np.ndarray, X_val: np.ndarray, y_val: np.ndarray,
-          ckpt_dir: str | Path | None = None, target_accuracy: float | None = None,
-          progress: Callable[[dict], None] | None = None, mesh: Any = None) -> dict[str, Any]:
-    """Trains a :class:`Classifier`, checkpointing every epoch and resuming from ``ckpt_dir``.
+          ckpt_dir: str | Path | None = None, progress: Callable[[learn.EpochStats], None] | None = None,
+          mesh: Any = None) -> learn.TrainResult:
+    """Trains a :class:`Classifier` with :func:`jaxclutter.learn.fit`, resuming from ``ckpt_dir``.
 
     Args:
       cfg: settings.
       X_train: (N, 5) inputs u [rad, m]; y_train: (N,) classes 1..8. X_val, y_val likewise.
-      ckpt_dir: orbax checkpoint folder; if it holds a checkpoint of this config the run resumes
-        after its last epoch. None: no checkpoints.
-      target_accuracy: record the wall time at which validation accuracy first reaches this.
-      progress: called after each epoch with the history row.
+      ckpt_dir: checkpoint folder (layout of :mod:`jaxclutter.learn.trainer`); if it holds a run of
+        this config the run resumes after its last epoch. None: no checkpoints.
+      progress: called after each epoch with its :class:`jaxclutter.learn.EpochStats`.
       mesh: optional ``jax.sharding.Mesh`` (:func:`jaxclutter.parallel.make_mesh`) for data-parallel
         training; the minibatch size must be a multiple of the number of devices. None: one device.
 
     Returns:
-      dict with "graphdef", "params", "history" (list of per-epoch rows: epoch, loss, val_accuracy,
-      seconds), "seconds" (training wall time of this call), "time_to_target" (s or None),
-      "resumed_from" (epoch or None) and "config".
+      :class:`jaxclutter.learn.TrainResult`; ``model`` is the network after the last epoch (the
+      chapter's results use it), ``best_model`` the one of the best validation accuracy.
     """
     X_train, y_train = np.asarray(X_train, np.float32), np.asarray(y_train, np.int32)
     if X_train.ndim != 2 or X_train.shape[1] != 5 or y_train.shape != (X_train.shape[0],):
@@ -222,91 +158,31 @@ def train(cfg: TrainConfig, X_train: np.ndarray, y_train: np.ndarray, X_val: np.
         raise ValueError("X_train contains NaN or inf")
     if y_train.min() < 1 or y_train.max() > N_CLASSES:
         raise ValueError(f"y_train must hold classes 1..{N_CLASSES}, got range {y_train.min()}..{y_train.max()}")
-    batch = min(cfg.batch_size, len(X_train))
-    n_dev = 1 if mesh is None else mesh.devices.size
-    if batch % n_dev:
-        raise ValueError(f"batch size {batch} must be a multiple of the {n_dev} devices of the mesh")
-    steps = len(X_train) // batch
-    model = Classifier(cfg.hidden, cfg.encoding, rngs=nnx.Rngs(cfg.seed))
-    graphdef, params = nnx.split(model)
-    tx = make_optimizer(cfg, steps)
-    opt_state = tx.init(params)
-    epoch_fn = make_epoch_fn(graphdef, tx, batch, mesh)
-    predict = make_predict_fn(graphdef)
-    key = jax.random.PRNGKey(cfg.seed)
-    history: list[dict] = []
-    start_epoch, resumed = 0, None
-    mngr = None
-    if ckpt_dir is not None:
-        ckpt_dir = Path(ckpt_dir)
-        ckpt_dir.mkdir(parents=True, exist_ok=True)
-        cfg_path = ckpt_dir / "train_config.json"
-        if cfg_path.exists() and json.loads(cfg_path.read_text()) != cfg.to_json():
-            raise ValueError(f"{ckpt_dir} holds checkpoints of another TrainConfig; use a fresh folder")
-        atomic_write_json(cfg_path, cfg.to_json())
-        mngr = _checkpoint_manager(ckpt_dir)
-        latest = mngr.latest_step()
-        if latest is not None:
-            import orbax.checkpoint as ocp
-
-            abstract = {"params": params, "opt_state": opt_state, "key": key}
-            restored = mngr.restore(latest, args=ocp.args.StandardRestore(abstract))
-            params, opt_state, key = restored["params"], restored["opt_state"], restored["key"]
-            hist_path = ckpt_dir / "history.json"
-            history = json.loads(hist_path.read_text()) if hist_path.exists() else []
-            history = [h for h in history if h["epoch"] <= latest]
-            start_epoch, resumed = latest, latest
-    Xd, yd = jnp.asarray(X_train), jnp.asarray(y_train)
-    if mesh is not None:
-        from jaxclutter.parallel import replicate
-
-        params, opt_state, Xd, yd = replicate((params, opt_state, Xd, yd), mesh)
-    t0 = time.perf_counter()
-    time_to_target = None
-    for ep in range(start_epoch, cfg.epochs):
-        key, k_ep = jax.random.split(key)
-        params, opt_state, loss = epoch_fn(params, opt_state, Xd, yd, k_ep)
-        val_acc = float(np.mean(predict(params, X_val) == np.asarray(y_val))) if len(X_val) else float("nan")
-        row = {"epoch": ep + 1, "loss": float(loss), "val_accuracy": val_acc,
-               "seconds": time.perf_counter() - t0}
-        history.append(row)
-        if target_accuracy is not None and time_to_target is None and val_acc >= target_accuracy:
-            time_to_target = row["seconds"]
-        if mngr is not None:
-            import orbax.checkpoint as ocp
-
-            mngr.save(ep + 1, args=ocp.args.StandardSave({"params": params, "opt_state": opt_state, "key": key}))
-            mngr.wait_until_finished()
-            atomic_write_json(ckpt_dir / "history.json", history)
-        if progress:
-            progress(row)
-    if mngr is not None:
-        mngr.close()
-    return {"graphdef": graphdef, "params": params, "history": history, "seconds": time.perf_counter() - t0,
-            "time_to_target": time_to_target, "resumed_from": resumed, "config": cfg.to_json()}
+    train_data = learn.ArrayData(X_train, y_train - 1)
+    val_data = learn.ArrayData(np.asarray(X_val, np.float32), np.asarray(y_val, np.int32) - 1)
+    return learn.fit(cfg.make_model, train_data, val_data, cfg.engine_config(), ckpt_dir=ckpt_dir, mesh=mesh,
+                     progress=progress, meta=cfg.to_json())
 
 
-def load_classifier(ckpt_dir: str | Path) -> tuple[Any, Any]:
-    """(graphdef, params) of the latest checkpoint in ``ckpt_dir`` (written by :func:`train`)."""
-    import orbax.checkpoint as ocp
+def time_to_target(history: Sequence[learn.EpochStats], target_accuracy: float) -> float | None:
+    """Training seconds at which the validation accuracy first reached ``target_accuracy`` (None: never)."""
+    return next((h.seconds for h in history if h.val_accuracy >= target_accuracy), None)
 
-    ckpt_dir = Path(ckpt_dir)
-    cfg_path = ckpt_dir / "train_config.json"
-    if not cfg_path.exists():
-        raise FileNotFoundError(f"no classifier checkpoint in {ckpt_dir} (train_config.json missing)")
-    d = json.loads(cfg_path.read_text())
+
+def predict_classes(model: Classifier, X: np.ndarray, batch: int = 65536) -> np.ndarray:
+    """Classes (N,) int32 in 1..8 of the inputs u (N, 5) [rad, m], in jitted chunks of ``batch``."""
+    X = np.asarray(X, np.float32)
+    if len(X) == 0:
+        return np.empty(0, np.int32)
+    return (learn.predict(model, X, batch).argmax(-1) + 1).astype(np.int32)
+
+
+def load_classifier(ckpt_dir: str | Path, which: str = "latest") -> Classifier:
+    """The :class:`Classifier` of a checkpoint folder written by :func:`train` ("latest" or "best")."""
+    info = learn.checkpoint_info(ckpt_dir)
+    d = dict(info.meta)
     d["hidden"] = tuple(d["hidden"])
-    cfg = TrainConfig(**d)
-    graphdef, params = nnx.split(Classifier(cfg.hidden, cfg.encoding, rngs=nnx.Rngs(cfg.seed)))
-    mngr = _checkpoint_manager(ckpt_dir)
-    latest = mngr.latest_step()
-    if latest is None:
-        raise FileNotFoundError(f"no classifier checkpoint in {ckpt_dir}")
-    tx = make_optimizer(cfg, 1)
-    abstract = {"params": params, "opt_state": tx.init(params), "key": jax.random.PRNGKey(0)}
-    restored = mngr.restore(latest, args=ocp.args.StandardRestore(abstract))
-    mngr.close()
-    return graphdef, restored["params"]
+    return learn.load_model(ckpt_dir, TrainConfig(**d).make_model, which=which)
 
 
 def classification_report(y_true: np.ndarray, y_pred: np.ndarray) -> dict[str, Any]:
@@ -317,20 +193,12 @@ def classification_report(y_true: np.ndarray, y_pred: np.ndarray) -> dict[str, A
 
     Returns:
       dict: accuracy, balanced_accuracy, confusion (8, 8) counts (row = true class),
-      confusion_row_normalised (8, 8), precision (8,), recall (8,), support (8,). Precision/recall of
-      a class with no prediction/support is NaN.
+      confusion_row_normalised (8, 8), precision (8,), recall (8,), f1 (8,), support (8,),
+      majority_floor. Precision/recall of a class with no prediction/support is NaN
+      (:func:`jaxclutter.learn.classification_metrics` with classes shifted to 0..7).
     """
-    y_true, y_pred = np.asarray(y_true), np.asarray(y_pred)
-    C = np.zeros((N_CLASSES, N_CLASSES), np.int64)
-    np.add.at(C, (y_true - 1, y_pred - 1), 1)
-    support = C.sum(1)
-    predicted = C.sum(0)
-    diag = np.diag(C).astype(float)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        recall = np.where(support > 0, diag / support, np.nan)
-        precision = np.where(predicted > 0, diag / predicted, np.nan)
-        row = np.where(support[:, None] > 0, C / support[:, None], 0.0)
-    return {"accuracy": float(diag.sum() / max(C.sum(), 1)),
-            "balanced_accuracy": float(np.nanmean(recall)),
-            "confusion": C, "confusion_row_normalised": row,
-            "precision": precision, "recall": recall, "support": support}
+    m = learn.classification_metrics(np.asarray(y_true) - 1, np.asarray(y_pred) - 1, N_CLASSES)
+    return {"accuracy": m.accuracy if m.support.sum() else 0.0, "balanced_accuracy": m.balanced_accuracy,
+            "confusion": m.confusion, "confusion_row_normalised": m.confusion_row_normalised,
+            "precision": m.precision, "recall": m.recall, "f1": m.f1, "support": m.support,
+            "majority_floor": m.majority_floor}
