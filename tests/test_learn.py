@@ -291,3 +291,26 @@ def test_fit_bad_inputs(tmp_path):
         learn.fit(_MLP, learn.ArrayData(x, y), None, cfg, ckpt_dir=tmp_path / "file")
     with pytest.raises(FileNotFoundError, match="train_config.json missing"):
         learn.load_model(tmp_path / "nothing", _MLP)
+
+
+def test_fit_streams_from_a_sharded_dataset_split_by_scene(tmp_path):
+    """Train from the shared shard format without loading it whole; validation on other scenes."""
+    from jaxclutter.utils import shards
+
+    x, y = _blobs(240)
+    writer = shards.ShardWriter(tmp_path, "test.blobs/1", {"n": 240}, n_shards=4)
+    for i in range(4):
+        rows = slice(60 * i, 60 * (i + 1))
+        writer.write(i, shards.ShardContent(rows={"x": x[rows], "y": y[rows],
+                                                  "scene": np.arange(60 * i, 60 * (i + 1)) // 12}))
+    writer.finish()
+    reader = shards.ShardReader(tmp_path)
+    split = reader.split("scene", (0.75, 0.25), seed=0)
+    train = learn.shard_stream(reader, "x", "y", 16, mask=split == 0, seed=1)
+    assert train.steps_per_epoch == int((split == 0).sum()) // 16
+    val_rows = reader.load(["x", "y"])
+    val = learn.ArrayData(val_rows["x"][split == 1], val_rows["y"][split == 1])
+    r = learn.fit(_MLP, train, val, learn.TrainConfig(epochs=2, learning_rate=2e-2))
+    assert r.history[-1].val_accuracy > 0.9
+    with pytest.raises(ValueError, match="make no batch"):
+        learn.shard_stream(reader, ["x"], "y", 10_000)

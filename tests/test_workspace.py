@@ -161,15 +161,19 @@ def test_dataset_resampling_resume_and_split(tiny_dataset, tmp_path):
     idx = np.arange(0, n, max(n // 40, 1))
     cfg = TINY.label
     np.testing.assert_array_equal(label_pairs(data["q0"][idx], data["goal"][idx], cfg), data["classes"][idx])
-    # Resume: remove the result and the last shard; regenerating gives the same dataset.
-    shards = sorted((out / "shards").glob("shard_*.npz"))
-    shards[-1].unlink()
-    (out / "dataset.npz").unlink()
+    # Resume: remove the last shard; regenerating gives the same dataset.
+    shard_files = sorted(out.glob("shard_*.npz"))
+    assert len(shard_files) == 2 + data["rounds"]  # 400 uniform pairs in shards of 200, then the rounds
+    shard_files[-1].unlink()
     again = generate_dataset(TINY, out)
     for k in ("q0", "goal", "classes", "split"):
         np.testing.assert_array_equal(again[k], data[k])
-    np.testing.assert_array_equal(load_dataset(out)["classes"], data["classes"])
-    json.loads((out / "config.json").read_text())
+    loaded = load_dataset(out)
+    for k in ("q0", "goal", "classes", "split", "counts", "rounds"):
+        np.testing.assert_array_equal(loaded[k], data[k])
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["complete"] and manifest["config"] == json.loads(json.dumps(TINY.to_json()))
+    assert [manifest["counts"]["classes"][f"c{c}"] for c in range(1, 9)] == data["counts"].tolist()
 
 
 def test_dataset_bad_folder(tiny_dataset, tmp_path):
@@ -178,10 +182,18 @@ def test_dataset_bad_folder(tiny_dataset, tmp_path):
         generate_dataset(DatasetConfig(n_uniform=401, shard_size=200, label=TINY.label), out)
     with pytest.raises(FileNotFoundError, match="no dataset"):
         load_dataset(tmp_path / "nothing")
+    import shutil
+
     bad = tmp_path / "bad"
-    bad.mkdir()
-    (bad / "dataset.npz").write_bytes(b"not a zip file")
-    with pytest.raises(ValueError, match="not a readable .npz"):
+    shutil.copytree(out, bad)
+    p0 = bad / "shard_00000.npz"
+    p0.write_bytes(p0.read_bytes()[:-64] + b"x" * 64)
+    with pytest.raises(ValueError, match=r"shard_00000.npz does not match its sha256"):
+        load_dataset(bad)
+    with pytest.raises(ValueError, match=r"shard_00000.npz does not match its sha256"):
+        generate_dataset(TINY, bad)
+    (bad / "manifest.json").write_text("not json")
+    with pytest.raises(ValueError, match="corrupt"):
         load_dataset(bad)
 
 

@@ -1,19 +1,23 @@
 """Sharded, resumable, checksummed collision datasets (thesis Eq. 4.3-4.4; host-side).
 
-Layout of ``out/``: ``manifest.json`` and ``shard_00000.npz`` ... Each shard holds
-``scenes_per_shard`` whole scenes x ``samples_per_scene`` samples (the last shard may be shorter) and
-its own metadata (config hash, shard index, seed). Shard ``i`` is generated from
-``np.random.SeedSequence([seed, i])`` alone, so the dataset is deterministic given the seed and the
-order or number of workers does not matter. The manifest (written atomically after every shard) holds
-the config, seed, camera intrinsics/extrinsics, gripper, counts, class balance and the sha256 of every
-shard. On a rerun into the same folder finished shards are verified (checksum and metadata) and kept;
-a shard whose checksum or metadata does not match refuses with a ValueError naming the file.
+The folder ``out/`` is a dataset of the project's one shard format (:mod:`jaxclutter.utils.shards`,
+kind ``"jaxclutter.collision/1"``): ``manifest.json`` and ``shard_00000.npz`` ... Each shard holds
+``scenes_per_shard`` whole scenes x ``samples_per_scene`` samples (the last shard may be shorter) as
+row arrays (the sample arrays of :func:`~jaxclutter.collision.samples.make_sample`, ``scene_index``,
+``category``), the extras ``n_objects`` and ``scene_families`` (per scene) and its ``meta`` (config
+hash, shard index, seed, camera). Shard ``i`` is generated from ``np.random.SeedSequence([seed, i])``
+alone, so the dataset is deterministic given the seed and the order or number of workers does not
+matter. Besides the shard format's entries, the manifest holds the seed, split, camera
+intrinsics/extrinsics, gripper, point-cloud layout, counts (samples, colliding, free,
+fingertip-only, per category) and the class balance. Resume and refusal of corrupt or mismatched
+shards are the shard format's. Split samples by scene with
+``ShardReader(out).split("scene_index", fractions, seed)``.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import hashlib
+import functools
 import json
 from pathlib import Path
 from typing import Callable
@@ -25,9 +29,12 @@ from jaxclutter.collision.gripper import PART_NAMES, make_gripper
 from jaxclutter.collision.render import MeshRaycaster
 from jaxclutter.collision.samples import CATEGORIES, SampleConfig, SceneContext, make_sample, sample_pose
 from jaxclutter.collision.scene import SPLITS, make_scene
-from jaxclutter.utils.io import atomic_write_bytes, atomic_write_json, npz_bytes
+from jaxclutter.utils import shards
 
 FORMAT = "jaxclutter.collision/1"
+"""The dataset kind in the shared shard format's manifest and shard ``meta``."""
+_EXTRAS = ("n_objects", "scene_families")
+"""Per-shard arrays that are not samples (one entry per scene, a JSON string)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -81,19 +88,11 @@ class GenerationConfig:
         return -(-self.samples // self.shard_size)
 
     def config_hash(self) -> str:
-        return hashlib.sha256(json.dumps(dataclasses.asdict(self), sort_keys=True).encode()).hexdigest()[:16]
-
-
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
+        return shards.config_hash(dataclasses.asdict(self))
 
 
 def shard_path(out: Path, i: int) -> Path:
-    return Path(out) / f"shard_{i:05d}.npz"
+    return Path(out) / shards.shard_name(i)
 
 
 def generate_shard(cfg: GenerationConfig, i: int) -> dict[str, np.ndarray]:
@@ -142,56 +141,41 @@ def generate_shard(cfg: GenerationConfig, i: int) -> dict[str, np.ndarray]:
 def _shard_stats(arrays: dict) -> dict:
     col = arrays["collision"].astype(bool)
     cat = arrays["category"]
-    return {"samples": int(len(col)), "colliding": int(col.sum()),
+    return {"samples": int(len(col)), "colliding": int(col.sum()), "free": int((~col).sum()),
             "fingertip_only": int(arrays["fingertip_only"].sum()),
             "by_category": {c: int((cat == k).sum()) for k, c in enumerate(CATEGORIES)},
             "colliding_by_category": {c: int(col[cat == k].sum()) for k, c in enumerate(CATEGORIES)}}
 
 
-def _write_shard(args) -> dict:
-    cfg, i, out = args
+def shard_content(cfg: GenerationConfig, i: int) -> shards.ShardContent:
+    """Shard ``i`` of :func:`generate_shard` as :class:`jaxclutter.utils.shards.ShardContent`."""
     arrays = generate_shard(cfg, i)
-    path = shard_path(out, i)
-    data = npz_bytes(arrays, level=1)  # fast deflate: ~3x faster than savez_compressed
-    atomic_write_bytes(path, data)
-    return {"index": i, "file": path.name, "sha256": hashlib.sha256(data).hexdigest(), **_shard_stats(arrays)}
+    meta = json.loads(str(arrays.pop("meta")))
+    meta.pop("format")
+    extras = {k: arrays.pop(k) for k in _EXTRAS}
+    return shards.ShardContent(rows=arrays, extras=extras, meta=meta, stats=_shard_stats(arrays))
 
 
 def read_shard(path: str | Path, cfg: GenerationConfig | None = None) -> dict[str, np.ndarray]:
-    """Loads a shard, refusing a corrupt file or one made with another config (ValueError)."""
-    path = Path(path)
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            arrays = {k: z[k] for k in z.files}
-        meta = json.loads(str(arrays["meta"]))
-    except Exception as err:  # zip/npz/json errors all mean the same thing to the user
-        raise ValueError(f"shard {path} is corrupt or not a jaxclutter shard ({type(err).__name__}: {err})") from None
-    if meta.get("format") != FORMAT:
-        raise ValueError(f"shard {path} has format {meta.get('format')!r}, expected {FORMAT!r}")
-    if cfg is not None and meta.get("config_hash") != cfg.config_hash():
-        raise ValueError(f"shard {path} was made with config {meta.get('config_hash')}, "
-                         f"not this config {cfg.config_hash()}: use a new --out folder")
-    return arrays
+    """Loads a shard (all arrays, ``meta`` included), refusing a corrupt file or one made with
+    another config (ValueError naming the file)."""
+    return shards.read_shard(path, kind=FORMAT, cfg_hash=None if cfg is None else cfg.config_hash())
 
 
-def _manifest(cfg: GenerationConfig, cam: Camera, shards: dict, complete: bool) -> dict:
-    entries = [shards[i] for i in sorted(shards)]
-    n = sum(e["samples"] for e in entries)
-    col = sum(e["colliding"] for e in entries)
+def _info(cfg: GenerationConfig, cam: Camera) -> dict:
     g = make_gripper(cfg.opening)
-    return {"format": FORMAT, "config": dataclasses.asdict(cfg), "config_hash": cfg.config_hash(),
-            "seed": cfg.seed, "split": cfg.split, "families": list(SPLITS[cfg.split]),
+    return {"seed": cfg.seed, "split": cfg.split, "families": list(SPLITS[cfg.split]),
             "camera": cam.to_dict(), "gripper": {"parts": list(PART_NAMES), "n_faces": g.n_faces,
                                                  "opening": g.opening},
             "depth_units": "raw uint16, z = d / depth_scale metres (Eq. 4.1), 0 = no return",
             "point_cloud": {"frame": "camera (optical)", "N": cfg.n_points, "N_gripper": cfg.n_points_gripper,
                             "columns": ["x", "y", "z", "source (0 scene, 1 gripper)"],
-                            "sampling": "uniform without replacement, padded by repeating uniformly drawn points"},
-            "complete": complete, "n_shards": cfg.n_shards, "shards_done": len(entries),
-            "counts": {"samples": n, "colliding": col, "free": n - col,
-                       "fingertip_only": sum(e["fingertip_only"] for e in entries)},
-            "class_balance": {"colliding_fraction": col / n if n else None},
-            "shards": entries}
+                            "sampling": "uniform without replacement, padded by repeating uniformly drawn points"}}
+
+
+def _class_balance(counts: dict) -> dict:
+    n = counts.get("samples", 0)
+    return {"class_balance": {"colliding_fraction": counts.get("colliding", 0) / n if n else None}}
 
 
 def generate(cfg: GenerationConfig, out: str | Path, workers: int = 1,
@@ -205,77 +189,13 @@ def generate(cfg: GenerationConfig, out: str | Path, workers: int = 1,
     Raises:
       ValueError: the folder holds a dataset of another config, or a corrupt/mismatched shard.
     """
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     cam = Camera.d455(noise_std_1m=cfg.noise_std_1m)
-    mpath = out / "manifest.json"
-    done: dict[int, dict] = {}
-    if mpath.exists():
-        try:
-            old = json.loads(mpath.read_text())
-        except json.JSONDecodeError as err:
-            raise ValueError(f"manifest {mpath} is corrupt: {err}") from None
-        if old.get("config_hash") != cfg.config_hash():
-            raise ValueError(f"{out} holds a dataset with another config ({old.get('config_hash')} != "
-                             f"{cfg.config_hash()}): use a new --out folder")
-        for e in old.get("shards", []):
-            p = out / e["file"]
-            if not p.exists():
-                continue  # lost shard: regenerate it
-            if _sha256(p) != e["sha256"]:
-                raise ValueError(f"shard {p} does not match its sha256 in {mpath}: corrupt; delete it to regenerate")
-            done[int(e["index"])] = e
-    for i in range(cfg.n_shards):  # shards written but not yet in the manifest (interrupted run)
-        p = shard_path(out, i)
-        if i not in done and p.exists():
-            arrays = read_shard(p, cfg)
-            if json.loads(str(arrays["meta"]))["shard"] != i:
-                raise ValueError(f"shard {p} holds another shard index")
-            done[i] = {"index": i, "file": p.name, "sha256": _sha256(p), **_shard_stats(arrays)}
-    todo = [i for i in range(cfg.n_shards) if i not in done]
-    total = cfg.samples
-    count = sum(e["samples"] for e in done.values())
-    if progress:
-        progress(count, total)
-    atomic_write_json(mpath, _manifest(cfg, cam, done, not todo))
-    jobs = [(cfg, i, out) for i in todo]
-    if workers > 1 and len(jobs) > 1:
-        import multiprocessing as mp
-
-        ctx = mp.get_context("spawn")
-        with ctx.Pool(min(workers, len(jobs))) as pool:
-            for e in pool.imap_unordered(_write_shard, jobs):
-                done[e["index"]] = e
-                count += e["samples"]
-                atomic_write_json(mpath, _manifest(cfg, cam, done, len(done) == cfg.n_shards))
-                if progress:
-                    progress(count, total)
-    else:
-        for job in jobs:
-            e = _write_shard(job)
-            done[e["index"]] = e
-            count += e["samples"]
-            atomic_write_json(mpath, _manifest(cfg, cam, done, len(done) == cfg.n_shards))
-            if progress:
-                progress(count, total)
-    manifest = _manifest(cfg, cam, done, True)
-    atomic_write_json(mpath, manifest)
-    return manifest
+    writer = shards.ShardWriter(out, FORMAT, dataclasses.asdict(cfg), n_shards=cfg.n_shards, info=_info(cfg, cam),
+                                summary=_class_balance)
+    say = None if progress is None else (lambda rows, _done: progress(rows, cfg.samples))
+    return shards.fill(writer, functools.partial(shard_content, cfg), workers=workers, progress=say)
 
 
 def load_dataset(out: str | Path) -> dict[str, np.ndarray]:
     """Loads every shard of a complete dataset (verifying checksums) into concatenated arrays."""
-    out = Path(out)
-    mpath = out / "manifest.json"
-    if not mpath.exists():
-        raise FileNotFoundError(f"no manifest.json in {out}")
-    man = json.loads(mpath.read_text())
-    cfg = GenerationConfig(**man["config"])
-    parts = []
-    for e in man["shards"]:
-        p = out / e["file"]
-        if _sha256(p) != e["sha256"]:
-            raise ValueError(f"shard {p} does not match its sha256 in {mpath}")
-        parts.append(read_shard(p, cfg))
-    keys = [k for k in parts[0] if parts[0][k].ndim >= 1 and k != "n_objects"]
-    return {k: np.concatenate([p[k] for p in parts]) for k in keys}
+    return shards.ShardReader(out, kind=FORMAT).load()

@@ -20,7 +20,9 @@ Data (:mod:`~jaxclutter.learn.data`):
   * ``ArrayData(x, y)``: in memory, moved to the device once; ``x`` any pytree of arrays with
     leading size N (a dict of images and point sets for a model with several inputs), ``y`` (N,).
   * ``StreamData(batches, steps_per_epoch)``: ``batches(epoch) -> iterable of (x, y)`` from the host
-    (e.g. :func:`jaxclutter.utils.shards.stream`), one batch prefetched to the device.
+    one batch prefetched to the device.
+  * ``shard_stream(reader, inputs, label, batch_size, *, mask=None, seed=0, shards_in_memory=1)
+    -> StreamData`` over a :class:`jaxclutter.utils.shards.ShardReader` (the shared dataset format).
   * ``array_batches(x, y, batch_size, *, shuffle_seed=None)``: host batches of in-memory arrays.
 
 Losses (:mod:`~jaxclutter.learn.losses`): ``softmax_ce``, ``sigmoid_bce``, ``LOSSES``, ``resolve_loss``.
@@ -33,7 +35,7 @@ Metrics (:mod:`~jaxclutter.learn.metrics`, NumPy, classes 0..K-1):
     ``threshold_for_recall(y_true, scores, recall) -> threshold``.
 """
 
-from jaxclutter.learn.data import ArrayData, StreamData, array_batches
+from jaxclutter.learn.data import ArrayData, StreamData, array_batches, shard_stream
 from jaxclutter.learn.losses import LOSSES, resolve_loss, sigmoid_bce, softmax_ce
 from jaxclutter.learn.metrics import (
     ClassificationMetrics,
@@ -59,7 +61,7 @@ from jaxclutter.learn.trainer import (
 )
 
 __all__ = [
-    "fit", "TrainConfig", "TrainResult", "EpochStats", "ArrayData", "StreamData", "array_batches",
+    "fit", "TrainConfig", "TrainResult", "EpochStats", "ArrayData", "StreamData", "array_batches", "shard_stream",
     "load_model", "checkpoint_info", "CheckpointInfo", "predict", "make_optimizer", "epoch_key",
     "parameter_leaves", "MONITORS", "LOSSES", "resolve_loss", "softmax_ce", "sigmoid_bce",
     "classification_metrics", "ClassificationMetrics", "confusion_matrix", "roc_points", "roc_auc",

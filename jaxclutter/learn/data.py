@@ -8,7 +8,7 @@ Labels are (N,) (integer classes, or 0/1 for a binary loss).
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Callable, Iterable
+from typing import Any, Callable, Iterable, Sequence
 
 import jax
 import numpy as np
@@ -100,3 +100,29 @@ def array_batches(x: Any, y: Any, batch_size: int, *, shuffle_seed: int | None =
     for s in range(0, n - batch_size + 1, batch_size):
         idx = np.sort(order[s:s + batch_size]) if shuffle_seed is None else order[s:s + batch_size]
         yield jax.tree_util.tree_map(lambda a: np.asarray(a)[idx], x), np.asarray(y)[idx]
+
+
+def shard_stream(reader: Any, inputs: str | Sequence[str], label: str, batch_size: int, *, mask: Any = None,
+                 seed: int = 0, shards_in_memory: int = 1) -> StreamData:
+    """:class:`StreamData` over a sharded dataset (:class:`jaxclutter.utils.shards.ShardReader`).
+
+    Args:
+      reader: the open dataset.
+      inputs: one row-array name (x is that array) or several (x is a dict of them).
+      label: the row array of labels.
+      batch_size: rows per batch (a last partial batch is dropped).
+      mask: (N,) bool rows to use (e.g. ``reader.split("scene_index", fractions, seed) == 0``).
+      seed: epoch ``e`` is shuffled with ``seed + e`` (deterministic, so resume is bit-identical).
+      shards_in_memory: shards mixed before batching.
+    """
+    names = [inputs] if isinstance(inputs, str) else list(inputs)
+    steps = reader.count(mask) // batch_size
+    if steps < 1:
+        raise ValueError(f"shard_stream: {reader.count(mask)} rows make no batch of {batch_size}")
+
+    def batches(epoch: int) -> Iterable[Batch]:
+        for b in reader.stream([*names, label], batch_size, seed=seed + epoch, mask=mask,
+                               shards_in_memory=shards_in_memory):
+            yield (b[names[0]] if isinstance(inputs, str) else {k: b[k] for k in names}), b[label]
+
+    return StreamData(batches, steps)

@@ -8,6 +8,7 @@ always means the same thing:
   microsecond calls are not lost in timer noise) and synchronises the last result (``sync``, e.g.
   ``jax.block_until_ready``) before the clock stops.
 * :func:`compile_time`: ``jax.jit(f).lower(*args).compile()`` timed apart from steady state.
+* :func:`timed`: one call and its wall time, for a stage that runs once (dataset, training run).
 * :func:`interleaved`: several timers sampled in turn, so a competitor and ours see the same
   machine state (thermal, other load) in each round.
 * :func:`machine`: versions, CPU, devices and their kinds, for every results JSON.
@@ -83,6 +84,17 @@ def compile_time(fn: Callable[..., Any], *args: Any, **jit_kwargs: Any) -> tuple
     t0 = time.perf_counter()
     compiled = jax.jit(fn, **jit_kwargs).lower(*args).compile()
     return compiled, time.perf_counter() - t0
+
+
+def timed(fn: Callable[..., Any], *args: Any, sync: Callable[[Any], Any] | None = None,
+          **kwargs: Any) -> tuple[Any, float]:
+    """One call ``fn(*args, **kwargs)`` and its wall time [s], for a stage run once (a dataset, a
+    training run) whose result is needed; ``sync`` (e.g. ``jax.block_until_ready``) before the clock stops."""
+    t0 = time.perf_counter()
+    out = fn(*args, **kwargs)
+    if sync is not None:
+        sync(out)
+    return out, time.perf_counter() - t0
 
 
 def interleaved(timers: dict[str, Callable[[], float]], rounds: int) -> dict[str, float]:

@@ -1,31 +1,38 @@
 """Dataset of labelled start/goal pairs (thesis 5.2.1): uniform sampling plus rare-class resampling.
 
 Host-side module (file I/O, NumPy sampling); the labels come from
-:func:`jaxclutter.workspace.label_pairs`. A dataset folder holds
+:func:`jaxclutter.workspace.label_pairs`. A dataset folder is a dataset of the project's one shard
+format (:mod:`jaxclutter.utils.shards`, kind ``"jaxclutter.workspace/1"``):
 
-* ``config.json``: the :class:`DatasetConfig` (with its :class:`LabelConfig`) it was made with;
-* ``shards/shard_NNN.npz``: one file per labelling job (q0, goal, classes), each written atomically,
-  so an interrupted run resumes at the first missing shard with the same result;
-* ``dataset.npz``: everything concatenated with a seeded ``split`` (0 train, 1 validation, 2 test).
+* ``manifest.json``: the :class:`DatasetConfig` (with its :class:`LabelConfig`) as ``config``, its
+  hash, the sha256 and row count of every shard, the class counts c1..c8 and the complete flag;
+* ``shard_00000.npz`` ...: one file per labelling job (row arrays q0, goal, classes), each written
+  atomically, so an interrupted run resumes at the first missing shard with the same result. Shards
+  ``0 .. ceil(n_uniform / shard_size) - 1`` are the uniform pairs, each later one a resampling round.
+
+The split (0 train, 1 validation, 2 test) is not stored: :func:`make_split` draws it from the seed
+and the number of pairs whenever the dataset is loaded.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import json
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
+from jaxclutter.utils import shards
 from jaxclutter.workspace.labels import N_CLASSES, LabelConfig, label_pairs
-from jaxclutter.utils.io import atomic_write_bytes, atomic_write_json, npz_bytes
 
 Q_LIMIT = float(np.deg2rad(120.0))
 """planar3 joint limit [rad]; q0 is sampled uniformly in [-Q_LIMIT, Q_LIMIT]^3."""
 GOAL_EXTENT = 3.0
 """Goals are sampled in [-GOAL_EXTENT, GOAL_EXTENT]^2 [m] (thesis 5.2.1)."""
 SPLIT_NAMES = ("train", "val", "test")
+KIND = "jaxclutter.workspace/1"
+"""The dataset kind in the shared shard format's manifest."""
+ROW_KEYS = ("q0", "goal", "classes")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -103,29 +110,13 @@ def class_counts(classes: np.ndarray) -> np.ndarray:
     return np.bincount(np.asarray(classes), minlength=N_CLASSES + 1)[1:]
 
 
-def _save_npz(path: Path, **arrays) -> None:
-    atomic_write_bytes(path, npz_bytes(arrays))
+def _class_stats(classes: np.ndarray) -> dict[str, dict[str, int]]:
+    return {"classes": {f"c{c}": int(n) for c, n in enumerate(class_counts(classes), start=1)}}
 
 
-def _load_npz(path: Path) -> dict[str, np.ndarray]:
-    try:
-        with np.load(path) as z:
-            return {k: z[k] for k in z.files}
-    except (OSError, ValueError, EOFError) as err:
-        raise ValueError(f"{path} is not a readable .npz file ({err}); delete it to relabel") from None
-
-
-def _check_config(outdir: Path, config: DatasetConfig) -> None:
-    path = outdir / "config.json"
-    if path.exists():
-        try:
-            old = DatasetConfig.from_json(json.loads(path.read_text()))
-        except (json.JSONDecodeError, TypeError, KeyError) as err:
-            raise ValueError(f"{path} is corrupt ({err}); use a fresh --out folder") from None
-        if old != config:
-            raise ValueError(f"{outdir} holds a dataset made with another config; use a fresh --out folder")
-    else:
-        atomic_write_json(path, config.to_json())
+def n_uniform_shards(config: DatasetConfig) -> int:
+    """Shards of the uniform pairs (round 0); every later shard is one resampling round."""
+    return -(-config.n_uniform // config.shard_size)
 
 
 def generate_dataset(config: DatasetConfig, outdir: str | Path,
@@ -146,28 +137,24 @@ def generate_dataset(config: DatasetConfig, outdir: str | Path,
       dict with q0 (N, 3) float32 [rad], goal (N, 2) float32 [m], classes (N,) int32 in 1..8,
       split (N,) int8 (0 train, 1 val, 2 test), counts (8,) and rounds ().
     """
-    outdir = Path(outdir)
-    outdir.mkdir(parents=True, exist_ok=True)
-    _check_config(outdir, config)
-    shards = outdir / "shards"
+    writer = shards.ShardWriter(outdir, KIND, config.to_json())
     say = progress or (lambda *a: None)
     parts: list[dict[str, np.ndarray]] = []
     index = 0
 
     def job(make_pairs, stage):
         nonlocal index
-        path = shards / f"shard_{index:03d}.npz"
-        if path.exists():
-            part = _load_npz(path)
+        if writer.has(index):
+            part = writer.read(index, ROW_KEYS)
         else:
             q0, goal = make_pairs(np.random.default_rng([config.seed, index]))
             part = {"q0": q0, "goal": goal, "classes": label_pairs(q0, goal, config.label).astype(np.int32)}
-            _save_npz(path, **part)
+            writer.write(index, shards.ShardContent(rows=part, stats=_class_stats(part["classes"])))
         parts.append(part)
         index += 1
         return part
 
-    n_shards = -(-config.n_uniform // config.shard_size)
+    n_shards = n_uniform_shards(config)
     for s in range(n_shards):
         n = min(config.shard_size, config.n_uniform - s * config.shard_size)
         job(lambda rng, n=n: sample_uniform(rng, n), "uniform")
@@ -197,11 +184,17 @@ def generate_dataset(config: DatasetConfig, outdir: str | Path,
         rounds = r + 1
         say(f"resample {r + 1}", r + 1, config.max_rounds)
 
-    data = {k: np.concatenate([p[k] for p in parts]) for k in ("q0", "goal", "classes")}
+    if len(writer.done) > index:
+        raise ValueError(f"{outdir} holds {len(writer.done)} shards, but this config makes {index}: "
+                         "use a fresh --out folder")
+    writer.finish()
+    return _assemble({k: np.concatenate([p[k] for p in parts]) for k in ROW_KEYS}, config, rounds)
+
+
+def _assemble(data: dict[str, np.ndarray], config: DatasetConfig, rounds: int) -> dict[str, np.ndarray]:
     data["split"] = make_split(len(data["classes"]), config.split, config.seed)
     data["counts"] = class_counts(data["classes"])
     data["rounds"] = np.int32(rounds)
-    _save_npz(outdir / "dataset.npz", **data)
     return data
 
 
@@ -217,15 +210,14 @@ def make_split(n: int, fractions: tuple[float, float, float], seed: int) -> np.n
 
 
 def load_dataset(outdir: str | Path) -> dict[str, np.ndarray]:
-    """Reads ``outdir/dataset.npz`` (see :func:`generate_dataset`)."""
-    path = Path(outdir) / "dataset.npz"
-    if not path.exists():
-        raise FileNotFoundError(f"no dataset at {path}; run `jaxclutter workspace label --out {outdir}` first")
-    data = _load_npz(path)
-    missing = {"q0", "goal", "classes", "split"} - set(data)
-    if missing:
-        raise ValueError(f"{path} lacks {sorted(missing)}")
-    return data
+    """Reads a complete dataset folder (checksums verified); the same dict as :func:`generate_dataset`."""
+    if not (Path(outdir) / shards.MANIFEST).exists():
+        raise FileNotFoundError(f"no dataset at {outdir} ({shards.MANIFEST} missing); "
+                                f"run `jaxclutter workspace label --out {Path(outdir).parent}` first")
+    reader = shards.ShardReader(outdir, kind=KIND)
+    config = DatasetConfig.from_json(reader.config)
+    rounds = len(reader.entries) - n_uniform_shards(config)
+    return _assemble(reader.load(ROW_KEYS), config, rounds)
 
 
 def features(q0: np.ndarray, goal: np.ndarray) -> np.ndarray:

@@ -9,7 +9,6 @@ and ``ckpt_sgd/`` (orbax), ``maps.npz``, ``metrics.json``, ``areas.md`` and the 
 from __future__ import annotations
 
 import dataclasses
-import time
 from pathlib import Path
 from typing import Any, Callable
 
@@ -19,6 +18,7 @@ from jaxclutter.workspace.dataset import DatasetConfig, features, generate_datas
 from jaxclutter.workspace.labels import label_pairs
 from jaxclutter.workspace.maps import MAP_Q0, THESIS_AREAS, area_table_markdown, draw_thesis_maps, plot_confusion
 from jaxclutter.workspace.model import TrainConfig, classification_report, predict_classes, time_to_target, train
+from jaxclutter.utils.bench import timed
 from jaxclutter.utils.io import atomic_write_bytes, atomic_write_json, atomic_write_text, npz_bytes, run_metadata
 
 Progress = Callable[[str, int, int], None]
@@ -31,9 +31,8 @@ class ExperimentConfig:
 
     Attributes:
       dataset: dataset generation (full: 5 M uniform pairs plus one rare-class resampling round of
-        800 k, about 5.8 M samples; labelled in 7.6 s on one H100). With the earlier 1.25 M pairs the
-        classifier was data-limited (test accuracy 96.4-96.9 % while training NLL kept falling); 4x
-        the data took it to 97.6-98.0 % (RESULTS.md).
+        800 k, about 5.8 M samples). Why this size (the classifier was data-limited with 1.25 M
+        pairs) and the labelling time: RESULTS.md, chapter 5.
       adam, sgd: the two training runs.
       map_size: goals per side of each workspace map (>= 400 for the full run).
       uniform_test: fresh uniform pairs labelled by rollouts for an unbiased accuracy.
@@ -78,9 +77,8 @@ def run(config: ExperimentConfig, outdir: str | Path, progress: Progress | None 
     outdir.mkdir(parents=True, exist_ok=True)
     timings: dict[str, float] = {}
 
-    t0 = time.perf_counter()
-    data = generate_dataset(config.dataset, outdir / "dataset", progress=lambda s, d, n: say(f"label {s}", d, n))
-    timings["dataset_s"] = time.perf_counter() - t0
+    data, timings["dataset_s"] = timed(generate_dataset, config.dataset, outdir / "dataset",
+                                       progress=lambda s, d, n: say(f"label {s}", d, n))
     X, y, split = features(data["q0"], data["goal"]), data["classes"], data["split"]
 
     # An unbiased test set: fresh uniform pairs, as a user of the network would query it.

@@ -220,8 +220,8 @@ def rollout_ok_lanes(robot: Robot, q0: Array, goal: Array, cfgs: tuple[CLIKConfi
     """:func:`rollout_ok` for a batch, written lane-wise (:func:`jaxclutter.ik.batched.lane_step`).
 
     Every scalar of the three rollouts is a (B,) array and the robot's DH constants and limits are
-    compiled in, which XLA:CPU runs about 2x faster than ``vmap`` of :func:`rollout_ok` (no tiny
-    batched matmuls); same formulas and the same success rule.
+    compiled in, so XLA:CPU runs no tiny batched matmuls (speed against ``vmap`` of
+    :func:`rollout_ok`: RESULTS.md, chapter 5); same formulas and the same success rule.
 
     Args:
       robot: the concrete chain. q0: (B, n) starts [rad]. goal: (B, 2) [m]. cfgs, w_min: as rollout_ok.
@@ -271,9 +271,9 @@ def lanes_labeler(config: LabelConfig, dtype: Any) -> Callable[[Array, Array], A
 def labeler(config: LabelConfig, dtype: Any) -> Callable[[Array, Array], Array]:
     """The jitted batch labeller :func:`label_pairs` uses here: ((B, 3), (B, 2)) -> (B,) classes.
 
-    On the CPU the lane-wise :func:`lanes_labeler` (2-core machine, float32, 20k pairs: 1.09e5 against
-    1.8e4 pairs/s for ``vmap``, identical classes); on a GPU ``vmap`` of :func:`label_pair`, which
-    was faster there for the 3-joint arm (see :mod:`jaxclutter.ik.batched`).
+    On the CPU the lane-wise :func:`lanes_labeler`, on a GPU ``vmap`` of :func:`label_pair`: the
+    faster one measured on each backend for the 3-joint arm (numbers in RESULTS.md, chapter 5;
+    both give identical classes, tests/test_workspace.py).
     """
     if jax.default_backend() == "cpu":
         return lanes_labeler(config, np.dtype(dtype))

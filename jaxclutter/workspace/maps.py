@@ -6,12 +6,12 @@ A map labels a square grid of goals over [-3, 3]^2 for one fixed q0, by rollouts
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
+from jaxclutter.utils.bench import timed
 from jaxclutter.workspace.labels import N_CLASSES, LabelConfig, label_pairs
 
 MAP_Q0 = {
@@ -90,10 +90,9 @@ def draw_thesis_maps(n: int, config: LabelConfig | None, outdir: str | Path,
     out = {"maps": {}, "areas": {}, "agreement": {}, "rollout_seconds": 0.0}
     cell = (6.0 / n) ** 2
     for key, q0 in MAP_Q0.items():
-        t0 = time.perf_counter()
         tick = None if progress is None else (lambda d, k=key: progress(f"map {k}", d, n * n))
-        m = label_map(q0, n, config, chunk=chunk, progress=tick)
-        out["rollout_seconds"] += time.perf_counter() - t0
+        m, seconds = timed(label_map, q0, n, config, chunk=chunk, progress=tick)
+        out["rollout_seconds"] += seconds
         q_txt = "[pi/4, pi/3, " + ("pi/3]" if q0[2] > 0 else "-pi/3]")
         out["maps"][f"{key}_rollout"] = m
         out["areas"][f"{key} rollouts"] = areas(m, cell)
