@@ -88,6 +88,22 @@ WORKER = textwrap.dedent(
     assert len(l8[0].sharding.device_set) == 8
     for a, b in zip(l1, l8):
         np.testing.assert_allclose(np.asarray(b), np.asarray(a), rtol=1e-4, atol=1e-5)
+
+    # The engine's host-stream path with a mesh: every streamed batch is split over the 8 devices.
+    from jaxclutter import learn
+
+    class Lin(nnx.Module):
+        def __init__(self, rngs):
+            self.l = nnx.Linear(5, 8, rngs=rngs)
+
+        def __call__(self, x):
+            return self.l(x)
+
+    stream = learn.StreamData(lambda ep: learn.array_batches(X, c1 - 1, 64, shuffle_seed=ep), 2)
+    s1 = learn.fit(Lin, stream, None, learn.TrainConfig(epochs=2))
+    s8 = learn.fit(Lin, stream, None, learn.TrainConfig(epochs=2), mesh=make_mesh(8))
+    for a, b in zip(learn.parameter_leaves(s1.model), learn.parameter_leaves(s8.model), strict=True):
+        np.testing.assert_allclose(b, a, rtol=1e-4, atol=1e-5)
     print("OK")
     """
 )
