@@ -1,0 +1,104 @@
+"""Collision checks of joint trajectories: CPU MuJoCo (default) and batched MuJoCo MJX.
+
+Both backends check the same compiled model (:func:`jaxclutter.planning.mjcf.build_mjcf`, explicit
+pairs only) at the same configurations, with the bottles that are not in the clutter moved away, and
+report a configuration as colliding when any listed pair has a contact with negative distance.
+``MjxChecker`` runs every configuration of every candidate path, query and scene of a call as ONE
+``jax.vmap`` of ``mjx.kinematics`` + ``mjx.collision``.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import mujoco
+import numpy as np
+
+from jaxclutter.planning.mjcf import build_mjcf, mocap_positions
+from jaxclutter.planning.scene import Scene
+from jaxclutter.robot import Robot
+
+
+class MujocoChecker:
+    """CPU MuJoCo: ``mj_kinematics`` + ``mj_collision`` per configuration (host-side)."""
+
+    name = "mujoco"
+
+    def __init__(self, scene: Scene, robot: Robot):
+        self.scene = scene
+        self.model = mujoco.MjModel.from_xml_string(build_mjcf(scene, robot))
+        self.data = mujoco.MjData(self.model)
+
+    def collides(self, q: np.ndarray, present: np.ndarray, stop_early: bool = True) -> np.ndarray:
+        """(T,) bool: configuration q[t] (T, n) touches anything, with objects ``present`` (N_o+1,).
+
+        With ``stop_early`` the loop stops at the first collision (later entries are then False).
+        """
+        m, d = self.model, self.data
+        d.mocap_pos[:] = mocap_positions(self.scene, present)
+        out = np.zeros(len(q), bool)
+        for t, qt in enumerate(q):
+            d.qpos[:] = qt
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_collision(m, d)
+            if d.ncon and np.any(d.contact.dist[:d.ncon] < 0):
+                out[t] = True
+                if stop_early:
+                    break
+        return out
+
+
+class MjxChecker:
+    """MuJoCo MJX (JAX): one jitted ``vmap`` over (configuration, mocap positions) per call."""
+
+    name = "mjx"
+
+    def __init__(self, scene: Scene, robot: Robot):
+        from mujoco import mjx  # imported here: the CPU backend does not need JAX's MJX
+
+        self.scene = scene
+        self.model = mujoco.MjModel.from_xml_string(build_mjcf(scene, robot))
+        self.mx = mjx.put_model(self.model)
+        self._fn = _mjx_collides_fn(self.mx)
+
+    def collides_batch(self, q: np.ndarray, mocap: np.ndarray) -> np.ndarray:
+        """(B,) bool for configurations q (B, n) with mocap positions (B, N_o+1, 3), in one call.
+
+        The batch is padded to a power of two (at least 64) so repeated calls reuse compilations.
+        """
+        B = len(q)
+        if B == 0:
+            return np.zeros(0, bool)
+        P = max(64, 1 << (B - 1).bit_length())
+        qp = np.zeros((P, q.shape[1]), np.float32)
+        qp[:B] = q
+        mp = np.broadcast_to(mocap[:1], (P,) + mocap.shape[1:]).copy().astype(np.float32)
+        mp[:B] = mocap
+        return np.asarray(self._fn(qp, mp))[:B]
+
+    def collides(self, q: np.ndarray, present: np.ndarray, stop_early: bool = True) -> np.ndarray:
+        """Same contract as :meth:`MujocoChecker.collides` (all entries computed)."""
+        mp = np.broadcast_to(mocap_positions(self.scene, present), (len(q), self.scene.n_objects, 3))
+        return self.collides_batch(np.asarray(q), mp)
+
+
+def _mjx_collides_fn(mx):
+    """Jitted f(q (B, n), mocap (B, M, 3)) -> (B,) bool for one MJX model (host-edge function)."""
+    import jax
+    from mujoco import mjx
+
+    d0 = mjx.make_data(mx)
+
+    def one(q, mp):
+        d = d0.replace(qpos=q, mocap_pos=mp)
+        d = mjx.kinematics(mx, d)
+        d = mjx.collision(mx, d)
+        return (d._impl.contact.dist < 0).any() if hasattr(d, "_impl") else (d.contact.dist < 0).any()
+
+    return jax.jit(jax.vmap(one))
+
+
+@functools.lru_cache(maxsize=None)
+def backend_names() -> tuple[str, ...]:
+    """The backends :func:`jaxclutter.planning.feasibility_oracle` accepts."""
+    return ("mujoco", "mjx")

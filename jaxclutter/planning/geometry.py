@@ -1,0 +1,132 @@
+"""Collision geometry of the Jaco² (capsules) and NumPy distance helpers (host-side, vectorised).
+
+The capsule table is ``data/planning/jaco2_collision.json`` (radii from the link meshes' bounding
+ellipsoids). :func:`dh_frames` is a NumPy batch of :func:`jaxclutter.link_poses` (tested equal) for the
+planner's host-side loops, where one NumPy call over a whole path is cheaper than many JAX dispatches.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+import numpy as np
+
+from jaxclutter.robot import Robot
+from jaxclutter.utils.data import read_json
+
+
+@dataclasses.dataclass(frozen=True)
+class RobotCapsules:
+    """The robot's capsules.
+
+    Attributes:
+      names: capsule names. frame: (C,) DH frame index each capsule is fixed to.
+      p0, p1: (C, 3) segment end points in their DH frames [m]. radius: (C,) [m].
+      self_pairs: (P, 2) capsule index pairs checked for self-collision.
+    """
+
+    names: tuple[str, ...]
+    frame: np.ndarray
+    p0: np.ndarray
+    p1: np.ndarray
+    radius: np.ndarray
+    self_pairs: np.ndarray
+
+    @property
+    def hand(self) -> np.ndarray:
+        """Indices of the capsules fixed to the end-effector frame (palm and fingers)."""
+        return np.flatnonzero(self.frame == self.frame.max())
+
+
+@functools.lru_cache(maxsize=1)
+def jaco2_capsules() -> RobotCapsules:
+    """The Jaco² capsule model read from ``data/planning/jaco2_collision.json``."""
+    t = read_json("planning", "jaco2_collision.json")
+    caps = t["capsules"]
+    names = tuple(c["name"] for c in caps)
+    idx = {n: i for i, n in enumerate(names)}
+    return RobotCapsules(
+        names=names,
+        frame=np.array([c["frame"] for c in caps], int),
+        p0=np.array([c["from"] for c in caps], float),
+        p1=np.array([c["to"] for c in caps], float),
+        radius=np.array([c["radius"] for c in caps], float),
+        self_pairs=np.array([[idx[a], idx[b]] for a, b in t["self_pairs"]], int),
+    )
+
+
+def dh_frames(robot: Robot, q: np.ndarray) -> np.ndarray:
+    """All DH frames for a batch of configurations (NumPy twin of ``jaxclutter.link_poses``).
+
+    Args:
+      robot: the chain. q: (..., n) joint angles [rad].
+
+    Returns:
+      T: (..., n + 1, 4, 4) poses of DH frames 0..n in the base frame.
+    """
+    q = np.asarray(q, float)
+    a, al, d, off = (np.asarray(v, float) for v in (robot.a, robot.alpha, robot.d, robot.offset))
+    th = q + off
+    ct, st = np.cos(th), np.sin(th)
+    ca, sa = np.cos(al), np.sin(al)
+    batch = q.shape[:-1]
+    n = q.shape[-1]
+    A = np.zeros(batch + (n, 4, 4))
+    A[..., 0, 0], A[..., 0, 1], A[..., 0, 2], A[..., 0, 3] = ct, -st * ca, st * sa, a * ct
+    A[..., 1, 0], A[..., 1, 1], A[..., 1, 2], A[..., 1, 3] = st, ct * ca, -ct * sa, a * st
+    A[..., 2, 1], A[..., 2, 2], A[..., 2, 3] = sa, ca, d
+    A[..., 3, 3] = 1.0
+    T = np.empty(batch + (n + 1, 4, 4))
+    T[..., 0, :, :] = np.eye(4)
+    for i in range(n):
+        T[..., i + 1, :, :] = T[..., i, :, :] @ A[..., i, :, :]
+    return T
+
+
+def capsule_segments(caps: RobotCapsules, T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """World end points of every capsule.
+
+    Args:
+      caps: the capsule model. T: (..., n + 1, 4, 4) DH frames (:func:`dh_frames`).
+
+    Returns:
+      (a, b): (..., C, 3) segment end points in the base frame [m].
+    """
+    F = T[..., caps.frame, :, :]
+    a = np.einsum("...cij,cj->...ci", F[..., :3, :3], caps.p0) + F[..., :3, 3]
+    b = np.einsum("...cij,cj->...ci", F[..., :3, :3], caps.p1) + F[..., :3, 3]
+    return a, b
+
+
+def segment_segment(p1: np.ndarray, q1: np.ndarray, p2: np.ndarray, q2: np.ndarray,
+                    eps: float = 1e-12) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Closest points of segment pairs [p1, q1] and [p2, q2] (broadcasting; Ericson, RTCD 5.1.9).
+
+    Args:
+      p1, q1, p2, q2: (..., 3) end points [m].
+
+    Returns:
+      (distance (...,), closest point on segment 1 (..., 3), on segment 2 (..., 3)).
+    """
+    d1, d2, r = q1 - p1, q2 - p2, p1 - p2
+    a = np.sum(d1 * d1, -1)
+    e = np.sum(d2 * d2, -1)
+    f = np.sum(d2 * r, -1)
+    c = np.sum(d1 * r, -1)
+    b = np.sum(d1 * d2, -1)
+    denom = a * e - b * b
+    s = np.where(denom > eps, np.clip((b * f - c * e) / np.maximum(denom, eps), 0.0, 1.0), 0.0)
+    t = (b * s + f) / np.maximum(e, eps)
+    s = np.where(t < 0, np.clip(-c / np.maximum(a, eps), 0.0, 1.0), np.where(t > 1, np.clip((b - c) / np.maximum(a, eps), 0.0, 1.0), s))
+    t = np.clip(t, 0.0, 1.0)
+    c1 = p1 + s[..., None] * d1
+    c2 = p2 + t[..., None] * d2
+    return np.linalg.norm(c1 - c2, axis=-1), c1, c2
+
+
+def point_segment_2d(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance from points to 2-D segments (broadcasting): p, a, b (..., 2) -> (...,) [m]."""
+    ab = b - a
+    t = np.clip(np.sum((p - a) * ab, -1) / np.maximum(np.sum(ab * ab, -1), 1e-12), 0.0, 1.0)
+    return np.linalg.norm(p - (a + t[..., None] * ab), axis=-1)

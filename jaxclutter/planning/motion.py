@@ -1,0 +1,279 @@
+"""The motion planner of Fig. 3.2: action-object mapping, Cartesian RRT-Connect, STPIK check.
+
+* Action-object mapping (:func:`grasp_candidates`): an object -> side grasps (Assumption 3) from
+  several approach yaws around the front of the shelf, each with a pre-grasp pose ``PREGRASP`` metres
+  back along the approach.
+* Sampling algorithm (:func:`rrt_connect`): bidirectional RRT-Connect (thesis [99]) for the end
+  effector in Cartesian space. Side grasps keep the hand horizontal at the grasp height, so the EE
+  state is (x, y, yaw) in the world frame; the hand (palm, fingers, wrist) is checked against the
+  bottles still present and the cabinet walls in that plane (:class:`HandChecker`).
+* STPIK check (:mod:`jaxclutter.planning.stpik`) of the candidate path, then a collision check of the
+  whole arm's joint trajectory by the backend (CPU MuJoCo or batched MJX, :mod:`~.backends`).
+
+Everything here is host-side NumPy; randomness comes from explicit ``np.random.Generator`` objects.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from scipy import ndimage
+
+from jaxclutter.planning.geometry import RobotCapsules, point_segment_2d
+from jaxclutter.planning.scene import Scene
+
+PREGRASP = 0.10
+"""Distance of the pre-grasp pose behind the grasp along the approach direction [m]."""
+
+STAGING_BACK = 0.06
+"""The start (staging) pose: TCP this far in front of the shelf's front edge, at x = 0, yaw = pi/2 [m]."""
+
+YAW_WEIGHT = 0.15
+"""Metres per radian of yaw in the RRT's distance metric [m/rad]."""
+
+MARGIN = 0.004
+"""Clearance the Cartesian planner keeps between the hand and the bottles / walls [m]."""
+
+
+@dataclasses.dataclass(frozen=True)
+class PlannerConfig:
+    """Settings of the Cartesian planner.
+
+    Attributes:
+      yaws: approach yaw offsets from straight-in (+y) tried for each object [rad].
+      rrt_iters: RRT-Connect iterations per attempt. step: tree extension step (metric units) [m].
+      resolution: edge collision-check resolution [m]. waypoint_step: spacing of the path handed to
+        STPIK [m]. shortcut: shortcut-smoothing tries per path. grid: cell of the reachability grid [m].
+    """
+
+    yaws: tuple[float, ...] = (0.0, 0.35, -0.35, 0.7, -0.7)
+    rrt_iters: int = 400
+    step: float = 0.04
+    resolution: float = 0.01
+    waypoint_step: float = 0.04
+    shortcut: int = 20
+    grid: float = 0.01
+
+
+class HandChecker:
+    """Collision test of the horizontal hand at EE states (x, y, yaw) against present bottles and walls.
+
+    The hand's capsules (palm, fingers and the wrist, all rigid with DH frame n when the hand is
+    horizontal) become 2-D capsules in the grasp plane: (along0, along1, lateral, radius).
+    """
+
+    def __init__(self, scene: Scene, caps: RobotCapsules, d_last: float):
+        s = scene.shelf
+        rows = []
+        for c, f in enumerate(caps.frame):
+            if f == caps.frame.max():
+                rows.append((caps.p0[c, 2], caps.p1[c, 2], caps.p0[c, 1], caps.radius[c]))
+            elif f == caps.frame.max() - 1:  # the wrist, on z_{n-1} = z_n, d_last behind the TCP
+                rows.append((caps.p0[c, 2] - d_last, caps.p1[c, 2] - d_last, 0.0, caps.radius[c]))
+        segs = {}
+        for r in rows:  # fingers that coincide in the plane are checked once
+            segs[(round(r[0], 6), round(r[1], 6), round(r[2], 6))] = r[3]
+        self.seg = np.array([[k[0], k[1], k[2]] for k in segs])
+        self.rad = np.array(list(segs.values()))
+        self.xy = scene.world_xy()
+        self.r_b = scene.radius
+        self.half_w = 0.5 * s.width
+        self.front = s.front_y
+        self.back = s.front_y + s.depth
+        hand = [i for i in range(len(caps.names)) if caps.frame[i] == caps.frame.max()]
+        widest = max(hand, key=lambda i: caps.radius[i])
+        self.palm_center = 0.5 * (caps.p0[widest, 2] + caps.p1[widest, 2])
+        self.palm_half = 0.5 * abs(caps.p1[widest, 2] - caps.p0[widest, 2])
+        self.palm_r = caps.radius[widest]
+
+    def segments(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """2-D end points (K, S, 2) x 2 of the hand's capsules at states (K, 3)."""
+        c, s = np.cos(states[:, 2]), np.sin(states[:, 2])
+        a = np.stack([c, s], -1)[:, None]
+        lat = np.stack([-s, c], -1)[:, None]
+        base = states[:, None, :2] + self.seg[None, :, 2:3] * lat
+        return base + self.seg[None, :, 0:1] * a, base + self.seg[None, :, 1:2] * a
+
+    def free(self, states: np.ndarray, present: np.ndarray) -> np.ndarray:
+        """(K,) bool: the hand at each state (K, 3) clears the present bottles (N_o+1,) and the walls."""
+        p0, p1 = self.segments(states)
+        ok = np.ones(len(states), bool)
+        idx = np.flatnonzero(present)
+        if len(idx):
+            d = point_segment_2d(self.xy[idx][None, None], p0[:, :, None], p1[:, :, None])
+            ok &= np.all(d > self.rad[None, :, None] + self.r_b + MARGIN, axis=(1, 2))
+        # walls: sample each segment; inside the cabinet's depth, stay off the side and back walls
+        t = np.linspace(0.0, 1.0, 5)[None, None, :, None]
+        pts = p0[:, :, None] + t * (p1 - p0)[:, :, None]
+        r = self.rad[None, :, None] + MARGIN
+        inside = pts[..., 1] > self.front - r
+        hit = inside & (np.abs(pts[..., 0]) > self.half_w - r)
+        hit |= pts[..., 1] > self.back - r
+        return ok & ~hit.any(axis=(1, 2))
+
+    def reachable_cells(self, present: np.ndarray, grid: float) -> tuple[np.ndarray, tuple]:
+        """Cells a disc of the palm's radius can reach from in front of the shelf (8-connected).
+
+        A necessary condition for any hand path (the palm's cross-section must pass): cells are free
+        when their centre is farther than r_palm + r_bottle - grid / sqrt(2) from every present bottle,
+        so a continuous disc path always maps to a chain of free cells.
+
+        Returns:
+          (mask (nx, ny) bool, (x0, y0)) with cell (i, j) centred at (x0 + i grid, y0 + j grid).
+        """
+        x0, y0 = -self.half_w, self.front - 0.08
+        xs = x0 + grid * np.arange(int(np.ceil(2 * self.half_w / grid)) + 1)
+        ys = y0 + grid * np.arange(int(np.ceil((self.back - y0) / grid)) + 1)
+        X, Y = np.meshgrid(xs, ys, indexing="ij")
+        slack = grid / np.sqrt(2)
+        free = np.ones(X.shape, bool)
+        for x, y in self.xy[np.flatnonzero(present)]:
+            free &= (X - x) ** 2 + (Y - y) ** 2 > (self.palm_r + self.r_b - slack) ** 2
+        inside = Y > self.front - self.palm_r + slack
+        free &= ~(inside & (np.abs(X) > self.half_w - self.palm_r + slack))
+        free &= Y < self.back - self.palm_r + slack
+        lab, _ = ndimage.label(free, structure=np.ones((3, 3), bool))
+        start = np.unique(lab[:, 0][lab[:, 0] > 0])
+        return np.isin(lab, start) & free, (x0, y0)
+
+    def palm_cell_reachable(self, states: np.ndarray, cells: np.ndarray, origin: tuple, grid: float) -> np.ndarray:
+        """(K,) bool: the palm centre of each state lies in a reachable cell (or in front of the grid)."""
+        c, s = np.cos(states[:, 2]), np.sin(states[:, 2])
+        px = states[:, 0] + self.palm_center * c
+        py = states[:, 1] + self.palm_center * s
+        i = np.clip(np.round((px - origin[0]) / grid).astype(int), 0, cells.shape[0] - 1)
+        j = np.round((py - origin[1]) / grid).astype(int)
+        front = j < 0
+        j = np.clip(j, 0, cells.shape[1] - 1)
+        return front | cells[i, j]
+
+
+def metric(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance between EE states (..., 3): Euclidean in (x, y, YAW_WEIGHT * yaw) [m]."""
+    d = a - b
+    return np.sqrt(d[..., 0] ** 2 + d[..., 1] ** 2 + (YAW_WEIGHT * d[..., 2]) ** 2)
+
+
+def interpolate(a: np.ndarray, b: np.ndarray, step: float) -> np.ndarray:
+    """States from a to b (inclusive) no farther apart than ``step`` in :func:`metric`: (k, 3)."""
+    k = max(1, int(np.ceil(float(metric(a, b)) / step)))
+    t = np.linspace(0.0, 1.0, k + 1)[:, None]
+    return a[None] + t * (b - a)[None]
+
+
+def edge_free(check: HandChecker, present: np.ndarray, a: np.ndarray, b: np.ndarray, res: float) -> bool:
+    """True when the straight EE motion a -> b is collision-free at resolution ``res``."""
+    return bool(check.free(interpolate(a, b, res), present).all())
+
+
+def rrt_connect(check: HandChecker, present: np.ndarray, start: np.ndarray, goal: np.ndarray,
+                bounds: np.ndarray, rng: np.random.Generator, cfg: PlannerConfig) -> np.ndarray | None:
+    """Bidirectional RRT-Connect in EE space (x, y, yaw) (Kuffner & LaValle, thesis [99]).
+
+    Args:
+      check: the hand checker. present: (N_o+1,) bool obstacles to avoid. start, goal: (3,) states.
+      bounds: (2, 3) lower/upper state bounds. rng: randomness. cfg: iterations, step, resolution.
+
+    Returns:
+      (k, 3) states from start to goal, or None when the iterations run out.
+    """
+    if edge_free(check, present, start, goal, cfg.resolution):
+        return np.stack([start, goal])
+    trees = [([start], [-1]), ([goal], [-1])]
+    arrays = [np.array([start]), np.array([goal])]
+
+    def extend(t: int, target: np.ndarray) -> tuple[str, int]:
+        nodes, parent = trees[t]
+        i = int(np.argmin(metric(arrays[t], target)))
+        near = arrays[t][i]
+        d = float(metric(near, target))
+        new = target if d <= cfg.step else near + (target - near) * (cfg.step / d)
+        if not edge_free(check, present, near, new, cfg.resolution):
+            return "trapped", -1
+        nodes.append(new)
+        parent.append(i)
+        arrays[t] = np.vstack([arrays[t], new[None]])
+        return ("reached" if d <= cfg.step else "advanced"), len(nodes) - 1
+
+    def branch(t: int, i: int) -> list[np.ndarray]:
+        nodes, parent = trees[t]
+        out = []
+        while i >= 0:
+            out.append(nodes[i])
+            i = parent[i]
+        return out
+
+    a, b = 0, 1
+    for _ in range(cfg.rrt_iters):
+        sample = bounds[0] + rng.random(3) * (bounds[1] - bounds[0])
+        status, ia = extend(a, sample)
+        if status != "trapped":
+            target = trees[a][0][ia]
+            while True:
+                status_b, ib = extend(b, target)
+                if status_b != "advanced":
+                    break
+            if status_b == "reached":
+                pa, pb = branch(a, ia), branch(b, ib)
+                path = pa[::-1] + pb[1:] if a == 0 else pb[::-1] + pa[1:]
+                return np.array(path)
+        a, b = b, a
+    return None
+
+
+def shortcut(check: HandChecker, present: np.ndarray, path: np.ndarray, rng: np.random.Generator,
+             cfg: PlannerConfig) -> np.ndarray:
+    """Random shortcut smoothing: replaces sub-paths by straight collision-free edges."""
+    path = list(path)
+    for _ in range(cfg.shortcut):
+        if len(path) <= 2:
+            break
+        i, j = sorted(rng.choice(len(path), 2, replace=False))
+        if j - i < 2:
+            continue
+        if edge_free(check, present, path[i], path[j], cfg.resolution):
+            path = path[:i + 1] + path[j:]
+    return np.array(path)
+
+
+def densify(path: np.ndarray, step: float) -> np.ndarray:
+    """Path with consecutive states at most ``step`` apart (:func:`metric`): (W, 3)."""
+    out = [path[0][None]]
+    for a, b in zip(path[:-1], path[1:]):
+        out.append(interpolate(a, b, step)[1:])
+    return np.concatenate(out)
+
+
+@dataclasses.dataclass(frozen=True)
+class Grasp:
+    """One side grasp of an object: grasp and pre-grasp EE states (x, y, yaw) in the world frame."""
+
+    yaw: float
+    grasp: np.ndarray
+    pregrasp: np.ndarray
+
+
+def grasp_candidates(scene: Scene, obj: int, cfg: PlannerConfig) -> list[Grasp]:
+    """Action-object mapping: side grasps of object ``obj`` from the configured approach yaws."""
+    xy = scene.world_xy()[obj]
+    out = []
+    for dpsi in cfg.yaws:
+        psi = np.pi / 2 + dpsi
+        a = np.array([np.cos(psi), np.sin(psi)])
+        g = np.array([xy[0], xy[1], psi])
+        pg = np.array([*(xy - PREGRASP * a), psi])
+        out.append(Grasp(float(psi), g, pg))
+    return out
+
+
+def staging_state(scene: Scene) -> np.ndarray:
+    """The start EE state (x, y, yaw): in front of the shelf's centre, pointing into it."""
+    return np.array([0.0, scene.shelf.front_y - STAGING_BACK, np.pi / 2])
+
+
+def state_bounds(scene: Scene) -> np.ndarray:
+    """(2, 3) sampling bounds of the EE state: the shelf's width, from the staging line to the back."""
+    s = scene.shelf
+    return np.array([[-0.5 * s.width, s.front_y - STAGING_BACK - 0.02, np.pi / 2 - 1.1],
+                     [0.5 * s.width, s.front_y + s.depth, np.pi / 2 + 1.1]])

@@ -1,0 +1,317 @@
+"""Shelf-clutter scenes of thesis ch. 3 (Fig. 3.5, 3.8, 3.16): a two-shelf cabinet with bottles.
+
+Frames and units. The *scene frame* of a scenario file has x along the shelf's width (0 at its
+centre) and y the depth from the front edge of the top shelf towards its back [m]. The *world frame*
+is the robot's base frame (DH frame 0 of :func:`jaxclutter.robots.jaco2`): z up, the robot faces +y,
+the front edge of the top shelf lies at ``y = shelf.front_y`` and its board's upper face at
+``z = shelf.top_z``. Objects are upright bottles of radius ``radius`` (capsules in MuJoCo); object
+``i < n_obstacles`` is obstacle i, object ``n_obstacles`` is the target. Relocated objects go to the
+bottom shelf and leave the clutter (Assumptions 1-3 of ch. 3.1: known scene, relocating one object does
+not move the others, side grasps only).
+
+Scenario files (``data/scenarios/<name>.json``, read with :func:`load_scenario`, any file with
+:meth:`Scene.load`)::
+
+    {"name": "...", "target": {"x": 0.0, "y": 0.27},
+     "obstacles": [{"x": 0.05, "y": 0.15, "weight": 0.44}, ...],
+     "radius": 0.033,                      # optional, bottle radius [m]
+     "shelf": {"width": 0.80, ...}}        # optional, any subset of :class:`Shelf`'s fields
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from jaxclutter.utils.data import data_path, read_json
+from jaxclutter.utils.io import atomic_write_text
+
+DEFAULT_RADIUS = 0.033
+"""Bottle radius [m] (thesis ch. 3.3: bottles of about 6.6 cm diameter)."""
+
+_TOP_KEYS = {"name", "target", "obstacles", "radius", "shelf", "comment"}
+_OBJ_KEYS = {"x", "y"}
+_OBS_KEYS = {"x", "y", "weight"}
+
+
+@dataclasses.dataclass(frozen=True)
+class Shelf:
+    """Geometry of the two-shelf cabinet (defaults: a Jaco²-sized cabinet like Fig. 3.16).
+
+    Attributes:
+      width: inner width of the top shelf along x [m] (side walls' inner faces at x = +-width/2).
+      depth: inner depth along y from the front edge to the back wall's inner face [m].
+      clearance: free height above the top board, up to the ceiling board [m].
+      front_y: world y of the top shelf's front edge (distance from the robot base) [m].
+      top_z: world z of the top board's upper face [m].
+      bottom_z: world z of the bottom board's upper face (where relocated objects go) [m].
+      board: thickness of boards and walls [m].
+      bottle_height: height of every bottle [m].
+    """
+
+    width: float = 0.80
+    depth: float = 0.35
+    clearance: float = 0.32
+    front_y: float = 0.55
+    top_z: float = 0.12
+    bottom_z: float = -0.25
+    board: float = 0.02
+    bottle_height: float = 0.20
+
+    @property
+    def grasp_z(self) -> float:
+        """World z of side grasps: half the bottle height above the top board [m]."""
+        return self.top_z + 0.5 * self.bottle_height
+
+    def boxes(self) -> list[tuple[str, np.ndarray, np.ndarray]]:
+        """The cabinet as boxes: (name, centre (3,) world [m], half sizes (3,) [m])."""
+        w, dp, b = self.width, self.depth, self.board
+        y0, ytop = self.front_y, self.top_z
+        yc = y0 + 0.5 * dp
+        ceil = ytop + self.clearance
+        hx, hy = 0.5 * w + b, 0.5 * dp + 0.5 * b
+        return [
+            ("top_board", np.array([0.0, yc + 0.25 * b, ytop - 0.5 * b]), np.array([hx, hy, 0.5 * b])),
+            ("ceiling", np.array([0.0, yc + 0.25 * b, ceil + 0.5 * b]), np.array([hx, hy, 0.5 * b])),
+            ("bottom_board", np.array([0.0, yc + 0.25 * b, self.bottom_z - 0.5 * b]),
+             np.array([hx, hy, 0.5 * b])),
+            ("back_wall", np.array([0.0, y0 + dp + 0.5 * b, 0.5 * (self.bottom_z + ceil)]),
+             np.array([hx, 0.5 * b, 0.5 * (ceil - self.bottom_z) + b])),
+            ("left_wall", np.array([-0.5 * w - 0.5 * b, yc, 0.5 * (self.bottom_z + ceil)]),
+             np.array([0.5 * b, 0.5 * dp, 0.5 * (ceil - self.bottom_z) + b])),
+            ("right_wall", np.array([0.5 * w + 0.5 * b, yc, 0.5 * (self.bottom_z + ceil)]),
+             np.array([0.5 * b, 0.5 * dp, 0.5 * (ceil - self.bottom_z) + b])),
+        ]
+
+
+@dataclasses.dataclass(frozen=True)
+class Scene:
+    """One shelf-clutter scene (host-side description; immutable).
+
+    Attributes:
+      obstacles: (N_o, 2) obstacle centres (x, y) in the scene frame [m].
+      weights: (N_o,) obstacle weights in (0, 1] [kg] (the task planner's cost, thesis ch. 3.2).
+      target: (2,) target centre (x, y) in the scene frame [m].
+      radius: bottle radius [m].
+      shelf: the cabinet.
+      name: a label.
+    """
+
+    obstacles: np.ndarray
+    weights: np.ndarray
+    target: np.ndarray
+    radius: float = DEFAULT_RADIUS
+    shelf: Shelf = Shelf()
+    name: str = "scene"
+
+    @property
+    def n_obstacles(self) -> int:
+        """N_o; the target's object index is N_o."""
+        return int(self.obstacles.shape[0])
+
+    @property
+    def n_objects(self) -> int:
+        """N_o + 1 (obstacles and the target)."""
+        return self.n_obstacles + 1
+
+    @property
+    def target_index(self) -> int:
+        """Object index of the target (= n_obstacles)."""
+        return self.n_obstacles
+
+    def positions(self) -> np.ndarray:
+        """(N_o + 1, 2) scene-frame centres, obstacles then the target [m]."""
+        return np.vstack([self.obstacles, self.target[None]])
+
+    def world_xy(self) -> np.ndarray:
+        """(N_o + 1, 2) world (x, y) of every object centre [m]."""
+        p = self.positions().copy()
+        p[:, 1] += self.shelf.front_y
+        return p
+
+    def to_dict(self) -> dict[str, Any]:
+        """The scenario-file form (see the module docstring)."""
+        return {
+            "name": self.name,
+            "target": {"x": float(self.target[0]), "y": float(self.target[1])},
+            "obstacles": [{"x": float(x), "y": float(y), "weight": float(w)}
+                          for (x, y), w in zip(self.obstacles, self.weights)],
+            "radius": float(self.radius),
+            "shelf": dataclasses.asdict(self.shelf),
+        }
+
+    def save(self, path: str | Path) -> Path:
+        """Writes the scenario file atomically; ``Scene.load`` reads it back unchanged."""
+        return atomic_write_text(path, json.dumps(self.to_dict(), indent=1) + "\n")
+
+    @staticmethod
+    def load(path: str | Path) -> "Scene":
+        """Reads and checks a scenario file.
+
+        Raises:
+          FileNotFoundError: the file does not exist.
+          ValueError: one message naming the file and the first problem (bad JSON, unknown or missing
+            fields, weights outside (0, 1], bottles outside the shelf, overlapping a wall or each other).
+        """
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"scenario file {path} does not exist")
+        try:
+            raw = json.loads(path.read_text())
+        except json.JSONDecodeError as err:
+            raise ValueError(f"scenario file {path} is not valid JSON: {err}") from None
+        return Scene.from_dict(raw, source=str(path))
+
+    @staticmethod
+    def from_dict(raw: Any, source: str = "scenario") -> "Scene":
+        """Builds and checks a scene from the scenario-file form; ValueError names ``source``."""
+        def bad(msg: str) -> ValueError:
+            return ValueError(f"{source}: {msg}")
+
+        if not isinstance(raw, dict):
+            raise bad(f"expected a JSON object, got {type(raw).__name__}")
+        unknown = sorted(set(raw) - _TOP_KEYS)
+        if unknown:
+            raise bad(f"unknown field(s) {unknown}; allowed: {sorted(_TOP_KEYS)}")
+        for key in ("target", "obstacles"):
+            if key not in raw:
+                raise bad(f"missing field {key!r}")
+        shelf_raw = raw.get("shelf", {})
+        if not isinstance(shelf_raw, dict):
+            raise bad(f"'shelf' must be an object, got {type(shelf_raw).__name__}")
+        fields = {f.name for f in dataclasses.fields(Shelf)}
+        unknown = sorted(set(shelf_raw) - fields)
+        if unknown:
+            raise bad(f"unknown shelf field(s) {unknown}; allowed: {sorted(fields)}")
+        shelf = Shelf(**{k: _number(v, f"shelf.{k}", bad) for k, v in shelf_raw.items()})
+        for k in ("width", "depth", "clearance", "board", "bottle_height"):
+            if getattr(shelf, k) <= 0:
+                raise bad(f"shelf.{k} must be > 0, got {getattr(shelf, k)}")
+        radius = _number(raw.get("radius", DEFAULT_RADIUS), "radius", bad)
+        if not 0 < radius < 0.5 * min(shelf.width, shelf.depth):
+            raise bad(f"radius must be in (0, {0.5 * min(shelf.width, shelf.depth)}) m, got {radius}")
+        target = _point(raw["target"], "target", _OBJ_KEYS, bad)
+        obs_raw = raw["obstacles"]
+        if not isinstance(obs_raw, list):
+            raise bad(f"'obstacles' must be a list, got {type(obs_raw).__name__}")
+        obstacles, weights = [], []
+        for i, o in enumerate(obs_raw):
+            obstacles.append(_point(o, f"obstacles[{i}]", _OBS_KEYS, bad))
+            if "weight" not in o:
+                raise bad(f"obstacles[{i}] has no 'weight'")
+            w = _number(o["weight"], f"obstacles[{i}].weight", bad)
+            if not 0 < w <= 1:
+                raise bad(f"obstacles[{i}].weight must be in (0, 1] kg, got {w}")
+            weights.append(w)
+        scene = Scene(np.asarray(obstacles, float).reshape(-1, 2), np.asarray(weights, float),
+                      np.asarray(target, float), float(radius), shelf, str(raw.get("name", Path(source).stem)))
+        problem = scene_problem(scene)
+        if problem:
+            raise bad(problem)
+        return scene
+
+
+def _number(v: Any, name: str, bad: Callable[[str], ValueError]) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):
+        raise bad(f"{name} must be a finite number, got {v!r}")
+    return float(v)
+
+
+def _point(o: Any, name: str, keys: set[str], bad: Callable[[str], ValueError]) -> list[float]:
+    if not isinstance(o, dict):
+        raise bad(f"{name} must be an object with fields {sorted(keys)}, got {o!r}")
+    unknown = sorted(set(o) - keys)
+    if unknown:
+        raise bad(f"{name} has unknown field(s) {unknown}; allowed: {sorted(keys)}")
+    for k in ("x", "y"):
+        if k not in o:
+            raise bad(f"{name} has no {k!r}")
+    return [_number(o["x"], f"{name}.x", bad), _number(o["y"], f"{name}.y", bad)]
+
+
+def object_name(scene: Scene, i: int) -> str:
+    """"O<i+1>" for obstacle i (the thesis numbers obstacles from 1), "T" for the target."""
+    return "T" if i == scene.n_obstacles else f"O{i + 1}"
+
+
+def scene_problem(scene: Scene) -> str | None:
+    """The first geometric problem of a scene (outside, wall overlap, bottle overlap), or None."""
+    s, r = scene.shelf, scene.radius
+    half = 0.5 * s.width
+    p = scene.positions()
+    for i, (x, y) in enumerate(p):
+        name = "target" if i == scene.n_obstacles else f"obstacles[{i}]"
+        if abs(x) >= half or not 0 < y < s.depth:
+            raise_msg = (f"{name} at (x={x:.3f}, y={y:.3f}) m is outside the shelf "
+                         f"(|x| < {half:.3f}, 0 < y < {s.depth:.3f})")
+            return raise_msg
+        if abs(x) + r > half or y + r > s.depth or y - r < 0:
+            return (f"{name} at (x={x:.3f}, y={y:.3f}) m with radius {r} overlaps a wall or the front edge "
+                    f"(needs |x| <= {half - r:.3f}, {r:.3f} <= y <= {s.depth - r:.3f})")
+    if len(p) > 1:
+        d = np.linalg.norm(p[:, None] - p[None], axis=-1) + 1e9 * np.eye(len(p))
+        i, j = np.unravel_index(np.argmin(d), d.shape)
+        if d[i, j] < 2 * r:
+            ni = "target" if i == scene.n_obstacles else f"obstacles[{i}]"
+            nj = "target" if j == scene.n_obstacles else f"obstacles[{j}]"
+            a, b = sorted([ni, nj])
+            return f"{a} and {b} overlap: centres {d[i, j]:.4f} m apart < 2 * radius = {2 * r:.4f} m"
+    return None
+
+
+def scenario_names() -> list[str]:
+    """Names of the scenario files shipped in ``data/scenarios``."""
+    folder = data_path("scenarios")
+    return sorted(p.stem for p in folder.glob("*.json"))
+
+
+def load_scenario(name: str) -> Scene:
+    """A shipped scenario by name (e.g. "thesis_10"), checked like :meth:`Scene.load`."""
+    if name not in scenario_names():
+        raise ValueError(f"unknown scenario {name!r}; known: {scenario_names()}")
+    return Scene.from_dict(read_json("scenarios", f"{name}.json"), source=f"data/scenarios/{name}.json")
+
+
+def sample_scene(n_obstacles: int, rng: np.random.Generator, *, radius: float = DEFAULT_RADIUS,
+                 shelf: Shelf = Shelf(), clustered: float = 0.6, min_gap: float = 0.02, max_tries: int = 4000,
+                 name: str = "random") -> Scene:
+    """One random, geometrically valid scene (no feasibility filter; see ``random_scene``).
+
+    The target sits towards the back (depth 60-88 %); a fraction ``clustered`` of the obstacles is
+    drawn within 0.22 m of it, the rest uniformly over the shelf; weights uniform in [0.1, 1] kg,
+    rounded to 0.01.
+
+    Args:
+      n_obstacles: N_o >= 0. rng: NumPy generator (explicit randomness). min_gap: smallest gap
+        between two bottles [m].
+    """
+    if n_obstacles < 0:
+        raise ValueError(f"n_obstacles must be >= 0, got {n_obstacles}")
+    half = 0.5 * shelf.width - radius - 0.005
+    lo_y, hi_y = radius + 0.005, shelf.depth - radius - 0.005
+    target = np.array([rng.uniform(-0.5 * half, 0.5 * half), rng.uniform(0.6, 0.88) * shelf.depth])
+    target[1] = min(target[1], hi_y)
+    pts = [target]
+    n_cluster = int(round(clustered * n_obstacles))
+    tries = 0
+    while len(pts) < n_obstacles + 1:
+        tries += 1
+        if tries > max_tries:
+            raise ValueError(f"could not place {n_obstacles} bottles of radius {radius} m in the shelf")
+        if len(pts) - 1 < n_cluster and tries < max_tries // 4:
+            ang, rad = rng.uniform(0, 2 * np.pi), rng.uniform(2 * radius + 0.01, 0.16)
+            p = target + rad * np.array([np.cos(ang), np.sin(ang)])
+        else:
+            p = np.array([rng.uniform(-half, half), rng.uniform(lo_y, hi_y)])
+        if abs(p[0]) > half or not lo_y <= p[1] <= hi_y:
+            continue
+        if min(np.linalg.norm(p - q) for q in pts) < 2 * radius + min_gap:
+            continue
+        pts.append(p)
+    obstacles = np.array(pts[1:]).reshape(-1, 2)
+    weights = np.round(rng.uniform(0.1, 1.0, n_obstacles), 2)
+    return Scene(obstacles, weights, target, radius, shelf, name)

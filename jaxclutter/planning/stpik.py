@@ -1,0 +1,274 @@
+"""Set-based task-priority inverse kinematics (STPIK) tracking Cartesian paths, thesis Eq. (3.2).
+
+The hierarchy of ch. 3.1.1 (Fig. 3.2): joint limits > self-collision > obstacle avoidance > end-effector
+pose. The first three are *set-based* tasks [100-102]: a distance sigma_i that must stay above a
+threshold. A set-based task joins the hierarchy only when the motion that the end-effector task alone
+asks for would take it inside its activation band; it then is an equality task driving sigma_i to the
+band's edge (sigma_dot_d = k (d_act - sigma)). The velocity is Eq. (3.2),
+
+    q_dot_K = sum_i (J_i N^A_{i-1})^+ (sigma_dot_{i,d} + K_i sigma_tilde_i - J_i q_dot_{i-1}),
+
+with N^A the null-space projector of the stacked Jacobians of the higher levels (Eq. 2.22), and the
+damped pseudo-inverse (Eq. 2.19) in its n x n form ``(A^T A + lambda^2 I)^-1 A^T``; inactive rows are
+zero, so shapes stay fixed. The rollout is vectorised NumPy over a batch of candidate paths (host-side:
+one call tracks every candidate of a query, or of many queries, with no compilation; a JAX version was
+tried and took about 35 s to compile on the 2-core machine).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import NamedTuple
+
+import numpy as np
+
+from jaxclutter.planning.geometry import RobotCapsules, dh_frames, segment_segment
+from jaxclutter.robot import Robot
+
+
+@dataclasses.dataclass(frozen=True)
+class STPIKConfig:
+    """STPIK settings (per-step gains are the fraction of an error removed in one step).
+
+    Attributes:
+      substeps: IK steps per path waypoint. gain_pos, gain_ori: K of the EE task [1/step].
+      damping: lambda of the damped pseudo-inverses. max_step: largest |dq| per step [rad].
+      act_obs, act_self: activation distances of the obstacle / self-collision tasks [m].
+      act_joint: activation distance of the joint-limit task [rad]. gain_set: k of the set-based tasks.
+      tol_track: largest EE position error along the path [m]. tol_pos, tol_ori: final pose tolerance
+        [m, rad]. min_obs, min_self: distances at or below which the check fails [m].
+    """
+
+    substeps: int = 3
+    gain_pos: float = 0.7
+    gain_ori: float = 0.7
+    damping: float = 1e-2
+    max_step: float = 0.15
+    act_obs: float = 0.015
+    act_self: float = 0.015
+    act_joint: float = 0.05
+    gain_set: float = 0.5
+    tol_track: float = 0.03
+    tol_pos: float = 0.004
+    tol_ori: float = 0.04
+    min_obs: float = 0.0
+    min_self: float = 0.0
+    passes: int = 3
+
+
+@dataclasses.dataclass(frozen=True)
+class Geometry:
+    """The STPIK's collision geometry.
+
+    Attributes:
+      caps: robot capsules. bottle_xy: (M, 2) world centres of the bottles [m]. bottle_z: (2,)
+      bottom/top of their axes [m]. bottle_r: radius [m]. floor_z: z of the top board's upper face [m].
+      front_y: y of the shelf's front edge [m].
+    """
+
+    caps: RobotCapsules
+    bottle_xy: np.ndarray
+    bottle_z: tuple[float, float]
+    bottle_r: float
+    floor_z: float
+    front_y: float
+
+
+class Track(NamedTuple):
+    """Result of :func:`stpik_track` for a batch of B paths of W waypoints.
+
+    Attributes:
+      q: (B, W, n) joint angles at the end of each waypoint [rad]. pos_err: (B, W) EE position error [m].
+      ori_err: (B, W) EE orientation error [rad]. min_obs: (B,) smallest robot-bottle distance met [m].
+      min_self: (B,) smallest self distance [m]. joint_ok: (B,) joint limits respected.
+      ok: (B,) every STPIK check passed.
+    """
+
+    q: np.ndarray
+    pos_err: np.ndarray
+    ori_err: np.ndarray
+    min_obs: np.ndarray
+    min_self: np.ndarray
+    joint_ok: np.ndarray
+    ok: np.ndarray
+
+
+def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Cross product over the last axis (broadcasting), without np.cross's axis shuffling."""
+    u0, u1, u2 = u[..., 0], u[..., 1], u[..., 2]
+    v0, v1, v2 = v[..., 0], v[..., 1], v[..., 2]
+    return np.stack([u1 * v2 - u2 * v1, u2 * v0 - u0 * v2, u0 * v1 - u1 * v0], -1)
+
+
+def _point_jacobian(z: np.ndarray, o: np.ndarray, p: np.ndarray, k: np.ndarray) -> np.ndarray:
+    """Linear Jacobians of points fixed to DH frames k.
+
+    Args:
+      z, o: (B, n+1, 3) joint axes / origins. p: (B, K, 3) points. k: (K,) their DH frames.
+
+    Returns:
+      (B, K, 3, n).
+    """
+    n = z.shape[1] - 1
+    cols = _cross(z[:, None, :n], p[:, :, None] - o[:, None, :n])  # (B, K, n, 3)
+    cols = cols * (np.arange(n)[None, :] < k[:, None])[None, :, :, None]
+    return np.swapaxes(cols, -1, -2)
+
+
+def _pinv(A: np.ndarray, lam: float) -> np.ndarray:
+    """Batched damped pseudo-inverse (A^T A + lam^2 I)^-1 A^T: (B, m, n) -> (B, n, m)."""
+    n = A.shape[-1]
+    At = np.swapaxes(A, -1, -2)
+    return np.linalg.solve(At @ A + lam**2 * np.eye(n), At)
+
+
+def _tasks(robot: Robot, geo: Geometry, present: np.ndarray, q: np.ndarray, p_d: np.ndarray,
+           R_d: np.ndarray, cfg: STPIKConfig):
+    """All tasks at q (B, n): EE (J (B, 6, n), error (B, 6)), set-based levels and statistics."""
+    caps = geo.caps
+    T = dh_frames(robot, q)
+    z, o = T[..., :3, 2], T[..., :3, 3]
+    F = T[:, caps.frame]
+    a = np.einsum("bcij,cj->bci", F[..., :3, :3], caps.p0) + F[..., :3, 3]
+    b = np.einsum("bcij,cj->bci", F[..., :3, :3], caps.p1) + F[..., :3, 3]
+    B, n = q.shape
+    Jv = _point_jacobian(z, o, o[:, n:n + 1], np.array([n]))[:, 0]
+    J_ee = np.concatenate([Jv, np.swapaxes(z[:, :n], 1, 2)], axis=1)
+    R = T[:, n, :3, :3]
+    e_o = 0.5 * np.sum(_cross(np.swapaxes(R, 1, 2), np.swapaxes(R_d, 1, 2)), axis=1)
+    e_p = p_d - o[:, n]
+    e_ee = np.concatenate([cfg.gain_pos * e_p, cfg.gain_ori * e_o], axis=1)
+    rows, sig, act = [], [], []
+    # Obstacle avoidance: every capsule against its closest present bottle.
+    M = geo.bottle_xy.shape[0]
+    z0, z1 = geo.bottle_z
+    b0 = np.concatenate([geo.bottle_xy, np.full((M, 1), z0)], 1)
+    b1 = np.concatenate([geo.bottle_xy, np.full((M, 1), z1)], 1)
+    dist, c1, c2 = segment_segment(a[:, :, None], b[:, :, None], b0[None, None], b1[None, None])
+    dist = np.where(present[:, None, :], dist - caps.radius[None, :, None] - geo.bottle_r, np.inf)
+    if M:
+        m = np.argmin(dist, axis=2)
+        bi, ci = np.arange(B)[:, None], np.arange(len(caps.names))[None]
+        d_obs = dist[bi, ci, m]
+        pc, pb = c1[bi, ci, m], c2[bi, ci, m]
+    else:
+        d_obs = np.full((B, len(caps.names)), np.inf)
+        pc = pb = a
+    d_obs = np.where(np.isfinite(d_obs), d_obs, 1.0)
+    nrm = (pc - pb) / np.maximum(np.linalg.norm(pc - pb, axis=-1, keepdims=True), 1e-9)
+    # Keep capsules above the top board where they reach into the cabinet (lower end point).
+    low = np.where((a[..., 2] < b[..., 2])[..., None], a, b)
+    inside = low[..., 1] > geo.front_y - caps.radius
+    d_floor = np.where(inside, low[..., 2] - caps.radius - geo.floor_z, 1.0)
+    # Self-collision pairs.
+    i, j = caps.self_pairs[:, 0], caps.self_pairs[:, 1]
+    ds, s1, s2 = segment_segment(a[:, i], b[:, i], a[:, j], b[:, j])
+    d_self = ds - caps.radius[i] - caps.radius[j]
+    ns = (s1 - s2) / np.maximum(np.linalg.norm(s1 - s2, axis=-1, keepdims=True), 1e-9)
+    # One Jacobian evaluation for every point the rows need.
+    C, P = len(caps.names), len(i)
+    Jp = _point_jacobian(z, o, np.concatenate([pc, low, s1, s2], 1),
+                         np.concatenate([caps.frame, caps.frame, caps.frame[i], caps.frame[j]]))
+    J_obs = np.einsum("bkx,bkxn->bkn", nrm, Jp[:, :C])
+    J_floor = Jp[:, C:2 * C, 2]
+    J_self = np.einsum("bkx,bkxn->bkn", ns, Jp[:, 2 * C:2 * C + P] - Jp[:, 2 * C + P:])
+    # Joint limits (finite ones): distance to the nearer bound, row pointing away from it.
+    lo, hi = np.asarray(robot.lower, float), np.asarray(robot.upper, float)
+    lim = np.isfinite(lo) & np.isfinite(hi)
+    dlo = np.where(lim, q - np.where(lim, lo, 0), 10.0)
+    dhi = np.where(lim, np.where(lim, hi, 0) - q, 10.0)
+    d_jl = np.minimum(dlo, dhi)
+    J_jl = np.eye(n)[None] * np.where(dlo < dhi, 1.0, -1.0)[:, :, None]
+    levels = [(J_jl, d_jl, cfg.act_joint), (J_self, d_self, cfg.act_self),
+              (np.concatenate([J_obs, J_floor], 1), np.concatenate([d_obs, d_floor], 1), cfg.act_obs)]
+    stats = (np.linalg.norm(e_p, axis=1), np.linalg.norm(e_o, axis=1), d_obs.min(1), d_self.min(1),
+             np.all(d_jl >= 0, axis=1))
+    return J_ee, e_ee, levels, stats
+
+
+def stpik_step(robot: Robot, geo: Geometry, present, q, p_d, R_d, cfg: STPIKConfig):
+    """One STPIK step (Eq. 3.2) for a batch: q (B, n) -> (q_next (B, n), stats at q)."""
+    J_ee, e_ee, levels, stats = _tasks(robot, geo, present, q, p_d, R_d, cfg)
+    lam = cfg.damping
+    B, n = q.shape
+    dq = np.einsum("bnm,bm->bn", _pinv(J_ee, lam), e_ee)
+    active = [np.zeros(sig.shape, bool) for _, sig, _ in levels]
+    eye = np.eye(n)
+    for _ in range(cfg.passes):
+        # Activate every set-based task the current solution would push inside its band, re-solve.
+        grew = False
+        for i, (J, sigma, d_act) in enumerate(levels):
+            new = active[i] | (sigma + np.einsum("bkn,bn->bk", J, dq) < d_act)
+            grew |= bool((new != active[i]).any())
+            active[i] = new
+        if not grew:
+            break
+        dq = np.zeros_like(q)
+        Macc = np.zeros((B, n, n))
+        N = np.broadcast_to(eye, (B, n, n))
+        for (J, sigma, d_act), act in zip(levels, active):
+            if not act.any():
+                continue
+            Jm = J * act[..., None]
+            target = np.where(act, cfg.gain_set * (d_act - sigma), 0.0)
+            resid = target - np.einsum("bkn,bn->bk", Jm, dq)
+            dq = dq + np.einsum("bnk,bk->bn", _pinv(Jm @ N, lam), resid)
+            Macc = Macc + np.swapaxes(Jm, 1, 2) @ Jm
+            N = eye - np.linalg.solve(Macc + lam**2 * eye, Macc)
+        resid = e_ee - np.einsum("bkn,bn->bk", J_ee, dq)
+        dq = dq + np.einsum("bnk,bk->bn", _pinv(J_ee @ N, lam), resid)
+    scale = np.minimum(1.0, cfg.max_step / np.maximum(np.abs(dq).max(1), 1e-12))
+    return q + scale[:, None] * dq, stats
+
+
+def stpik_track(robot: Robot, geo: Geometry, present: np.ndarray, q0: np.ndarray, path_p: np.ndarray,
+                path_R: np.ndarray, cfg: STPIKConfig = STPIKConfig()) -> Track:
+    """Tracks a batch of Cartesian paths with STPIK and checks them (the STPIK-check of Fig. 3.2).
+
+    Args:
+      robot: the chain. geo: collision geometry. present: (B, M) bool, bottles still in the clutter.
+      q0: (B, n) start configurations [rad]. path_p: (B, W, 3) EE positions [m]. path_R: (B, W, 3, 3)
+        EE rotations (base frame). cfg: settings.
+
+    Returns:
+      Track: joint angles per waypoint, errors, distances and the verdict ``ok`` (joint limits kept,
+      no self or obstacle distance at or below its minimum, EE error within ``tol_track`` on the way
+      and the final pose within ``tol_pos`` / ``tol_ori``).
+    """
+    q = np.array(q0, float)
+    B, W = path_p.shape[:2]
+    qs = np.empty((B, W, q.shape[1]))
+    pe, oe = np.empty((B, W)), np.empty((B, W))
+    mo, ms, jok = np.full(B, np.inf), np.full(B, np.inf), np.ones(B, bool)
+    alive = np.ones(B, bool)
+    for w in range(W):
+        for k in range(cfg.substeps):
+            q, (pe_w, oe_w, do, dsf, jl) = stpik_step(robot, geo, present, q, path_p[:, w], path_R[:, w], cfg)
+            mo, ms, jok = np.minimum(mo, do), np.minimum(ms, dsf), jok & jl
+        # errors before the waypoint's last step (a conservative tracking error)
+        qs[:, w], pe[:, w], oe[:, w] = q, pe_w, oe_w
+        alive = jok & (mo > cfg.min_obs) & (ms > cfg.min_self) & (pe[:, :w + 1].max(1) <= cfg.tol_track)
+        if not alive.any() and w < W - 1:  # every path already failed: stop early
+            qs[:, w + 1:], pe[:, w + 1:], oe[:, w + 1:] = q[:, None], np.inf, np.inf
+            return Track(qs, pe, oe, mo, ms, jok, np.zeros(B, bool))
+    # final errors at the configuration reached
+    _, _, _, (pe[:, -1], oe[:, -1], do, dsf, jl) = _tasks(robot, geo, present, q, path_p[:, -1], path_R[:, -1], cfg)
+    ok = (jok & (mo > cfg.min_obs) & (ms > cfg.min_self) & (pe.max(1) <= cfg.tol_track)
+          & (pe[:, -1] <= cfg.tol_pos) & (oe[:, -1] <= cfg.tol_ori))
+    return Track(qs, pe, oe, mo, ms, jok, ok)
+
+
+def side_grasp_rotation(psi: np.ndarray) -> np.ndarray:
+    """EE rotations of side grasps: z (approach) horizontal at yaw psi, x down, y = z x x.
+
+    Args:
+      psi: (...,) approach yaw in the base frame [rad] (pi/2 = straight into the shelf, +y).
+
+    Returns:
+      R: (..., 3, 3) columns (x, y, z) of DH frame n in the base frame.
+    """
+    psi = np.asarray(psi, float)
+    zc = np.stack([np.cos(psi), np.sin(psi), np.zeros_like(psi)], -1)
+    xc = np.broadcast_to(np.array([0.0, 0.0, -1.0]), zc.shape)
+    yc = np.cross(zc, xc)
+    return np.stack([xc, yc, zc], -1)
