@@ -1,0 +1,47 @@
+"""Benchmark of the planning oracle (issue 12).
+
+1. Trajectory feasibility checks per second: one batched MJX call against sequential CPU MuJoCo.
+2. The CPU oracle's median query time on the 15-obstacle scenario.
+3. Our Cartesian RRT-Connect against OMPL's RRTConnect (if the optional extra is installed).
+
+    python experiments/bench_planning.py --smoke --out results/bench_planning_smoke.json   # seconds, CPU
+    python experiments/bench_planning.py --out $OUT/bench_planning.json                   # GPU, < 5 min
+    python experiments/bench_planning.py --cpu-oracle --out results/bench_planning_cpu.json # parts 2-3 only
+"""
+
+import argparse
+
+import numpy as np
+
+import jaxclutter as jc
+from jaxclutter.planning import compare, load_scenario
+from jaxclutter.utils.bench import machine, write_result
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--smoke", action="store_true", help="tiny sizes on the CPU (seconds)")
+    ap.add_argument("--cpu-oracle", action="store_true", help="skip MJX: oracle times and OMPL only")
+    ap.add_argument("--batch", type=int, default=4096, help="trajectories per MJX call (full mode)")
+    args = ap.parse_args()
+    scene = load_scenario("thesis_15")
+    rng = np.random.default_rng(0)
+    out = {"scenario": "thesis_15"}
+    if not args.cpu_oracle:
+        out["throughput"] = compare.collision_throughput(scene, 8 if args.smoke else args.batch, jc.robots.jaco2(),
+                                                         repeats=1 if args.smoke else 3)
+    queries = compare.task_planner_queries(scene, 1 if args.smoke else 40, rng)
+    out["oracle_cpu"] = compare.oracle_query_times(scene, queries[:8] if args.smoke else queries)
+    try:
+        out["ompl"] = compare.ompl_comparison(scene, queries[:4] if args.smoke else queries[:60],
+                                              time_limit=0.05 if args.smoke else 0.5)
+    except ImportError as err:
+        out["ompl"] = {"skipped": f"ompl not installed ({err}); pip install 'jaxclutter[planning-ompl]'"}
+    write_result(args.out, out, config=vars(args))
+    summary = {k: {kk: vv for kk, vv in v.items() if kk != "rows"} for k, v in out.items() if isinstance(v, dict)}
+    print(machine()["device_kind"], summary)
+
+
+if __name__ == "__main__":
+    main()
