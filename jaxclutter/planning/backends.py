@@ -2,7 +2,7 @@
 
 Both backends check the same compiled model (:func:`jaxclutter.planning.mjcf.build_mjcf`, explicit
 pairs only) at the same configurations, with the bottles that are not in the clutter moved away, and
-report a configuration as colliding when any listed pair has a contact with negative distance.
+report a configuration as colliding when any listed pair has a contact deeper than COLLISION_TOL.
 ``MjxChecker`` runs every configuration of every candidate path, query and scene of a call as ONE
 ``jax.vmap`` of ``mjx.kinematics`` + ``mjx.collision``.
 """
@@ -17,6 +17,12 @@ import numpy as np
 from jaxclutter.planning.mjcf import build_mjcf, mocap_positions
 from jaxclutter.planning.scene import Scene
 from jaxclutter.robot import Robot
+
+
+COLLISION_TOL = 1e-4
+"""[m] a configuration collides when some pair's contact distance is below -COLLISION_TOL: MJX runs in
+float32, so grazing contacts (|dist| ~ 1e-6) must not decide an answer; the STPIK check keeps a
+clearance well above this against bottles and itself."""
 
 
 class MujocoChecker:
@@ -41,7 +47,7 @@ class MujocoChecker:
             d.qpos[:] = qt
             mujoco.mj_kinematics(m, d)
             mujoco.mj_collision(m, d)
-            if d.ncon and np.any(d.contact.dist[:d.ncon] < 0):
+            if d.ncon and np.any(d.contact.dist[:d.ncon] < -COLLISION_TOL):
                 out[t] = True
                 if stop_early:
                     break
@@ -93,7 +99,8 @@ def _mjx_collides_fn(mx):
         d = d0.replace(qpos=q, mocap_pos=mp)
         d = mjx.kinematics(mx, d)
         d = mjx.collision(mx, d)
-        return (d._impl.contact.dist < 0).any() if hasattr(d, "_impl") else (d.contact.dist < 0).any()
+        contact = d._impl.contact if hasattr(d, "_impl") else d.contact
+        return (contact.dist < -COLLISION_TOL).any()
 
     return jax.jit(jax.vmap(one))
 

@@ -51,7 +51,7 @@ class PlannerConfig:
     rrt_iters: int = 400
     step: float = 0.04
     resolution: float = 0.01
-    waypoint_step: float = 0.04
+    waypoint_step: float = 0.05
     shortcut: int = 20
     grid: float = 0.01
 

@@ -85,6 +85,7 @@ class Planner:
         self.bounds = mo.state_bounds(scene)
         self.z = s.grasp_z
         self.q_home = self._home()
+        self._grasp_ok: dict[int, np.ndarray] = {}
 
     def _home(self) -> np.ndarray:
         """Staging configuration: STPIK from HOME_SEED to the staging pose in the empty shelf."""
@@ -144,36 +145,42 @@ class Planner:
         tr = stpik_track(self.robot, self.geo, present, q0, pos, R, self.stpik_cfg)
         return tr, [len(p) for p in paths]
 
+    def reachable_grasps(self, obj: int) -> np.ndarray:
+        """(G,) bool, cached per object: the grasp is kinematically reachable (STPIK along the straight
+        staging -> pre-grasp -> grasp path in the empty shelf; independent of the relocated set)."""
+        if obj not in self._grasp_ok:
+            gr = mo.grasp_candidates(self.scene, obj, self.cfg)
+            paths = [mo.densify(np.stack([self.start, g.pregrasp, g.grasp]), self.cfg.waypoint_step) for g in gr]
+            rel = frozenset(range(self.scene.n_objects)) - {obj}
+            tr, _ = self.stpik([(rel, obj)] * len(paths), paths)
+            self._grasp_ok[obj] = tr.ok
+        return self._grasp_ok[obj]
+
     def plan(self, relocated: frozenset, obj: int) -> Plan | None:
-        """Sequential planning (CPU backend): attempts until one passes or the budget is spent."""
-        grasps = self.candidates(relocated, obj)
-        if not grasps:
-            return None
-        present = self.present(relocated, obj)
-        for attempt in range(self.budget):
-            path = self.cartesian_path(relocated, obj, attempt, grasps)
-            if path is None:
-                continue
-            tr, _ = self.stpik([(relocated, obj)], [path])
-            if not tr.ok[0]:
-                continue
-            q = tr.q[0]
-            if self.checker.collides(q, present).any():
-                continue
-            return Plan(obj, relocated, float(path[-1, 2]), path, q, attempt)
-        return None
+        """One query (see the module docstring)."""
+        return self.plan_many([(relocated, obj)])[0]
 
     def plan_many(self, queries: list[tuple[frozenset, int]]) -> list[Plan | None]:
-        """All attempts of many queries, one STPIK call and one batched collision call (MJX backend)."""
+        """Many queries: every attempt's Cartesian path, ONE vectorised STPIK call over all of them,
+        then the collision check of the paths that pass (MJX: one batched call; CPU MuJoCo: in attempt
+        order, stopping at each query's first collision-free path). The first attempt (in order) that
+        passes both is a query's plan, whatever the backend."""
         jobs = []  # (query index, attempt, path)
         for qi, (rel, obj) in enumerate(queries):
             grasps = self.candidates(rel, obj)
+            if grasps:
+                ok = self.reachable_grasps(obj)
+                yaws = {round(g.yaw, 9): k for k, g in enumerate(mo.grasp_candidates(self.scene, obj, self.cfg))}
+                grasps = [g for g in grasps if ok[yaws[round(g.yaw, 9)]]]
             if not grasps:
                 continue
+            seen = []
             for attempt in range(self.budget):
                 path = self.cartesian_path(rel, obj, attempt, grasps)
-                if path is not None:
-                    jobs.append((qi, attempt, path))
+                if path is None or any(len(path) == len(p) and np.array_equal(path, p) for p in seen):
+                    continue  # an identical path (e.g. the same straight line) is checked once
+                seen.append(path)
+                jobs.append((qi, attempt, path))
         out: list[Plan | None] = [None] * len(queries)
         if not jobs:
             return out
@@ -181,20 +188,29 @@ class Planner:
         keep = [k for k in range(len(jobs)) if tr.ok[k]]
         if not keep:
             return out
-        qs = np.concatenate([tr.q[k, :lens[k]] for k in keep])
-        mocap = np.concatenate([np.broadcast_to(mocap_positions(self.scene, self.present(*queries[jobs[k][0]])),
-                                                (lens[k], self.scene.n_objects, 3)) for k in keep])
         if isinstance(self.checker, MjxChecker):
+            qs = np.concatenate([np.vstack([tr.q[k, :lens[k] - 1], tr.q[k, -1:]]) for k in keep])
+            mocap = np.concatenate([np.broadcast_to(mocap_positions(self.scene, self.present(*queries[jobs[k][0]])),
+                                                    (lens[k], self.scene.n_objects, 3)) for k in keep])
             hit = self.checker.collides_batch(qs, mocap)
+            ends = np.cumsum([lens[k] for k in keep])
+            free = {k: not hit[e - lens[k]:e].any() for k, e in zip(keep, ends)}
         else:
-            hit = np.concatenate([self.checker.collides(tr.q[k, :lens[k]], self.present(*queries[jobs[k][0]]),
-                                                        stop_early=False) for k in keep])
-        ends = np.cumsum([lens[k] for k in keep])
-        for k, e, l in zip(keep, ends, [lens[k] for k in keep]):
+            free = {}
+            for k in keep:
+                if out[jobs[k][0]] is None:
+                    qk = np.vstack([tr.q[k, :lens[k] - 1], tr.q[k, -1:]])
+                    free[k] = not self.checker.collides(qk, self.present(*queries[jobs[k][0]])).any()
+                    if free[k]:
+                        out[jobs[k][0]] = True  # mark found; the Plan is built below
+            out = [None] * len(queries)
+        for k in keep:
             qi, attempt, path = jobs[k]
-            if out[qi] is None and not hit[e - l:e].any():
+            if out[qi] is None and free.get(k, False):
                 rel, obj = queries[qi]
-                out[qi] = Plan(obj, rel, float(path[-1, 2]), path, tr.q[k, :l], attempt)
+                q = tr.q[k, :lens[k]].copy()
+                q[-1] = tr.q[k, -1]  # the configuration reached at the end (padding waypoints converge)
+                out[qi] = Plan(obj, rel, float(path[-1, 2]), path, q, attempt)
         return out
 
 
@@ -238,10 +254,7 @@ class FeasibilityOracle:
         self.stats["raw_queries"] += 1
         if key not in self._cache:
             t0 = time.perf_counter()
-            if self.planner.backend == "mujoco":
-                plan = self.planner.plan(key[1], key[0])
-            else:
-                plan = self.planner.plan_many([(key[1], key[0])])[0]
+            plan = self.planner.plan(key[1], key[0])
             self._record(key, plan, time.perf_counter() - t0)
         return self._cache[key]
 

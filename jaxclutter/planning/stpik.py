@@ -39,7 +39,7 @@ class STPIKConfig:
         [m, rad]. min_obs, min_self: distances at or below which the check fails [m].
     """
 
-    substeps: int = 3
+    substeps: int = 2
     gain_pos: float = 0.7
     gain_ori: float = 0.7
     damping: float = 1e-2
@@ -51,9 +51,10 @@ class STPIKConfig:
     tol_track: float = 0.03
     tol_pos: float = 0.004
     tol_ori: float = 0.04
-    min_obs: float = 0.0
-    min_self: float = 0.0
+    min_obs: float = 0.002
+    min_self: float = 0.002
     passes: int = 3
+    final_steps: int = 4
 
 
 @dataclasses.dataclass(frozen=True)
@@ -181,7 +182,7 @@ def _tasks(robot: Robot, geo: Geometry, present: np.ndarray, q: np.ndarray, p_d:
     J_jl = np.eye(n)[None] * np.where(dlo < dhi, 1.0, -1.0)[:, :, None]
     levels = [(J_jl, d_jl, cfg.act_joint), (J_self, d_self, cfg.act_self),
               (np.concatenate([J_obs, J_floor], 1), np.concatenate([d_obs, d_floor], 1), cfg.act_obs)]
-    stats = (np.linalg.norm(e_p, axis=1), np.linalg.norm(e_o, axis=1), d_obs.min(1), d_self.min(1),
+    stats = (np.linalg.norm(e_p, axis=1), np.linalg.norm(e_o, axis=1), np.minimum(d_obs.min(1), d_floor.min(1)), d_self.min(1),
              np.all(d_jl >= 0, axis=1))
     return J_ee, e_ee, levels, stats
 
@@ -251,6 +252,10 @@ def stpik_track(robot: Robot, geo: Geometry, present: np.ndarray, q0: np.ndarray
         if not alive.any() and w < W - 1:  # every path already failed: stop early
             qs[:, w + 1:], pe[:, w + 1:], oe[:, w + 1:] = q[:, None], np.inf, np.inf
             return Track(qs, pe, oe, mo, ms, jok, np.zeros(B, bool))
+    for _ in range(cfg.final_steps):  # settle on the grasp pose
+        q, (_, _, do, dsf, jl) = stpik_step(robot, geo, present, q, path_p[:, -1], path_R[:, -1], cfg)
+        mo, ms, jok = np.minimum(mo, do), np.minimum(ms, dsf), jok & jl
+    qs[:, -1] = q
     # final errors at the configuration reached
     _, _, _, (pe[:, -1], oe[:, -1], do, dsf, jl) = _tasks(robot, geo, present, q, path_p[:, -1], path_R[:, -1], cfg)
     ok = (jok & (mo > cfg.min_obs) & (ms > cfg.min_self) & (pe.max(1) <= cfg.tol_track)
