@@ -15,6 +15,7 @@ import numpy as np
 
 import jaxclutter as jc
 from jaxclutter.planning import compare, load_scenario
+from jaxclutter.planning.scene import wall_scene
 from jaxclutter.utils.bench import machine, write_result
 
 
@@ -34,12 +35,21 @@ def main():
     queries = compare.task_planner_queries(scene, 1 if args.smoke else 40, rng)
     out["oracle_cpu"] = compare.oracle_query_times(scene, queries[:8] if args.smoke else queries)
     try:
-        out["ompl"] = compare.ompl_comparison(scene, queries[:4] if args.smoke else queries[:60],
-                                              time_limit=0.05 if args.smoke else 0.5)
+        scenes = [scene] if args.smoke else [scene, load_scenario("thesis_10"), wall_scene()]
+        per = {s.name: compare.ompl_comparison(s, [(frozenset(), o) for o in range(s.n_objects)],
+                                               time_limit=0.05 if args.smoke else 0.5,
+                                               max_problems=4 if args.smoke else 80) for s in scenes}
+        rows = [r for v in per.values() for r in v.get("rows", [])]
+        out["ompl"] = {"per_scene": per, "problems": len(rows),
+                       "agree": float(np.mean([r["ours"] == r["ompl"] for r in rows])),
+                       "both_unsolved": int(sum(not r["ours"] and not r["ompl"] for r in rows)),
+                       "ours_median_s": float(np.median([r["t_ours_s"] for r in rows])),
+                       "ompl_median_s": float(np.median([r["t_ompl_s"] for r in rows]))}
     except ImportError as err:
         out["ompl"] = {"skipped": f"ompl not installed ({err}); pip install 'jaxclutter[planning-ompl]'"}
     write_result(args.out, out, config=vars(args))
-    summary = {k: {kk: vv for kk, vv in v.items() if kk != "rows"} for k, v in out.items() if isinstance(v, dict)}
+    summary = {k: {kk: vv for kk, vv in v.items() if kk not in ("rows", "per_scene")} for k, v in out.items()
+               if isinstance(v, dict)}
     print(machine()["device_kind"], summary)
 
 

@@ -5,6 +5,7 @@ import pytest
 
 import jaxclutter as jc
 from jaxclutter.planning import G_O, G_T, G_U, Scene, feasibility_oracle, load_scenario, random_scene
+from jaxclutter.planning.scene import wall_scene
 
 POSE_TOL = 0.005
 """[m] the plan's last configuration puts the TCP on the object (STPIK's final tolerance is 4 mm)."""
@@ -28,8 +29,7 @@ def test_unobstructed_target_is_feasible():
 
 def test_target_behind_a_wall():
     """A row of bottles across the shelf blocks a target behind it until the row is relocated."""
-    wall = [[x, 0.12] for x in np.arange(-0.325, 0.33, 0.13)]  # gaps too narrow for the palm
-    sc = _scene(wall, [0.0, 0.27])
+    sc = wall_scene()  # gaps too narrow for the palm
     orc = feasibility_oracle(sc)
     t = sc.n_obstacles
     assert not orc(frozenset(), t) and orc.label(frozenset(), t) == G_U
@@ -104,3 +104,18 @@ def test_mjx_agrees_with_cpu():
     queries = [(frozenset(), o) for o in range(sc.n_objects)] + [(frozenset({0, 1}), sc.n_obstacles)]
     omjx = feasibility_oracle(sc, backend="mjx")
     np.testing.assert_array_equal(omjx.many(queries), orc.many(queries))
+
+
+@pytest.mark.slow
+def test_planning_chapter_writes_metrics_and_figures(tmp_path):
+    import json
+
+    from jaxclutter.planning.experiment import SCENARIOS, reproduce
+
+    res = reproduce(tmp_path / "planning", quick=True)
+    metrics = json.loads((tmp_path / "planning" / "metrics.json").read_text())
+    for name in SCENARIOS:
+        assert (tmp_path / "planning" / f"{name}.png").stat().st_size > 10_000
+        m = metrics["scenarios"][name]
+        assert m["greedy_order"] and m["unique_queries"] > 0  # blocked at first, solved greedily
+    assert "thesis_10" in res.markdown

@@ -80,21 +80,24 @@ def collision_throughput(scene: Scene, batch: int, robot, seed: int = 0, repeats
             "ratio_mjx_over_cpu": t_cpu / t_mjx, "mjx_compile_s": compile_s, "agree_first4": agree}
 
 
-def ompl_comparison(scene: Scene, queries, time_limit: float, seed: int = 0) -> dict:
+def ompl_comparison(scene: Scene, queries, time_limit: float, seed: int = 0, max_problems: int = 60) -> dict:
     """Our RRT-Connect vs OMPL's RRTConnect (SE(2) state space, the same hand validity checker) on
-    the EE problems staging -> pre-grasp of each query's first candidate grasp."""
+    the EE problems staging -> pre-grasp of every query's grasps whose pre-grasp pose is free (blocked
+    pre-grasps inside the clutter give the unsolvable problems). Ours: ``cfg.rrt_iters`` iterations
+    (it first tries the straight line); OMPL: ``time_limit`` seconds."""
     from ompl import base as ob, geometric as og  # optional extra "planning-ompl"
 
     orc = feasibility_oracle(scene, seed=seed)
     P = orc.planner
     cfg = P.cfg
     rows = []
+    problems = []
     for rel, obj in queries:
         present = P.present(rel, obj)
-        grasps = [g for g in mo.grasp_candidates(scene, obj, cfg) if P.hand.free(g.pregrasp[None], present)[0]]
-        if not grasps:
-            continue
-        goal = grasps[0].pregrasp
+        for g in mo.grasp_candidates(scene, obj, cfg):
+            if P.hand.free(g.pregrasp[None], present)[0]:
+                problems.append((rel, obj, present, g.pregrasp))
+    for rel, obj, present, goal in problems[:max_problems]:
         t0 = time.perf_counter()
         ours = mo.rrt_connect(P.hand, present, P.start, goal, P.bounds, np.random.default_rng(seed), cfg)
         t_ours = time.perf_counter() - t0

@@ -44,7 +44,7 @@ def draw_scene(scene: Scene, path: Path, plan=None, robot=None, title: str = "")
     ax2.text(0, s.bottom_z + 0.02, "bottom shelf (relocated objects)", ha="center", fontsize=8)
     if plan is not None and robot is not None:
         ee = plan.ee
-        ax.plot(ee[:, 0], ee[:, 1], "-", c="tab:blue", lw=2, label=f"EE path to {object_name(scene, plan.obj)}")
+        ax.plot(ee[:, 0], ee[:, 1], "-", c="tab:orange", lw=2.5, zorder=10, label=f"EE path to {object_name(scene, plan.obj)}")
         caps = jaco2_capsules()
         for k in (0, len(plan.q) // 2, len(plan.q) - 1):
             a, b = capsule_segments(caps, dh_frames(robot, plan.q[k]))

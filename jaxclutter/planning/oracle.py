@@ -13,9 +13,10 @@ the clutter? One query runs:
 4. the backend's collision check of the whole arm at every waypoint (CPU MuJoCo, or MJX in batches).
 
 The first attempt that passes is the plan. Each attempt draws from its own generator seeded by
-(seed, obj, sorted relocated set, attempt), so answers do not depend on the order of queries, and the
-MJX backend (which runs all attempts of many queries and checks them in one call) gives the same
-answers as the CPU backend. Answers are cached by (obj, relocated set).
+(seed, obj, attempt), so the planner's answers do not depend on the order of queries, and the MJX
+backend (which runs all attempts of many queries and checks them in one call) gives the same answers
+as the CPU backend. Answers are cached by (obj, relocated set); a failed query reuses a cached plan of
+a subset (monotonicity repair, :class:`FeasibilityOracle`).
 """
 
 from __future__ import annotations
@@ -107,7 +108,9 @@ class Planner:
         return p
 
     def _rng(self, relocated: frozenset, obj: int, attempt: int) -> np.random.Generator:
-        return np.random.default_rng([self.seed, self.scene.n_objects, obj, attempt, *sorted(relocated)])
+        """Per-attempt generator of (seed, obj, attempt): the same samples whatever was relocated, so
+        removing obstacles rarely changes the path found (monotonicity, Assumption 2)."""
+        return np.random.default_rng([self.seed, self.scene.n_objects, obj, attempt])
 
     def candidates(self, relocated: frozenset, obj: int) -> list[mo.Grasp]:
         """Grasps whose pre-grasp and grasp poses are free and whose palm can get there (early rejection)."""
@@ -220,14 +223,21 @@ class FeasibilityOracle:
     Attributes:
       stats: dict with ``raw_queries`` (calls, cached or not), ``unique_queries`` (planned),
         ``feasible`` (unique feasible ones), ``time_s`` (seconds spent planning) and ``query_times``
-        (list of per-unique-query seconds; batched queries share their batch's time equally).
+        (list of per-unique-query seconds; batched queries share their batch's time equally) and
+        ``reused_plans`` (answers saved by the monotonicity repair, see ``_reuse``).
+
+    With ``monotone`` (default) a failed query whose object has a cached plan for a subset of the
+    relocated set returns that plan: answers are then monotone, but in the rare cases where the
+    planner alone is not (``reused_plans > 0``) they depend on which queries came first.
     """
 
-    def __init__(self, planner: Planner):
+    def __init__(self, planner: Planner, monotone: bool = True):
         self.planner = planner
+        self.monotone = monotone
         self.scene = planner.scene
         self._cache: dict[tuple[int, frozenset], Plan | None] = {}
-        self.stats = {"raw_queries": 0, "unique_queries": 0, "feasible": 0, "time_s": 0.0, "query_times": []}
+        self.stats = {"raw_queries": 0, "unique_queries": 0, "feasible": 0, "time_s": 0.0, "query_times": [],
+                      "reused_plans": 0}
 
     def _key(self, relocated: Iterable[int], obj: int) -> tuple[int, frozenset]:
         n = self.scene.n_objects
@@ -248,13 +258,26 @@ class FeasibilityOracle:
         self.stats["time_s"] += dt
         self.stats["query_times"].append(dt)
 
+    def _reuse(self, key, plan: Plan | None) -> Plan | None:
+        """Monotonicity repair (Assumption 2): if planning failed but a plan for the same object with a
+        subset of this relocated set is cached, that plan stays collision-free here (only obstacles
+        were removed), so it is returned. Counted in ``stats["reused_plans"]``."""
+        if plan is not None or not self.monotone:
+            return plan
+        obj, rel = key
+        for (o, r), p in self._cache.items():
+            if o == obj and p is not None and r < rel:
+                self.stats["reused_plans"] += 1
+                return dataclasses.replace(p, relocated=rel)
+        return None
+
     def plan(self, relocated: Iterable[int], obj: int) -> Plan | None:
         """The plan reaching ``obj`` after ``relocated`` (None if unfeasible); cached."""
         key = self._key(relocated, obj)
         self.stats["raw_queries"] += 1
         if key not in self._cache:
             t0 = time.perf_counter()
-            plan = self.planner.plan(key[1], key[0])
+            plan = self._reuse(key, self.planner.plan(key[1], key[0]))
             self._record(key, plan, time.perf_counter() - t0)
         return self._cache[key]
 
@@ -277,28 +300,31 @@ class FeasibilityOracle:
         if todo:
             t0 = time.perf_counter()
             if self.planner.backend == "mujoco":
-                for k in todo:
+                for k in sorted(todo, key=lambda k: len(k[1])):  # small sets first: their plans can be reused
                     t1 = time.perf_counter()
-                    self._record(k, self.planner.plan(k[1], k[0]), time.perf_counter() - t1)
+                    self._record(k, self._reuse(k, self.planner.plan(k[1], k[0])), time.perf_counter() - t1)
             else:
+                todo = sorted(todo, key=lambda k: len(k[1]))
                 plans = self.planner.plan_many([(k[1], k[0]) for k in todo])
                 dt = (time.perf_counter() - t0) / len(todo)
                 for k, p in zip(todo, plans):
-                    self._record(k, p, dt)
+                    self._record(k, self._reuse(k, p), dt)
         return np.array([self._cache[k] is not None for k in keys], bool)
 
 
 def feasibility_oracle(scene: Scene, *, backend: str = "mujoco", seed: int = 0, budget: int = 6,
                        cfg: mo.PlannerConfig = mo.PlannerConfig(),
-                       stpik: STPIKConfig = STPIKConfig()) -> FeasibilityOracle:
+                       stpik: STPIKConfig = STPIKConfig(), monotone: bool = True) -> FeasibilityOracle:
     """The motion planner of ``scene`` as a cached feasibility oracle (see the module docstring).
 
     Args:
       scene: the shelf scene. backend: "mujoco" (CPU, default) or "mjx" (batched MuJoCo MJX).
       seed: planner seed (answers are deterministic per seed). budget: attempts per query.
-      cfg: Cartesian planner settings. stpik: STPIK settings.
+      cfg: Cartesian planner settings. stpik: STPIK settings. monotone: reuse cached plans of subsets
+        when planning fails (see :class:`FeasibilityOracle`).
     """
-    return FeasibilityOracle(Planner(scene, backend=backend, seed=seed, budget=budget, cfg=cfg, stpik=stpik))
+    return FeasibilityOracle(Planner(scene, backend=backend, seed=seed, budget=budget, cfg=cfg, stpik=stpik),
+                             monotone=monotone)
 
 
 def solvable(oracle, scene: Scene) -> bool:

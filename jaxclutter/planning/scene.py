@@ -315,3 +315,11 @@ def sample_scene(n_obstacles: int, rng: np.random.Generator, *, radius: float = 
     obstacles = np.array(pts[1:]).reshape(-1, 2)
     weights = np.round(rng.uniform(0.1, 1.0, n_obstacles), 2)
     return Scene(obstacles, weights, target, radius, shelf, name)
+
+
+def wall_scene(depth: float = 0.12, spacing: float = 0.13, target_y: float = 0.27) -> Scene:
+    """Hand-built scene with a known answer: a row of bottles across the shelf at ``depth``, gaps too
+    narrow for the palm, and the target behind it (blocked until the row is relocated)."""
+    xs = np.arange(-0.325, 0.33, spacing)
+    obstacles = np.column_stack([xs, np.full(len(xs), depth)])
+    return Scene(obstacles, np.full(len(xs), 0.5), np.array([0.0, target_y]), name="wall")
