@@ -84,12 +84,10 @@ def test_bad_queries():
 def test_mjx_agrees_with_cpu():
     """The MJX backend (one vmapped kinematics + collision call) gives the CPU backend's answers,
     for raw configurations (capsule-capsule, capsule-box and self pairs) and for oracle queries."""
-    from jaxclutter.planning.backends import MjxChecker, MujocoChecker
-
     sc = load_scenario("thesis_5")
     robot = jc.robots.jaco2()
-    cpu, mjx = MujocoChecker(sc, robot), MjxChecker(sc, robot)
-    orc = feasibility_oracle(sc)
+    orc, omjx = feasibility_oracle(sc), feasibility_oracle(sc, backend="mjx")
+    cpu, mjx = orc.planner.checker, omjx.planner.checker  # one MJX compilation for the whole test
     plan = next(p for p in (orc.plan(frozenset(), o) for o in range(sc.n_objects)) if p is not None)
     rng = np.random.default_rng(0)
     lo = np.where(np.isfinite(robot.lower), robot.lower, -np.pi)
@@ -102,7 +100,6 @@ def test_mjx_agrees_with_cpu():
     assert ref.any() and not ref.all()
     np.testing.assert_array_equal(got, ref)
     queries = [(frozenset(), o) for o in range(sc.n_objects)] + [(frozenset({0, 1}), sc.n_obstacles)]
-    omjx = feasibility_oracle(sc, backend="mjx")
     np.testing.assert_array_equal(omjx.many(queries), orc.many(queries))
 
 

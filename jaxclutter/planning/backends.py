@@ -25,6 +25,10 @@ float32, so grazing contacts (|dist| ~ 1e-6) must not decide an answer; the STPI
 clearance well above this against bottles and itself."""
 
 
+MIN_BATCH = 256
+"""Smallest padded MJX batch: small calls (tests, single queries) share one compilation."""
+
+
 class MujocoChecker:
     """CPU MuJoCo: ``mj_kinematics`` + ``mj_collision`` per configuration (host-side)."""
 
@@ -70,12 +74,12 @@ class MjxChecker:
     def collides_batch(self, q: np.ndarray, mocap: np.ndarray) -> np.ndarray:
         """(B,) bool for configurations q (B, n) with mocap positions (B, N_o+1, 3), in one call.
 
-        The batch is padded to a power of two (at least 64) so repeated calls reuse compilations.
+        The batch is padded to a power of two (at least MIN_BATCH) so repeated calls reuse compilations.
         """
         B = len(q)
         if B == 0:
             return np.zeros(0, bool)
-        P = max(64, 1 << (B - 1).bit_length())
+        P = max(MIN_BATCH, 1 << (B - 1).bit_length())
         qp = np.zeros((P, q.shape[1]), np.float32)
         qp[:B] = q
         mp = np.broadcast_to(mocap[:1], (P,) + mocap.shape[1:]).copy().astype(np.float32)
