@@ -24,7 +24,7 @@ def main():
     ap.add_argument("--out", required=True)
     ap.add_argument("--smoke", action="store_true", help="tiny sizes on the CPU (seconds)")
     ap.add_argument("--cpu-oracle", action="store_true", help="skip MJX: oracle times and OMPL only")
-    ap.add_argument("--batch", type=int, default=4096, help="trajectories per MJX call (full mode)")
+    ap.add_argument("--batch", type=int, default=8192, help="trajectories per MJX call (full mode)")
     args = ap.parse_args()
     scene = load_scenario("thesis_15")
     rng = np.random.default_rng(0)
@@ -35,10 +35,14 @@ def main():
     queries = compare.task_planner_queries(scene, 1 if args.smoke else 40, rng)
     out["oracle_cpu"] = compare.oracle_query_times(scene, queries[:8] if args.smoke else queries)
     try:
-        scenes = [scene] if args.smoke else [scene, load_scenario("thesis_10"), wall_scene()]
+        wall = wall_scene(depth=0.06)
+        g = np.random.default_rng(1)  # EE states behind the wall (free ones are kept): unsolvable problems
+        behind = np.column_stack([g.uniform(-0.3, 0.3, 2000), wall.shelf.front_y + g.uniform(0.18, 0.33, 2000),
+                                  np.pi / 2 + g.uniform(-1.05, 1.05, 2000)])
+        scenes = [(scene, None)] if args.smoke else [(scene, None), (load_scenario("thesis_10"), None), (wall, behind)]
         per = {s.name: compare.ompl_comparison(s, [(frozenset(), o) for o in range(s.n_objects)],
                                                time_limit=0.05 if args.smoke else 0.5,
-                                               max_problems=4 if args.smoke else 80) for s in scenes}
+                                               max_problems=4 if args.smoke else 80, extra_goals=g) for s, g in scenes}
         rows = [r for v in per.values() for r in v.get("rows", [])]
         out["ompl"] = {"per_scene": per, "problems": len(rows),
                        "agree": float(np.mean([r["ours"] == r["ompl"] for r in rows])),

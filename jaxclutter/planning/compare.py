@@ -80,11 +80,13 @@ def collision_throughput(scene: Scene, batch: int, robot, seed: int = 0, repeats
             "ratio_mjx_over_cpu": t_cpu / t_mjx, "mjx_compile_s": compile_s, "agree_first4": agree}
 
 
-def ompl_comparison(scene: Scene, queries, time_limit: float, seed: int = 0, max_problems: int = 60) -> dict:
+def ompl_comparison(scene: Scene, queries, time_limit: float, seed: int = 0, max_problems: int = 60,
+                    extra_goals: np.ndarray | None = None) -> dict:
     """Our RRT-Connect vs OMPL's RRTConnect (SE(2) state space, the same hand validity checker) on
     the EE problems staging -> pre-grasp of every query's grasps whose pre-grasp pose is free (blocked
     pre-grasps inside the clutter give the unsolvable problems). Ours: ``cfg.rrt_iters`` iterations
-    (it first tries the straight line); OMPL: ``time_limit`` seconds."""
+    (it first tries the straight line); OMPL: ``time_limit`` seconds. ``extra_goals`` (K, 3) adds EE
+    goal states with every object present (e.g. free states behind a wall, unsolvable)."""
     from ompl import base as ob, geometric as og  # optional extra "planning-ompl"
 
     orc = feasibility_oracle(scene, seed=seed)
@@ -97,7 +99,12 @@ def ompl_comparison(scene: Scene, queries, time_limit: float, seed: int = 0, max
         for g in mo.grasp_candidates(scene, obj, cfg):
             if P.hand.free(g.pregrasp[None], present)[0]:
                 problems.append((rel, obj, present, g.pregrasp))
-    for rel, obj, present, goal in problems[:max_problems]:
+    problems = problems[:max_problems]
+    if extra_goals is not None:
+        allp = np.ones(scene.n_objects, bool)
+        problems += [(frozenset(), -1, allp, g) for g in np.asarray(extra_goals, float)
+                     if P.hand.free(g[None], allp)[0]][:10]
+    for rel, obj, present, goal in problems:
         t0 = time.perf_counter()
         ours = mo.rrt_connect(P.hand, present, P.start, goal, P.bounds, np.random.default_rng(seed), cfg)
         t_ours = time.perf_counter() - t0
