@@ -99,6 +99,11 @@ def test_mjx_agrees_with_cpu():
     got = mjx.collides(q, present)
     assert ref.any() and not ref.all()
     np.testing.assert_array_equal(got, ref)
+    other = random_scene(5, 1)  # many scenes in one call: same shelf and object count, other bottles
+    ocpu = feasibility_oracle(other).planner.checker
+    got2 = mjx.collides_scenes([(sc, q[:20], present), (other, q[20:], present)])
+    np.testing.assert_array_equal(got2[0], ref[:20])
+    np.testing.assert_array_equal(got2[1], [ocpu.collides(qq[None], present)[0] for qq in q[20:]])
     queries = [(frozenset(), o) for o in range(sc.n_objects)] + [(frozenset({0, 1}), sc.n_obstacles)]
     np.testing.assert_array_equal(omjx.many(queries), orc.many(queries))
 

@@ -86,6 +86,23 @@ class MjxChecker:
         mp[:B] = mocap
         return np.asarray(self._fn(qp, mp))[:B]
 
+    def collides_scenes(self, items: list[tuple[Scene, np.ndarray, np.ndarray]]) -> list[np.ndarray]:
+        """Many scenes in ONE call: items of (scene, q (T, n), present (N_o+1,)) -> list of (T,) bool.
+
+        Scenes with this model's shelf and object count share the compiled model: bottles are mocap
+        bodies, so a scene is just its mocap positions.
+        """
+        for sc, _, _ in items:
+            if sc.shelf != self.scene.shelf or sc.n_objects != self.scene.n_objects or sc.radius != self.scene.radius:
+                raise ValueError("collides_scenes needs scenes with the checker's shelf, radius and object count "
+                                 f"({self.scene.n_objects}), got {sc.name!r} with {sc.n_objects}")
+        q = np.concatenate([np.asarray(t) for _, t, _ in items])
+        mocap = np.concatenate([np.broadcast_to(mocap_positions(sc, pr), (len(t), sc.n_objects, 3))
+                                for sc, t, pr in items])
+        hit = self.collides_batch(q, mocap)
+        ends = np.cumsum([len(t) for _, t, _ in items])
+        return [hit[e - len(t):e] for (_, t, _), e in zip(items, ends)]
+
     def collides(self, q: np.ndarray, present: np.ndarray, stop_early: bool = True) -> np.ndarray:
         """Same contract as :meth:`MujocoChecker.collides` (all entries computed)."""
         mp = np.broadcast_to(mocap_positions(self.scene, present), (len(q), self.scene.n_objects, 3))

@@ -88,9 +88,9 @@ class Shelf:
         ]
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, eq=False)
 class Scene:
-    """One shelf-clutter scene (host-side description; immutable).
+    """One shelf-clutter scene (host-side description; immutable; compared and hashed by identity).
 
     Attributes:
       obstacles: (N_o, 2) obstacle centres (x, y) in the scene frame [m].
