@@ -4,7 +4,7 @@
 2. The CPU oracle's median query time on the 15-obstacle scenario.
 3. Our Cartesian RRT-Connect against OMPL's RRTConnect (if the optional extra is installed).
 
-    python experiments/bench_planning.py --smoke --out results/bench_planning_smoke.json   # seconds, CPU
+    python experiments/bench_planning.py --smoke --out /tmp/bench_planning_smoke.json  # ~1-2 min on 2 CPU cores (MJX compile)
     python experiments/bench_planning.py --out $OUT/bench_planning.json                   # GPU, < 5 min
     python experiments/bench_planning.py --cpu-oracle --out results/bench_planning_cpu.json # parts 2-3 only
 """
@@ -30,8 +30,10 @@ def main():
     rng = np.random.default_rng(0)
     out = {"scenario": "thesis_15"}
     if not args.cpu_oracle:
-        out["throughput"] = compare.collision_throughput(scene, 8 if args.smoke else args.batch, jc.robots.jaco2(),
+        tscene = load_scenario("thesis_5") if args.smoke else scene  # smoke: fewer pairs to compile
+        out["throughput"] = compare.collision_throughput(tscene, 8 if args.smoke else args.batch, jc.robots.jaco2(),
                                                          repeats=1 if args.smoke else 3)
+        out["throughput"]["scenario"] = tscene.name
     queries = compare.task_planner_queries(scene, 1 if args.smoke else 40, rng)
     out["oracle_cpu"] = compare.oracle_query_times(scene, queries[:8] if args.smoke else queries)
     try:
