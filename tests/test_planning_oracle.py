@@ -121,3 +121,15 @@ def test_planning_chapter_writes_metrics_and_figures(tmp_path):
         m = metrics["scenarios"][name]
         assert m["greedy_order"] and m["unique_queries"] > 0  # blocked at first, solved greedily
     assert "thesis_10" in res.markdown
+
+
+def test_monotone_repair_reuses_a_subset_plan(monkeypatch):
+    """When planning fails but a subset's plan is cached, that plan (still valid) is returned."""
+    sc = load_scenario("thesis_5")
+    for monotone, expected in ((True, True), (False, False)):
+        orc = feasibility_oracle(sc, monotone=monotone)
+        obj = next(o for o in range(sc.n_objects) if orc(frozenset(), o))
+        other = next(o for o in range(sc.n_objects) if o != obj)
+        monkeypatch.setattr(orc.planner, "plan", lambda rel, o: None)  # the planner now always fails
+        assert orc(frozenset({other}), obj) is expected
+        assert orc.stats["reused_plans"] == int(expected)

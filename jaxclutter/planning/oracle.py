@@ -22,7 +22,6 @@ a subset (monotonicity repair, :class:`FeasibilityOracle`).
 from __future__ import annotations
 
 import dataclasses
-import functools
 import time
 from typing import Iterable
 
@@ -236,6 +235,7 @@ class FeasibilityOracle:
         self.monotone = monotone
         self.scene = planner.scene
         self._cache: dict[tuple[int, frozenset], Plan | None] = {}
+        self._feasible: dict[int, list[tuple[frozenset, Plan]]] = {}  # obj -> feasible (relocated, plan)
         self.stats = {"raw_queries": 0, "unique_queries": 0, "feasible": 0, "time_s": 0.0, "query_times": [],
                       "reused_plans": 0}
 
@@ -253,6 +253,8 @@ class FeasibilityOracle:
 
     def _record(self, key, plan: Plan | None, dt: float) -> None:
         self._cache[key] = plan
+        if plan is not None:
+            self._feasible.setdefault(key[0], []).append((key[1], plan))
         self.stats["unique_queries"] += 1
         self.stats["feasible"] += plan is not None
         self.stats["time_s"] += dt
@@ -265,8 +267,8 @@ class FeasibilityOracle:
         if plan is not None or not self.monotone:
             return plan
         obj, rel = key
-        for (o, r), p in self._cache.items():
-            if o == obj and p is not None and r < rel:
+        for r, p in self._feasible.get(obj, ()):
+            if r < rel:
                 self.stats["reused_plans"] += 1
                 return dataclasses.replace(p, relocated=rel)
         return None

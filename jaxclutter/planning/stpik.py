@@ -139,7 +139,6 @@ def _tasks(robot: Robot, geo: Geometry, present: np.ndarray, q: np.ndarray, p_d:
     e_o = 0.5 * np.sum(_cross(np.swapaxes(R, 1, 2), np.swapaxes(R_d, 1, 2)), axis=1)
     e_p = p_d - o[:, n]
     e_ee = np.concatenate([cfg.gain_pos * e_p, cfg.gain_ori * e_o], axis=1)
-    rows, sig, act = [], [], []
     # Obstacle avoidance: every capsule against its closest present bottle.
     M = geo.bottle_xy.shape[0]
     z0, z1 = geo.bottle_z
