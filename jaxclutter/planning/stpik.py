@@ -144,29 +144,38 @@ def _tasks(robot: Robot, geo: Geometry, present: np.ndarray, q: np.ndarray, p_d:
     z0, z1 = geo.bottle_z
     b0 = np.concatenate([geo.bottle_xy, np.full((M, 1), z0)], 1)
     b1 = np.concatenate([geo.bottle_xy, np.full((M, 1), z1)], 1)
-    dist, c1, c2 = segment_segment(a[:, :, None], b[:, :, None], b0[None, None], b1[None, None])
+    C = len(caps.names)
+    i, j = caps.self_pairs[:, 0], caps.self_pairs[:, 1]
+    P = len(i)
+    # One closest-point call for all capsule-bottle pairs (B, C*M) and all self pairs (B, P).
+    shp = (B, C, M, 3)
+    A0 = np.concatenate([np.broadcast_to(a[:, :, None], shp).reshape(B, C * M, 3), a[:, i]], 1)
+    A1 = np.concatenate([np.broadcast_to(b[:, :, None], shp).reshape(B, C * M, 3), b[:, i]], 1)
+    B0 = np.concatenate([np.broadcast_to(b0[None, None], shp).reshape(B, C * M, 3), a[:, j]], 1)
+    B1 = np.concatenate([np.broadcast_to(b1[None, None], shp).reshape(B, C * M, 3), b[:, j]], 1)
+    dall, call1, call2 = segment_segment(A0, A1, B0, B1)
+    dist = dall[:, :C * M].reshape(B, C, M)
+    c1, c2 = call1[:, :C * M].reshape(shp), call2[:, :C * M].reshape(shp)
+    ds, s1, s2 = dall[:, C * M:], call1[:, C * M:], call2[:, C * M:]
     dist = np.where(present[:, None, :], dist - caps.radius[None, :, None] - geo.bottle_r, np.inf)
     if M:
         m = np.argmin(dist, axis=2)
-        bi, ci = np.arange(B)[:, None], np.arange(len(caps.names))[None]
+        bi, ci = np.arange(B)[:, None], np.arange(C)[None]
         d_obs = dist[bi, ci, m]
         pc, pb = c1[bi, ci, m], c2[bi, ci, m]
     else:
-        d_obs = np.full((B, len(caps.names)), np.inf)
+        d_obs = np.full((B, C), np.inf)
         pc = pb = a
     d_obs = np.where(np.isfinite(d_obs), d_obs, 1.0)
-    nrm = (pc - pb) / np.maximum(np.linalg.norm(pc - pb, axis=-1, keepdims=True), 1e-9)
+    nrm = (pc - pb) / np.maximum(np.sqrt(np.sum((pc - pb) ** 2, -1, keepdims=True)), 1e-9)
     # Keep capsules above the top board where they reach into the cabinet (lower end point).
     low = np.where((a[..., 2] < b[..., 2])[..., None], a, b)
     inside = low[..., 1] > geo.front_y - caps.radius
     d_floor = np.where(inside, low[..., 2] - caps.radius - geo.floor_z, 1.0)
     # Self-collision pairs.
-    i, j = caps.self_pairs[:, 0], caps.self_pairs[:, 1]
-    ds, s1, s2 = segment_segment(a[:, i], b[:, i], a[:, j], b[:, j])
     d_self = ds - caps.radius[i] - caps.radius[j]
-    ns = (s1 - s2) / np.maximum(np.linalg.norm(s1 - s2, axis=-1, keepdims=True), 1e-9)
+    ns = (s1 - s2) / np.maximum(np.sqrt(np.sum((s1 - s2) ** 2, -1, keepdims=True)), 1e-9)
     # One Jacobian evaluation for every point the rows need.
-    C, P = len(caps.names), len(i)
     Jp = _point_jacobian(z, o, np.concatenate([pc, low, s1, s2], 1),
                          np.concatenate([caps.frame, caps.frame, caps.frame[i], caps.frame[j]]))
     J_obs = np.einsum("bkx,bkxn->bkn", nrm, Jp[:, :C])
