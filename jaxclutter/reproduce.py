@@ -39,6 +39,7 @@ CHAPTERS: list[tuple[str, str]] = [
     ("dynamics", "jaxclutter.dynamics.demo:reproduce"),
     ("collision_data", "jaxclutter.collision.experiment:reproduce"),
     ("workspace", "jaxclutter.priority.experiment:reproduce"),
+    ("identification", "jaxclutter.identification.experiment:reproduce"),
 ]
 
 

@@ -1,0 +1,216 @@
+"""The identification methods of thesis Sec. 2.1.6: CAD, ULS, CLS-1, CLS-2, CLS-3 (Eq. 2.44-2.58).
+
+Host-side: cvxpy problems (Clarabel by default, SCS selectable) on the triangular form of the data
+(:class:`~jaxclutter.identification.regressors.LSData`), so the solver sees a (10 n, 10 n) matrix,
+never the N n rows of Eq. (2.51). The data term is scaled by ``1 / n_rows`` (a mean squared torque
+error [N^2 m^2]), so the regularisation weights below do not depend on the length of a recording.
+
+* **CAD**: the prior, ``pi_CAD`` (the URDF inertials in the DH frames).
+* **ULS** (Eq. 2.52): ``min ||tau - Y_b pi_b||^2``; only the base parameters.
+* **CLS-1** (Eq. 2.53): full parameters whose base combination is closest to the ULS estimate within
+  the box ``pi_LB <= pi_full <= pi_UB`` (:class:`Prior`), plus ``gamma_1 ||pi - pi_CAD||^2`` to pick one
+  point of the solution set (the objective only sees ``K pi``).
+* **CLS-2** (Eq. 2.54): data fit + ``gamma_2 ||pi - pi_CAD||^2`` s.t. ``Z_i > 0`` (Eq. 2.46), mass and
+  first-moment bounds (Eq. 2.49).
+* **CLS-3** (Eq. 2.55): data fit + ``gamma_r ||pi - pi_CAD||^2`` s.t. ``E_i > 0`` (2.48), ``V_i > 0``
+  (2.56, COM in E_i) and ``tr(E_i Q_i) >= 0`` (2.58, mass inside S_i).
+
+Strict inequalities use :data:`~jaxclutter.identification.constraints.STRICT_MARGIN`. A solve that
+does not end ``optimal`` raises :class:`SolveError` with the solver's status: no fallback.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+
+from jaxclutter.identification.constraints import (
+    STRICT_MARGIN,
+    com_ellipsoid_map,
+    density_row,
+    feasibility_map,
+    pseudo_inertia_map,
+)
+from jaxclutter.identification.geometry import Ellipsoid
+from jaxclutter.identification.regressors import LSData
+
+METHODS = ("CAD", "ULS", "CLS-1", "CLS-2", "CLS-3")
+SOLVERS = ("clarabel", "scs")
+
+
+class SolveError(ValueError):
+    """A convex solve that did not end optimal (message: method, solver, status)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Regularisation:
+    """Weights toward ``pi_CAD`` [N^2 m^2 per unit of parameter^2]; ``0 < gamma << 1`` (thesis).
+
+    The data term is a mean squared torque (~1e-2 .. 1 N^2 m^2 here) and the smallest eigenvalue of
+    ``Y_b^T Y_b / n_rows`` of our trajectories is ~1e-3, so 1e-5 moves identifiable directions by
+    about 1 % at most while fixing the unidentifiable ones.
+    """
+
+    gamma_1: float = 1e-6
+    gamma_2: float = 1e-5
+    gamma_r: float = 1e-5
+
+
+@dataclasses.dataclass(frozen=True)
+class Prior:
+    """What the constrained methods know besides the data (all in the DH frames).
+
+    Attributes:
+      pi_cad: (n, 10) CAD parameters. com_regions, link_regions: n ellipsoids E_i, S_i.
+      m_lower, m_upper: (n,) mass bounds [kg]. mc_lower, mc_upper: (n, 3) first-moment bounds [kg m].
+      lower, upper: (n, 10) CLS-1 box on every parameter.
+    """
+
+    pi_cad: np.ndarray
+    com_regions: list[Ellipsoid]
+    link_regions: list[Ellipsoid]
+    m_lower: np.ndarray
+    m_upper: np.ndarray
+    mc_lower: np.ndarray
+    mc_upper: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+
+
+def make_prior(pi_cad, com_regions, link_regions, mass_range=(0.5, 2.0)) -> Prior:
+    """Bounds from the CAD masses and the link ellipsoids (heuristics of Eq. 2.53-2.54).
+
+    Masses in ``mass_range`` x CAD; first moments ``m c`` with c in the bounding box of S_i and m in
+    the mass bounds; CLS-1's inertia entries within what a body inside S_i can have
+    (``0 <= l_kk <= m_UB r^2``, ``|l_jk| <= m_UB r^2 / 2``, r the farthest corner of the box).
+    """
+    P = np.asarray(pi_cad, float).reshape(-1, 10)
+    n = P.shape[0]
+    m_lo, m_hi = mass_range[0] * P[:, 0], mass_range[1] * P[:, 0]
+    mc_lo, mc_hi, lower, upper = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 10)), np.zeros((n, 10))
+    for i, S in enumerate(link_regions):
+        lo, hi = S.bounding_box()
+        cand = np.stack([m_lo[i] * lo, m_hi[i] * lo, m_lo[i] * hi, m_hi[i] * hi])
+        mc_lo[i], mc_hi[i] = cand.min(0), cand.max(0)
+        r2 = float(np.max(np.maximum(lo**2, hi**2).sum()))
+        lower[i] = [m_lo[i], *mc_lo[i], 0.0, -0.5 * m_hi[i] * r2, -0.5 * m_hi[i] * r2, 0.0, -0.5 * m_hi[i] * r2, 0.0]
+        upper[i] = [m_hi[i], *mc_hi[i], m_hi[i] * r2, 0.5 * m_hi[i] * r2, 0.5 * m_hi[i] * r2, m_hi[i] * r2,
+                    0.5 * m_hi[i] * r2, m_hi[i] * r2]
+    return Prior(P, list(com_regions), list(link_regions), m_lo, m_hi, mc_lo, mc_hi, lower, upper)
+
+
+@dataclasses.dataclass(frozen=True)
+class Estimate:
+    """One method's output.
+
+    Attributes:
+      method: name. pi_full: (n, 10) or None (ULS). pi_b: (n_b,) base parameters.
+      solve_s: wall time of the solve [s]. status: solver status ("optimal"; "closed form" for CAD/ULS).
+      solver: solver name or "".
+    """
+
+    method: str
+    pi_full: np.ndarray | None
+    pi_b: np.ndarray
+    solve_s: float
+    status: str
+    solver: str = ""
+
+
+def cad(prior: Prior, K: np.ndarray) -> Estimate:
+    """CAD: the prior itself."""
+    return Estimate("CAD", prior.pi_cad.copy(), K @ prior.pi_cad.reshape(-1), 0.0, "prior")
+
+
+def uls(ls: LSData, base_idx) -> Estimate:
+    """ULS (Eq. 2.52) on the triangular form: ``min ||z - R[:, base_idx] pi_b||``."""
+    t0 = time.perf_counter()
+    Rb = ls.R[:, np.asarray(base_idx)]
+    pi_b = np.linalg.lstsq(Rb, ls.z, rcond=None)[0]
+    return Estimate("ULS", None, pi_b, time.perf_counter() - t0, "closed form")
+
+
+def _solve(prob, method: str, solver: str) -> float:
+    import cvxpy as cp
+
+    if solver not in SOLVERS:
+        raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
+    opts = ({"solver": cp.CLARABEL} if solver == "clarabel"
+            else {"solver": cp.SCS, "eps_abs": 1e-7, "eps_rel": 1e-7, "max_iters": 50000})
+    t0 = time.perf_counter()
+    try:
+        prob.solve(**opts)
+    except cp.error.SolverError as err:
+        raise SolveError(f"{method}: solver {solver} failed: {err}") from None
+    dt = time.perf_counter() - t0
+    if prob.status != cp.OPTIMAL:
+        raise SolveError(f"{method}: solver {solver} ended with status '{prob.status}' (no estimate)")
+    return dt
+
+
+def _psd(A: np.ndarray, x, k: int, margin: float):
+    import cvxpy as cp
+
+    M = cp.reshape(A @ x, (k, k), order="C")
+    return 0.5 * (M + M.T) >> margin * np.eye(k)
+
+
+def _data_term(ls: LSData, x):
+    import cvxpy as cp
+
+    s = 1.0 / np.sqrt(ls.n_rows)
+    return cp.sum_squares((s * ls.R) @ x - s * ls.z)
+
+
+def cls1(pi_b_hat: np.ndarray, K: np.ndarray, prior: Prior, reg: Regularisation = Regularisation(),
+         solver: str = "clarabel") -> Estimate:
+    """CLS-1 (Eq. 2.53): ``min ||K pi - pi_b_hat||^2 + gamma_1 ||pi - pi_CAD||^2`` within the box."""
+    import cvxpy as cp
+
+    p = K.shape[1]
+    x = cp.Variable(p)
+    cadv = prior.pi_cad.reshape(-1)
+    obj = cp.sum_squares(K @ x - pi_b_hat) + reg.gamma_1 * cp.sum_squares(x - cadv)
+    prob = cp.Problem(cp.Minimize(obj), [x >= prior.lower.reshape(-1), x <= prior.upper.reshape(-1)])
+    dt = _solve(prob, "CLS-1", solver)
+    return Estimate("CLS-1", x.value.reshape(-1, 10), K @ x.value, dt, prob.status, solver)
+
+
+def cls2(ls: LSData, K: np.ndarray, prior: Prior, reg: Regularisation = Regularisation(),
+         solver: str = "clarabel") -> Estimate:
+    """CLS-2 (Eq. 2.54): data fit s.t. ``Z_i > 0``, mass and first-moment bounds, regularised."""
+    import cvxpy as cp
+
+    n = prior.pi_cad.shape[0]
+    x = cp.Variable(10 * n)
+    cadv = prior.pi_cad.reshape(-1)
+    AZ = feasibility_map()
+    cons = []
+    for i in range(n):
+        xi = x[10 * i: 10 * i + 10]
+        cons += [_psd(AZ, xi, 6, STRICT_MARGIN), xi[0] >= prior.m_lower[i], xi[0] <= prior.m_upper[i],
+                 xi[1:4] >= prior.mc_lower[i], xi[1:4] <= prior.mc_upper[i]]
+    prob = cp.Problem(cp.Minimize(_data_term(ls, x) + reg.gamma_2 * cp.sum_squares(x - cadv)), cons)
+    dt = _solve(prob, "CLS-2", solver)
+    return Estimate("CLS-2", x.value.reshape(-1, 10), K @ x.value, dt, prob.status, solver)
+
+
+def cls3(ls: LSData, K: np.ndarray, prior: Prior, reg: Regularisation = Regularisation(),
+         solver: str = "clarabel") -> Estimate:
+    """CLS-3 (Eq. 2.55-2.58): data fit + ``gamma_r ||pi - pi_CAD||^2`` s.t. E_i > 0, V_i > 0, tr(E_i Q_i) >= 0."""
+    import cvxpy as cp
+
+    n = prior.pi_cad.shape[0]
+    x = cp.Variable(10 * n)
+    cadv = prior.pi_cad.reshape(-1)
+    AE = pseudo_inertia_map()
+    cons = []
+    for i in range(n):
+        xi = x[10 * i: 10 * i + 10]
+        cons += [_psd(AE, xi, 4, STRICT_MARGIN), _psd(com_ellipsoid_map(prior.com_regions[i]), xi, 4, STRICT_MARGIN),
+                 density_row(prior.link_regions[i]) @ xi >= 0]
+    prob = cp.Problem(cp.Minimize(_data_term(ls, x) + reg.gamma_r * cp.sum_squares(x - cadv)), cons)
+    dt = _solve(prob, "CLS-3", solver)
+    return Estimate("CLS-3", x.value.reshape(-1, 10), K @ x.value, dt, prob.status, solver)

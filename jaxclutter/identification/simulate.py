@@ -1,0 +1,88 @@
+"""The simulated stand-in for a real Jaco2 recording (there is no arm here; see the module's data file).
+
+Host-side at the edge: the arm is assumed to track a :class:`FourierTrajectory` exactly; the joint
+torques are those of the "true" robot (:func:`jaco2_truth`: rigid bodies differing from the URDF
+prior, plus link-side viscous and Coulomb friction and a torque-sensor offset the rigid-body model
+does not have), sampled at ``fs`` with Gaussian sensor noise on q and tau. Only q and tau are
+"measured"; qd and qdd are left to :func:`jaxclutter.identification.recordings.preprocess`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxclutter.dynamics import rnea
+from jaxclutter.identification.geometry import jaco2_true_inertial_dh
+from jaxclutter.identification.recordings import Recording
+from jaxclutter.identification.trajectories import FourierTrajectory, evaluate
+from jaxclutter.utils.data import read_json
+
+
+@dataclasses.dataclass(frozen=True)
+class TrueRobot:
+    """What the simulated arm really is.
+
+    Attributes:
+      inertial: (n, 10) rigid-body parameters in the DH frames. viscous: (n,) [N m s/rad].
+      coulomb: (n,) [N m]; coulomb_width: tanh smoothing [rad/s]. sensor_offset: (n,) [N m].
+      torque_noise_std: (n,) [N m]. position_noise_std: [rad].
+    """
+
+    inertial: np.ndarray
+    viscous: np.ndarray
+    coulomb: np.ndarray
+    coulomb_width: float
+    sensor_offset: np.ndarray
+    torque_noise_std: np.ndarray
+    position_noise_std: float
+
+    def ideal(self) -> "TrueRobot":
+        """The same rigid bodies without friction, offset or noise (known-answer tests)."""
+        z = np.zeros_like(self.viscous)
+        return TrueRobot(self.inertial, z, z, self.coulomb_width, z, z, 0.0)
+
+
+def jaco2_truth() -> TrueRobot:
+    """The documented "true" Jaco2 of ``data/identification/jaco2.json`` (``simulated_truth``)."""
+    st = read_json("identification", "jaco2.json")["simulated_truth"]
+    f = lambda k: np.asarray(st[k], float)  # noqa: E731
+    return TrueRobot(jaco2_true_inertial_dh(), f("viscous"), f("coulomb"), float(st["coulomb_width"]),
+                     f("sensor_offset"), f("torque_noise_std"), float(st["position_noise_std"]))
+
+
+_batched_rnea = jax.vmap(rnea, in_axes=(None, None, 0, 0, 0))
+
+
+def true_torques(robot, truth: TrueRobot, q, qd, qdd) -> np.ndarray:
+    """(T, n) noise-free sensor torques of the true arm: rigid bodies + friction + offset [N m]."""
+    with jax.enable_x64(True):
+        tau = np.asarray(jax.jit(_batched_rnea)(robot, jnp.asarray(truth.inertial.reshape(-1)),
+                                                jnp.asarray(q), jnp.asarray(qd), jnp.asarray(qdd)))
+    friction = truth.viscous * qd + truth.coulomb * np.tanh(qd / truth.coulomb_width)
+    return tau + friction + truth.sensor_offset
+
+
+def simulate_recording(robot, truth: TrueRobot, traj: FourierTrajectory, duration_s: float, seed: int,
+             fs: float = 100.0, exact_rates: bool = False) -> Recording:
+    """A "measured" recording of the true arm following ``traj``.
+
+    Args:
+      robot: concrete float64 robot model (kinematics). truth: the true arm. traj: the trajectory.
+      duration_s: length [s]. seed: NumPy seed of the sensor noise. fs: sampling rate [Hz].
+      exact_rates: also hand back the exact qd, qdd (known-answer tests; a real arm has none).
+
+    Returns:
+      :class:`Recording` with noisy q and tau (and exact qd, qdd if asked).
+    """
+    rng = np.random.default_rng(seed)
+    t = np.arange(int(round(duration_s * fs))) / fs
+    q, qd, qdd = evaluate(traj, t)
+    tau = true_torques(robot, truth, q, qd, qdd)
+    q_meas = q + truth.position_noise_std * rng.standard_normal(q.shape)
+    tau_meas = tau + truth.torque_noise_std * rng.standard_normal(tau.shape)
+    return Recording(t, q_meas, tau_meas, qd if exact_rates else None, qdd if exact_rates else None,
+                     source=f"simulated (seed {seed})")

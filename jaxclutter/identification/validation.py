@@ -1,0 +1,75 @@
+"""Validation of an estimate (thesis Sec. 2.1.8): torque errors, standard deviations, M(q) > 0 sampling.
+
+* :func:`errors`: ``varsigma = sqrt(chi^2) / N_s`` and ``varsigma_r = sqrt(chi^2) / ||tau_bar||``
+  (Eq. 2.59), chi^2 from the triangular form of the data set at hand.
+* :func:`base_std`: ``H = sigma^2 (Y_b^T Y_b)^-1`` with ``sigma^2 = chi^2 / (N_rows - n_b)`` (Eq. 2.60),
+  on the base representation for every method (the full estimates through ``pi_b = K pi_full``).
+* :func:`pd_fraction`: the share of sampled configurations with ``M(q)`` positive definite
+  (``jax.vmap`` of :func:`jaxclutter.dynamics.mass_matrix`, jitted here at the edge). ``M(q)`` depends
+  on the parameters only through ``pi_b``, so ULS is tested with :func:`full_from_base` (the base
+  values in the base columns, zeros elsewhere), which has the same ``pi_b``.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxclutter.dynamics import mass_matrix
+from jaxclutter.identification.regressors import LSData
+
+# Smallest eigenvalue of M(q) counted as positive definite [kg m^2] (float64 round-off of M ~ 1e-15).
+PD_TOL = 0.0
+
+
+def errors(ls: LSData, pi_b: np.ndarray, base_idx) -> dict[str, float]:
+    """``{"chi2", "error", "error_rel"}``: Eq. (2.59) for base parameters on a data set."""
+    Rb = ls.R[:, np.asarray(base_idx)]
+    r = ls.z - Rb @ np.asarray(pi_b, float)
+    chi2 = float(r @ r + max(ls.tau_sq - float(ls.z @ ls.z), 0.0))
+    return {"chi2": chi2, "error": float(np.sqrt(chi2) / ls.n_samples),
+            "error_rel": float(np.sqrt(chi2) / np.sqrt(ls.tau_sq))}
+
+
+def base_std(ls: LSData, pi_b: np.ndarray, base_idx) -> np.ndarray:
+    """(n_b,) standard deviations of the base parameters, Eq. (2.60), on the data set ``ls``."""
+    Rb = ls.R[:, np.asarray(base_idx)]
+    chi2 = errors(ls, pi_b, base_idx)["chi2"]
+    nu = ls.n_rows - Rb.shape[1]
+    if nu <= 0:
+        raise ValueError(f"Eq. 2.60 needs more rows than base parameters (rows {ls.n_rows}, n_b {Rb.shape[1]})")
+    Rinv = np.linalg.pinv(Rb)  # (Y_b^T Y_b)^-1 = R_b^-1 R_b^-T
+    return np.sqrt(chi2 / nu * np.sum(Rinv**2, axis=1))
+
+
+def full_from_base(pi_b: np.ndarray, base_idx, n: int) -> np.ndarray:
+    """(n, 10) parameters with ``K pi == pi_b`` (base columns = pi_b, others 0)."""
+    P = np.zeros(10 * n)
+    P[np.asarray(base_idx)] = pi_b
+    return P.reshape(n, 10)
+
+
+def sample_configurations(robot, n_samples: int, seed: int) -> np.ndarray:
+    """(n_samples, n) q uniform over the full joint range (limits, or [-pi, pi] for continuous joints)."""
+    from jaxclutter.identification.trajectories import position_range
+
+    lo, hi = position_range(robot)
+    return np.random.default_rng(seed).uniform(lo, hi, size=(n_samples, robot.n))
+
+
+_batched_mass_matrix = jax.vmap(mass_matrix, in_axes=(None, None, 0))
+
+
+def min_mass_eigenvalues(robot, pi_full: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """(B,) smallest eigenvalue of M(q) at each of the configurations q (B, n) [kg m^2]."""
+    with jax.enable_x64(True):
+        M = jax.jit(_batched_mass_matrix)(robot, jnp.asarray(np.asarray(pi_full, float).reshape(-1)),
+                                          jnp.asarray(q, jnp.float64))
+        return np.asarray(jnp.linalg.eigvalsh(M)[:, 0])
+
+
+def pd_fraction(robot, pi_full: np.ndarray, q: np.ndarray) -> tuple[float, float]:
+    """(fraction of q with M(q) > 0, smallest eigenvalue seen [kg m^2])."""
+    lam = min_mass_eigenvalues(robot, pi_full, q)
+    return float(np.mean(lam > PD_TOL)), float(lam.min())
