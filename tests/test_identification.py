@@ -344,3 +344,43 @@ def test_parse_methods():
     assert parse_methods("cls-3,ULS") == ("CLS-3", "ULS")
     with pytest.raises(ValueError, match="unknown method"):
         parse_methods("CLS-4")
+
+
+@pytest.mark.slow
+def test_cli_identify_on_a_user_recording(setup, traj, tmp_path, capsys):
+    import json
+
+    from jaxclutter.cli import main
+
+    rec = sim.simulate_recording(setup.robot, sim.jaco2_truth(), traj, 20.0, seed=4)
+    data = rc.save_recording(tmp_path / "run.csv", rec, convention="kinova")
+    out = tmp_path / "out"
+    rc_ = main(["identify", "--data", str(data), "--convention", "kinova", "--method", "CAD,ULS,CLS-3",
+                "--quick", "--out", str(out)])
+    assert rc_ == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert set(metrics["methods"]) == {"CAD", "ULS", "CLS-3"}
+    for m in ("CAD", "ULS", "CLS-3"):
+        r = metrics["methods"][m]
+        assert {"id_error_rel", "val_error_rel", "pd_fraction", "constraints_ok", "solve_s"} <= set(r)
+        assert "param_error_to_truth" not in r  # a user file has no known truth
+        p = json.loads((out / "params" / f"{m}.json").read_text())
+        assert p["frame"] == "DH" and len(p["order"]) == 10 and len(p["base"]["names"]) == setup.bp.n_b
+        assert ("inertial" in p) == (m != "ULS")
+    assert metrics["methods"]["CLS-3"]["constraints_ok"] and metrics["methods"]["CLS-3"]["pd_fraction"] == 1.0
+    assert metrics["methods"]["CLS-3"]["id_error_rel"] < metrics["methods"]["CAD"]["id_error_rel"]
+    assert (out / "tables.md").read_text().startswith("# Identification")
+    assert (out / "figures" / "torques_CLS-3.png").is_file() and (out / "figures" / "filter.png").is_file()
+    assert "CLS-3" in capsys.readouterr().out
+    # A second run finds the regressor in the cache.
+    main(["identify", "--data", str(data), "--convention", "kinova", "--method", "CAD", "--quick", "--out", str(out)])
+    assert json.loads((out / "metrics.json").read_text())["cache_built"] == [False]
+
+
+def test_cli_bad_file_is_one_line_exit_2(tmp_path, capsys):
+    from jaxclutter.cli import main
+
+    path = _write_csv(tmp_path / "bad.csv", ["t", "q1"], [[0.0, 1.0]])
+    assert main(["identify", "--data", str(path), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "bad.csv" in err[0] and "row 1" in err[0]
