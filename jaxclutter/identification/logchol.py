@@ -25,6 +25,9 @@ from jaxclutter.identification.regressors import LSData
 _IU = np.triu_indices(4, 1)
 # Weight of the region penalties relative to the mean squared torque [N^2 m^2 per unit^2].
 PENALTY = 1e3
+# The penalties push the COM level to <= 1 - REGION_MARGIN and tr(E Q) to >= REGION_MARGIN^2, so a
+# penalised optimum (which sits a little outside its target) still lies inside the true region.
+REGION_MARGIN = 1e-2
 
 
 def theta_to_pseudo(theta: jax.Array) -> jax.Array:
@@ -72,8 +75,8 @@ def loss(theta, Rs, zs, cadv, gamma, Qs, xc, Qh):
     r = Rs @ pi - zs
     c = P[:, 1:4] / P[:, :1]
     d = c - xc
-    com = jnp.einsum("ni,nij,nj->n", d, Qs, d) - 1.0
-    dens = jnp.einsum("nij,nji->n", E, Qh)
+    com = jnp.einsum("ni,nij,nj->n", d, Qs, d) - (1.0 - REGION_MARGIN)
+    dens = jnp.einsum("nij,nji->n", E, Qh) - REGION_MARGIN**2
     pen = jnp.sum(jax.nn.relu(com) ** 2) + jnp.sum(jax.nn.relu(-dens) ** 2)
     return r @ r + gamma * jnp.sum((pi - cadv) ** 2) + PENALTY * pen
 
