@@ -87,7 +87,7 @@ def run(cfg: BenchConfig) -> dict:
                         warmup=0)
         c = check_constraints(P, prior.com_regions, prior.link_regions)
         pb = bp.K @ P.reshape(-1)
-        lc.append({"trajectory": k + 1, "solve_s": info["solve_s"], "compile_s": info["compile_s"],
+        lc.append({"trajectory": k + 1, "solve_s": info["solve_s"], "first_call_s": info["first_call_s"],
                    "call_with_compiled_s": t,
                    "val_error_rel_mean": float(np.mean([errors(lss[j], pb, bp.base_idx)["error_rel"]
                                                         for j in range(5) if j != k])),

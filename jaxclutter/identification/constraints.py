@@ -52,12 +52,10 @@ def _Z(p: np.ndarray) -> np.ndarray:
 
 
 def _E(p: np.ndarray) -> np.ndarray:
-    L = _L(p)
-    E = np.zeros((4, 4))
-    E[:3, :3] = 0.5 * np.trace(L) * np.eye(3) - L
-    E[:3, 3] = E[3, :3] = p[1:4]
-    E[3, 3] = p[0]
-    return E
+    # MERGE NOTE: jaxclutter.dynamics does not re-export pseudo_inertia yet; switch to the public name.
+    from jaxclutter.dynamics.inertia import pseudo_inertia
+
+    return pseudo_inertia(p)
 
 
 def _map(fn, k: int) -> np.ndarray:

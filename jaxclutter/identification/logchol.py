@@ -110,8 +110,9 @@ def fit_logchol(ls: LSData, pi_cad: np.ndarray, com_regions, link_regions, gamma
       com_regions, link_regions: n ellipsoids each. gamma_r: regularisation. steps: L-BFGS steps.
 
     Returns:
-      (pi_full (n, 10), info ``{"solve_s", "compile_s", "loss_first", "loss_last", "steps"}``);
-      ``solve_s`` is the time of a compiled run.
+      (pi_full (n, 10), info ``{"solve_s", "first_call_s", "loss_first", "loss_last", "steps"}``);
+      ``solve_s`` is the time of a compiled run, ``first_call_s`` that of the first call (with the
+      compilation when it is the process's first fit of this size).
     """
     s = 1.0 / np.sqrt(ls.n_rows)
     with jax.enable_x64(True):
@@ -127,5 +128,5 @@ def fit_logchol(ls: LSData, pi_cad: np.ndarray, com_regions, link_regions, gamma
         t2 = time.perf_counter()
         P = np.asarray(pseudo_to_params(theta_to_pseudo(th)))
     values = np.asarray(values)
-    return P, {"solve_s": t2 - t1, "compile_s": (t1 - t0) - (t2 - t1), "loss_first": float(values[0]),
+    return P, {"solve_s": t2 - t1, "first_call_s": t1 - t0, "loss_first": float(values[0]),
                "loss_last": float(values[-1]), "steps": steps}

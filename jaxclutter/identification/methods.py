@@ -178,39 +178,38 @@ def cls1(pi_b_hat: np.ndarray, K: np.ndarray, prior: Prior, reg: Regularisation 
     return Estimate("CLS-1", x.value.reshape(-1, 10), K @ x.value, dt, prob.status, solver)
 
 
-def cls2(ls: LSData, K: np.ndarray, prior: Prior, reg: Regularisation = Regularisation(),
-         solver: str = "clarabel") -> Estimate:
-    """CLS-2 (Eq. 2.54): data fit s.t. ``Z_i > 0``, mass and first-moment bounds, regularised."""
+def _fit(method: str, ls: LSData, K: np.ndarray, prior: Prior, gamma: float, link_constraints, solver: str) -> Estimate:
+    """``min ||z - R pi||^2 / n_rows + gamma ||pi - pi_CAD||^2`` s.t. ``link_constraints(i, x_i)`` per link."""
     import cvxpy as cp
 
     n = prior.pi_cad.shape[0]
     x = cp.Variable(10 * n)
-    cadv = prior.pi_cad.reshape(-1)
+    cons = [c for i in range(n) for c in link_constraints(i, x[10 * i: 10 * i + 10])]
+    obj = _data_term(ls, x) + gamma * cp.sum_squares(x - prior.pi_cad.reshape(-1))
+    prob = cp.Problem(cp.Minimize(obj), cons)
+    dt = _solve(prob, method, solver)
+    return Estimate(method, x.value.reshape(-1, 10), K @ x.value, dt, prob.status, solver)
+
+
+def cls2(ls: LSData, K: np.ndarray, prior: Prior, reg: Regularisation = Regularisation(),
+         solver: str = "clarabel") -> Estimate:
+    """CLS-2 (Eq. 2.54): data fit s.t. ``Z_i > 0``, mass and first-moment bounds, regularised."""
     AZ = feasibility_map()
-    cons = []
-    for i in range(n):
-        xi = x[10 * i: 10 * i + 10]
-        cons += [_psd(AZ, xi, 6, STRICT_MARGIN), xi[0] >= prior.m_lower[i], xi[0] <= prior.m_upper[i],
-                 xi[1:4] >= prior.mc_lower[i], xi[1:4] <= prior.mc_upper[i]]
-    prob = cp.Problem(cp.Minimize(_data_term(ls, x) + reg.gamma_2 * cp.sum_squares(x - cadv)), cons)
-    dt = _solve(prob, "CLS-2", solver)
-    return Estimate("CLS-2", x.value.reshape(-1, 10), K @ x.value, dt, prob.status, solver)
+
+    def link(i, xi):
+        return [_psd(AZ, xi, 6, STRICT_MARGIN), xi[0] >= prior.m_lower[i], xi[0] <= prior.m_upper[i],
+                xi[1:4] >= prior.mc_lower[i], xi[1:4] <= prior.mc_upper[i]]
+
+    return _fit("CLS-2", ls, K, prior, reg.gamma_2, link, solver)
 
 
 def cls3(ls: LSData, K: np.ndarray, prior: Prior, reg: Regularisation = Regularisation(),
          solver: str = "clarabel") -> Estimate:
     """CLS-3 (Eq. 2.55-2.58): data fit + ``gamma_r ||pi - pi_CAD||^2`` s.t. E_i > 0, V_i > 0, tr(E_i Q_i) >= 0."""
-    import cvxpy as cp
-
-    n = prior.pi_cad.shape[0]
-    x = cp.Variable(10 * n)
-    cadv = prior.pi_cad.reshape(-1)
     AE = pseudo_inertia_map()
-    cons = []
-    for i in range(n):
-        xi = x[10 * i: 10 * i + 10]
-        cons += [_psd(AE, xi, 4, STRICT_MARGIN), _psd(com_ellipsoid_map(prior.com_regions[i]), xi, 4, STRICT_MARGIN),
-                 density_row(prior.link_regions[i]) @ xi >= 0]
-    prob = cp.Problem(cp.Minimize(_data_term(ls, x) + reg.gamma_r * cp.sum_squares(x - cadv)), cons)
-    dt = _solve(prob, "CLS-3", solver)
-    return Estimate("CLS-3", x.value.reshape(-1, 10), K @ x.value, dt, prob.status, solver)
+
+    def link(i, xi):
+        return [_psd(AE, xi, 4, STRICT_MARGIN), _psd(com_ellipsoid_map(prior.com_regions[i]), xi, 4, STRICT_MARGIN),
+                density_row(prior.link_regions[i]) @ xi >= 0]
+
+    return _fit("CLS-3", ls, K, prior, reg.gamma_r, link, solver)
