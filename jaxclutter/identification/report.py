@@ -7,8 +7,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-
 CHECK_NAMES = (("eq2_45", "Eq. (2.45) m > 0, C > 0"), ("eq2_47", "Eq. (2.47) triangle ineq. (E > 0)"),
                ("eq2_49", "Eq. (2.49) first-moment box"), ("eq2_50", "Eq. (2.50) COM in E_i"),
                ("eq2_58", "Eq. (2.58) mass in S_i"))

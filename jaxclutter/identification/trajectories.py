@@ -123,14 +123,6 @@ def fit_to_limits(traj: FourierTrajectory, lower, upper, qd_max, margin: float =
 _batched_regressor = jax.vmap(regressor, in_axes=(None, 0, 0, 0))
 
 
-def base_regressor_singular_values(robot, base_idx, q, qd, qdd) -> np.ndarray:
-    """Singular values (n_b,) of the stacked base regressor of samples (T, n) (float64, jitted here)."""
-    with jax.enable_x64(True):
-        Y = jax.jit(_batched_regressor)(robot, jnp.asarray(q), jnp.asarray(qd), jnp.asarray(qdd))
-        Yb = np.asarray(Y)[..., base_idx].reshape(-1, len(base_idx))
-    return np.linalg.svd(Yb, compute_uv=False)
-
-
 def optimise_trajectory(robot, base_idx, seed: int, wf: float = 2 * np.pi * 0.05, harmonics: int = 5,
                         candidates: int = 96, rounds: int = 6, n_grid: int = 100,
                         progress: Callable[[int, int], None] | None = None) -> tuple[FourierTrajectory, float]:
