@@ -56,6 +56,6 @@ def register(subparsers) -> None:
     p.add_argument("--cutoff-hz", type=float, default=5.0, help="Butterworth cut-off [Hz] (<= 0: no filter)")
     p.add_argument("--no-cross", action="store_true", help="skip the 5 x 5 identification/validation table")
     p.add_argument("--cache", help="regressor cache folder (default OUT/cache)")
-    p.add_argument("--quick", action="store_true", help="60 s trajectories, 2,000 M(q) samples (seconds)")
+    p.add_argument("--quick", action="store_true", help="60 s trajectories, 2,000 M(q) samples (about a minute on 2 cores)")
     p.add_argument("--out", required=True, help="output folder")
     p.set_defaults(func=_cmd_identify)
