@@ -74,7 +74,7 @@ def move_ellipsoid(e: Ellipsoid, T_new_old: np.ndarray) -> Ellipsoid:
 def jaco2_dh_from_urdf_frames() -> np.ndarray:
     """(7, 4, 4) ``T_DHi_URDFi``, the pose of URDF link frame i in DH frame i.
 
-    MERGE NOTE: the one place this package reaches past ``jaxclutter.dynamics``'s re-exports (the
+    MERGE NOTE: one of two places this package reaches past ``jaxclutter.dynamics``'s re-exports (the
     transform lives in ``jaxclutter.dynamics.models``, which another branch is reorganising); switch
     this import to the public name at merge.
     """
