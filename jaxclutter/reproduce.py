@@ -40,6 +40,7 @@ CHAPTERS: list[tuple[str, str]] = [
     ("collision_data", "jaxclutter.collision.experiment:reproduce"),
     ("workspace", "jaxclutter.workspace.experiment:reproduce"),
     ("planning", "jaxclutter.planning.experiment:reproduce"),
+    ("identification", "jaxclutter.identification.experiment:reproduce"),
 ]
 
 
