@@ -1,6 +1,6 @@
 """Benchmark of collision-dataset generation (thesis ch. 4.3; issue 5).
 
-Parts (each writes into --out/bench_collision_data.json):
+Parts (each writes into the results JSON, ``--out``; timing: ``jaxclutter.utils.bench``):
   cpu:    end-to-end generation (MuJoCo settling, embree depth, FCL labels, NPZ shards) with a process
           pool over shards, ``--samples`` samples, extrapolated to 60,000; plus a per-stage breakdown
           on one scene and the class balance.
@@ -8,8 +8,8 @@ Parts (each writes into --out/bench_collision_data.json):
           scene images and of 156x156 gripper crops, compile time apart from steady state (median of
           3), and its depth against embree on the same scene (max |dz| where both hit).
 
-  python experiments/bench_collision_data.py --samples 3000 --out runs/bench          # CPU here
-  PYTHONPATH=. python3 experiments/bench_collision_data.py --parts jax,cpu --samples 30000 --out $OUT
+  python experiments/bench_collision_data.py --samples 6000 --workers 2 --out results/bench_collision_data.json
+  PYTHONPATH=. python3 experiments/bench_collision_data.py --parts cpu --samples 60000 --workers 16 --out $OUT/col.json
 """
 
 from __future__ import annotations
@@ -18,20 +18,13 @@ import argparse
 import json
 import os
 import shutil
+import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
 
-
-def _median_time(f, n=3):
-    ts = []
-    for _ in range(n):
-        t0 = time.perf_counter()
-        f()
-        ts.append(time.perf_counter() - t0)
-    return float(np.median(ts))
+from jaxclutter.utils.bench import compile_time, jax_time, result_path, throughput, wall_time, write_result
 
 
 def bench_stages(seed: int = 0) -> dict:
@@ -41,22 +34,17 @@ def bench_stages(seed: int = 0) -> dict:
 
     rng = np.random.default_rng(seed)
     cam, g = Camera.d455(), make_gripper()
-    t0 = time.perf_counter()
-    scene = make_scene(rng, TRAIN_FAMILIES, n_objects=30)
-    t1 = time.perf_counter()
-    ctx = SceneContext(scene, cam, g)
-    t2 = time.perf_counter()
+    scene, t_settle = wall_time(make_scene, rng, TRAIN_FAMILIES, n_objects=30)
+    ctx, t_ctx = wall_time(SceneContext, scene, cam, g)
     cfg = SampleConfig()
     tp = ts = 0.0
     n = 200
-    for i in range(n):
-        a = time.perf_counter()
-        T, uv = sample_pose(ctx, rng, CATEGORIES[i % 4], cfg)
-        b = time.perf_counter()
-        make_sample(ctx, T, rng, cfg, uv)
-        ts += time.perf_counter() - b
-        tp += b - a
-    return {"settle_30_objects_s": t1 - t0, "scene_context_s (I_s 640x480 + BVHs)": t2 - t1,
+    for i in range(n):  # each stage once per pose (the rng stream makes every call different)
+        (T, uv), dp = wall_time(sample_pose, ctx, rng, CATEGORIES[i % 4], cfg)
+        _, dsamp = wall_time(make_sample, ctx, T, rng, cfg, uv)
+        tp += dp
+        ts += dsamp
+    return {"settle_30_objects_s": t_settle, "scene_context_s (I_s 640x480 + BVHs)": t_ctx,
             "scene_faces": int(sum(len(m.faces) for m in scene.meshes)),
             "pose_sampling_ms": 1e3 * tp / n, "sample_ms (I_g crop, compose, clouds, label)": 1e3 * ts / n}
 
@@ -74,15 +62,14 @@ def bench_cpu(samples: int, workers: int, seed: int = 0) -> dict:
             return sum(x.ru_utime + x.ru_stime for x in r)
 
         load0 = os.getloadavg()[0]
-        c0, t0 = cpu_s(), time.perf_counter()
-        man = generate(cfg, tmp, workers=workers)
-        dt = time.perf_counter() - t0
+        c0 = cpu_s()
+        man, dt = wall_time(generate, cfg, tmp, workers=workers)
         core_s = cpu_s() - c0  # pool workers are joined, so their CPU time is counted
         size = sum(p.stat().st_size for p in tmp.iterdir())
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     c = man["counts"]
-    rate = c["samples"] / dt
+    rate = throughput(c["samples"], dt)
     per = core_s / c["samples"]
     return {"samples": c["samples"], "workers": workers, "seconds": dt, "samples_per_s": rate,
             "core_seconds_per_sample": per, "load_avg_1min_before": load0, "load_avg_1min_after": os.getloadavg()[0],
@@ -123,12 +110,9 @@ def _bench_full_image(ctx, mesh, tris, dirs) -> dict:
     from jaxclutter.collision.render import render_depth_jax, transform_triangles
 
     cam = ctx.cam
-    full = jax.jit(render_depth_jax)
-    t0 = time.perf_counter()
-    full_c = full.lower(tris, dirs).compile()
-    compile_full = time.perf_counter() - t0
+    full_c, compile_full = compile_time(render_depth_jax, tris, dirs)
     z = np.asarray(jax.block_until_ready(full_c(tris, dirs)))
-    t_full = _median_time(lambda: jax.block_until_ready(full_c(tris, dirs)))
+    t_full = jax_time(full_c, tris, dirs, repeats=3, min_sample_s=0.0)
     z_ref = ctx.z_scene.ravel()
     both = (z > 0) & (z_ref > 0)
     out = {"full_image_s": t_full, "full_image_compile_s": compile_full,
@@ -139,10 +123,10 @@ def _bench_full_image(ctx, mesh, tris, dirs) -> dict:
     jax.config.update("jax_enable_x64", True)
     tris64 = jnp.asarray(transform_triangles(ctx.T_c_w, mesh.triangles), jnp.float64)
     dirs64 = jnp.asarray(pixel_rays(cam), jnp.float64)
-    full64 = jax.jit(render_depth_jax).lower(tris64, dirs64).compile()
+    full64, _ = compile_time(render_depth_jax, tris64, dirs64)
     z64 = np.asarray(jax.block_until_ready(full64(tris64, dirs64)))
     both64 = (z64 > 0) & (z_ref > 0)
-    out.update({"full_image_f64_s": _median_time(lambda: jax.block_until_ready(full64(tris64, dirs64))),
+    out.update({"full_image_f64_s": jax_time(full64, tris64, dirs64, repeats=3, min_sample_s=0.0),
                 "full_f64_vs_embree_max_abs_dz_m": float(np.abs(z64 - z_ref)[both64].max()),
                 "full_f64_hit_mask_agreement": float(np.mean((z64 > 0) == (z_ref > 0)))})
     jax.config.update("jax_enable_x64", False)
@@ -174,12 +158,9 @@ def _bench_crops(out, ctx, cam, g, rng, batch) -> dict:
                        jnp.ones(c * c, jnp.float32)], axis=1)
         return render_depth_jax(transform_triangles(T, gtris), d, chunk=128)
 
-    crops = jax.jit(jax.vmap(crop_depth))
-    t0 = time.perf_counter()
-    crops_c = crops.lower(T_c_g, uv).compile()
-    out["crop_compile_s"] = time.perf_counter() - t0
+    crops_c, out["crop_compile_s"] = compile_time(jax.vmap(crop_depth), T_c_g, uv)
     zc = np.asarray(jax.block_until_ready(crops_c(T_c_g, uv)))
-    t_crop = _median_time(lambda: jax.block_until_ready(crops_c(T_c_g, uv)))
+    t_crop = jax_time(crops_c, T_c_g, uv, repeats=3, min_sample_s=0.0)
     caster = MeshRaycaster(g.mesh)
     diffs, agree = [], []
     for k in range(8):
@@ -191,10 +172,12 @@ def _bench_crops(out, ctx, cam, g, rng, batch) -> dict:
                 "crop_vs_embree_max_abs_dz_m": float(max(diffs)), "crop_hit_mask_agreement": float(min(agree)),
                 "gripper_faces": g.n_faces})
     # embree on the same work in this process, for the ratio
-    t0 = time.perf_counter()
-    for k in range(batch):
-        caster.depth(poses[k], pixel_rays(cam, uvs[k][0], uvs[k][1], c, c))
-    out["embree_crops_per_s_1core"] = batch / (time.perf_counter() - t0)
+    def embree_batch():
+        for k in range(batch):
+            caster.depth(poses[k], pixel_rays(cam, uvs[k][0], uvs[k][1], c, c))
+
+    _, t_embree = wall_time(embree_batch)
+    out["embree_crops_per_s_1core"] = throughput(batch, t_embree)
     return out
 
 
@@ -206,28 +189,24 @@ def main(argv=None):
     p.add_argument("--jax-batch", type=int, default=256, help="gripper crops per JAX batch")
     p.add_argument("--skip-full", action="store_true",
                    help="jax part: gripper crops only (the full 640x480 image compiled for over 9 min on an H100)")
-    p.add_argument("--out", default="runs/bench")
+    p.add_argument("--out", default="runs/bench", help="results JSON (a folder: <folder>/bench_collision_data.json)")
     args = p.parse_args(argv)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    from jaxclutter.utils.io import atomic_write_json, run_metadata
-
-    res = {"meta": run_metadata(), "cpu_count": os.cpu_count()}
-    path = out / "bench_collision_data.json"
+    res = {"command": " ".join(sys.argv), "parts": args.parts}
+    path = result_path(args.out, "bench_collision_data")
     parts = args.parts.split(",")
     if "jax" in parts:
         res["jax"] = bench_jax(args.jax_batch, full_image=not args.skip_full)
         print("jax", json.dumps(res["jax"], indent=1), flush=True)
-        atomic_write_json(path, res)
+        write_result(path, res)
     if "stages" in parts:
         res["stages"] = bench_stages()
         print("stages", json.dumps(res["stages"], indent=1), flush=True)
-        atomic_write_json(path, res)
+        write_result(path, res)
     if "cpu" in parts:
         os.environ["JAX_PLATFORMS"] = "cpu"  # pool workers (spawned) never touch the GPU
         res["cpu"] = bench_cpu(args.samples, args.workers)
         print("cpu", json.dumps({k: v for k, v in res["cpu"].items() if k != "config"}, indent=1), flush=True)
-        atomic_write_json(path, res)
+        write_result(path, res)
     print(f"wrote {path}")
 
 

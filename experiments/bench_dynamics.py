@@ -1,27 +1,29 @@
 """Benchmark: joint-torque regressor and RNEA of the Jaco2, jaxclutter (jit + vmap) vs Pinocchio.
 
-Reports compile time separately, warms up, synchronises and takes the median of several runs. The
+Reports compile time separately, warms up, synchronises and takes the median of several samples. The
 Pinocchio competitor runs in the same process on the same inputs (a Python loop over configurations,
 float64, on the URDF exported from the same DH model); Pinocchio's C++ per-call figure (anchors: RNEA
 0.2-0.65 us, about 1 us in the issue, for a 7-DoF arm on one core) is quoted, not measured.
 
-    python experiments/bench_dynamics.py --out runs/bench_dynamics             # CPU, with Pinocchio
-    taskset -c 0 python experiments/bench_dynamics.py --tag 1core ...          # one CPU core
-    PYTHONPATH=. python3 experiments/bench_dynamics.py --skip-pinocchio --gpu  # GPU: pure JAX
+    python experiments/bench_dynamics.py --out results/bench_dynamics.json      # CPU, with Pinocchio
+    taskset -c 0 python experiments/bench_dynamics.py --tag 1core ...           # one CPU core
+    python3 experiments/bench_dynamics.py --skip-pinocchio --gpu --out $OUT/bench_dynamics_gpu.json  # GPU
+
+Timing: ``jaxclutter.utils.bench`` (``compile_time`` apart, ``jax_time`` / ``median_time``).
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import os
-import statistics
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
+
+from jaxclutter.utils.bench import compile_time, jax_time, machine, median_time, result_path, write_result
+from jaxclutter.utils.io import atomic_write_text
 
 
 @dataclasses.dataclass(frozen=True)
@@ -43,27 +45,7 @@ class BenchConfig:
         return BenchConfig(batch_regressor=3_000, rnea_batches=(3_000,), repeats=3, pin_samples=300)
 
 
-def _median_time(f, *args, repeats: int) -> float:
-    import jax
-
-    jax.block_until_ready(f(*args))
-    ts = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        jax.block_until_ready(f(*args))
-        ts.append(time.perf_counter() - t0)
-    return statistics.median(ts)
-
-
-def _compiled(fn, *args):
-    import jax
-
-    t0 = time.perf_counter()
-    c = jax.jit(fn).lower(*args).compile()
-    return c, time.perf_counter() - t0
-
-
-def run(cfg: BenchConfig, outdir: Path) -> dict:
+def run(cfg: BenchConfig, out: Path) -> dict:
     import jax
 
     jax.config.update("jax_enable_x64", True)
@@ -71,19 +53,15 @@ def run(cfg: BenchConfig, outdir: Path) -> dict:
 
     from jaxclutter import robots
     from jaxclutter.dynamics import mass_matrix, regressor, rnea
-    from jaxclutter.utils.io import atomic_write_json, atomic_write_text, run_metadata
 
-    outdir = Path(outdir)
-    outdir.mkdir(parents=True, exist_ok=True)
     robot64 = robots.jaco2(jnp.float64)
     n = robot64.n
     rng = np.random.default_rng(cfg.seed)
     big = max((cfg.batch_regressor,) + tuple(cfg.rnea_batches))
     X = rng.uniform(-2.0, 2.0, (3, big, n))
-    meta = run_metadata()
-    meta["affinity_cores"] = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None
-    meta["loadavg_1min"] = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
-    res: dict = {"config": dataclasses.asdict(cfg), "meta": meta, "jax": {}, "pinocchio": {}}
+    meta = machine()
+    affinity = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None
+    res: dict = {"affinity_cores": affinity, "command": " ".join(sys.argv), "jax": {}, "pinocchio": {}}
 
     for dt in cfg.dtypes:
         dtype = jnp.dtype(dt)
@@ -92,29 +70,29 @@ def run(cfg: BenchConfig, outdir: Path) -> dict:
         B = cfg.batch_regressor
         q, qd, qdd = (jnp.asarray(x[:B], dtype) for x in X)
         f_Y = jax.vmap(lambda a, b, c: regressor(r, a, b, c))
-        c, t_comp = _compiled(f_Y, q, qd, qdd)
-        t = _median_time(c, q, qd, qdd, repeats=cfg.repeats)
+        c, t_comp = compile_time(f_Y, q, qd, qdd)
+        t = jax_time(c, q, qd, qdd, repeats=cfg.repeats)
         res["jax"][f"regressor_{dt}"] = {"batch": B, "compile_s": t_comp, "time_s": t,
                                          "rows_per_s": B * n / t, "samples_per_s": B / t}
         print(f"[{cfg.tag}] regressor {dt}: {B} samples in {t * 1e3:.1f} ms ({B * n / t:.3g} rows/s), "
               f"compile {t_comp:.2f} s", flush=True)
         f_M = jax.vmap(lambda a: mass_matrix(r, pi, a))
-        c, t_comp = _compiled(f_M, q)
-        t = _median_time(c, q, repeats=cfg.repeats)
+        c, t_comp = compile_time(f_M, q)
+        t = jax_time(c, q, repeats=cfg.repeats)
         res["jax"][f"mass_matrix_{dt}"] = {"batch": B, "compile_s": t_comp, "time_s": t, "per_call_us": t / B * 1e6}
         for Bn in cfg.rnea_batches:
             q, qd, qdd = (jnp.asarray(x[:Bn], dtype) for x in X)
             f_R = jax.vmap(lambda a, b, c: rnea(r, pi, a, b, c))
-            c, t_comp = _compiled(f_R, q, qd, qdd)
-            t = _median_time(c, q, qd, qdd, repeats=cfg.repeats)
+            c, t_comp = compile_time(f_R, q, qd, qdd)
+            t = jax_time(c, q, qd, qdd, repeats=cfg.repeats)
             res["jax"][f"rnea_{dt}_{Bn}"] = {"batch": Bn, "compile_s": t_comp, "time_s": t,
                                              "calls_per_s": Bn / t, "per_call_us": t / Bn * 1e6}
             print(f"[{cfg.tag}] rnea {dt} batch {Bn}: {t / Bn * 1e6:.3f} us/config ({Bn / t:.3g} calls/s), "
                   f"compile {t_comp:.2f} s", flush=True)
             if cfg.chunk:  # CPU: vmap over cache-sized chunks, lax.map over the chunks
                 f_C = lambda a, b, c: jax.lax.map(lambda t: rnea(r, pi, *t), (a, b, c), batch_size=cfg.chunk)  # noqa: E731
-                c, t_comp = _compiled(f_C, q, qd, qdd)
-                t = _median_time(c, q, qd, qdd, repeats=cfg.repeats)
+                c, t_comp = compile_time(f_C, q, qd, qdd)
+                t = jax_time(c, q, qd, qdd, repeats=cfg.repeats)
                 res["jax"][f"rnea_chunked{cfg.chunk}_{dt}_{Bn}"] = {
                     "batch": Bn, "compile_s": t_comp, "time_s": t, "calls_per_s": Bn / t, "per_call_us": t / Bn * 1e6}
                 print(f"[{cfg.tag}] rnea chunked {dt} batch {Bn}: {t / Bn * 1e6:.3f} us/config", flush=True)
@@ -129,13 +107,10 @@ def run(cfg: BenchConfig, outdir: Path) -> dict:
         Ns = cfg.pin_samples
         qs, qds, qdds = (np.ascontiguousarray(x[:Ns]) for x in X)
         for name, call in (("rnea", pin.rnea), ("regressor", pin.computeJointTorqueRegressor)):
-            ts = []
-            for _ in range(3):
-                t0 = time.perf_counter()
+            def loop(call=call):
                 for i in range(Ns):
                     call(model, data, qs[i], qds[i], qdds[i])
-                ts.append(time.perf_counter() - t0)
-            t = statistics.median(ts)
+            t = median_time(loop, repeats=3, min_sample_s=0.0)
             res["pinocchio"][name] = {"samples": Ns, "per_call_us": t / Ns * 1e6, "calls_per_s": Ns / t,
                                       "rows_per_s": Ns * n / t}
             print(f"[{cfg.tag}] pinocchio {name} python loop: {t / Ns * 1e6:.2f} us/call", flush=True)
@@ -147,8 +122,8 @@ def run(cfg: BenchConfig, outdir: Path) -> dict:
     res["pinocchio"]["cpp_rnea_us_anchor"] = "0.2-0.65 (anchors.md), about 1 (issue)"
 
     lines = [f"# bench_dynamics ({cfg.tag})", "",
-             f"Device: {meta['device_kind']} ({meta['backend']}), jax {meta['jax']}, "
-             f"{meta.get('affinity_cores')} usable CPU cores, load {meta.get('loadavg_1min')}", "",
+             f"Device: {meta['device_kind']} ({meta['backend']}), jax {meta['versions']['jax']}, "
+             f"{affinity} usable CPU cores, load {meta['loadavg']}", "",
              "| what | batch | time | throughput | compile |", "|---|---|---|---|---|"]
     for k, v in res["jax"].items():
         thr = (f"{v['rows_per_s']:.3g} rows/s" if "rows_per_s" in v else f"{v['per_call_us']:.3f} us/config")
@@ -156,15 +131,16 @@ def run(cfg: BenchConfig, outdir: Path) -> dict:
     for k, v in res["pinocchio"].items():
         if isinstance(v, dict):
             lines.append(f"| pinocchio {k} (Python loop) | {v['samples']} | - | {v['per_call_us']:.2f} us/call | - |")
-    atomic_write_text(outdir / f"bench_dynamics_{cfg.tag}.md", "\n".join(lines) + "\n")
-    atomic_write_json(outdir / f"bench_dynamics_{cfg.tag}.json", res)
+    path = write_result(result_path(out, f"bench_dynamics_{cfg.tag}"), res, cfg)
+    atomic_write_text(path.with_suffix(".md"), "\n".join(lines) + "\n")
     print("\n".join(lines))
     return res
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--out", default="runs/bench_dynamics")
+    p.add_argument("--out", default="runs/bench_dynamics",
+                   help="results JSON, or a folder for bench_dynamics_<tag>.json (the Markdown goes beside it)")
     p.add_argument("--quick", action="store_true")
     p.add_argument("--skip-pinocchio", action="store_true")
     p.add_argument("--gpu", action="store_true", help="GPU sizes (RNEA batches up to 4M)")
@@ -181,5 +157,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
     sys.exit(main())

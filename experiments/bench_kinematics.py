@@ -2,9 +2,9 @@
 
 Usage::
 
-    .venv/bin/python experiments/bench_kinematics.py --out runs/bench            # CPU, all rows
-    .venv/bin/python experiments/bench_kinematics.py --out runs/bench --quick    # small sizes
-    PYTHONPATH=. python3 experiments/bench_kinematics.py --gpu-only --out $OUT   # GPU machine
+    .venv/bin/python experiments/bench_kinematics.py --out results/bench_kinematics.json   # CPU, all rows
+    .venv/bin/python experiments/bench_kinematics.py --out runs/bench --quick              # small sizes
+    python3 experiments/bench_kinematics.py --gpu-only --out $OUT/bench_kinematics_gpu.json  # GPU machine
 
 What is timed, in one process on the same inputs (float32 joint angles, uniform in [-pi, pi]):
 
@@ -28,22 +28,24 @@ What is timed, in one process on the same inputs (float32 joint angles, uniform 
   n > 3 or the manipulability objective), both writing the full trajectory, errors and manipulability per step, against the same
   CLIK law in NumPy vectorised over the batch with a Python loop over the steps.
 
-Compile time (``jax.jit(f).lower(...).compile()``; first call for torch.compile) is reported
-separately; every timing is the median of several runs after a warm-up, synchronised with
-``block_until_ready`` (JAX) or by construction (torch CPU, NumPy).
+Timing: ``jaxclutter.utils.bench`` only. Compile time (``compile_time``; ``wall_time`` of the first
+call for torch.compile) is reported separately; every timing is ``median_time`` (median of several
+samples after a warm-up), synchronised with ``block_until_ready`` (JAX) or by construction (torch
+CPU, NumPy), the implementations sampled in turn (``interleaved``).
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import os
-import platform
 import sys
-import time
 from pathlib import Path
 from typing import Any, Callable
+
+from jaxclutter.utils.bench import compile_time, interleaved, machine, median_time, result_path, throughput, \
+    wall_time, write_result
+from jaxclutter.utils.io import atomic_write_text
 
 
 @dataclasses.dataclass
@@ -80,7 +82,8 @@ GPU = dict(sizes=(1, 64, 1_000, 10_000, 100_000, 1_000_000, 4_194_304, 16_777_21
 
 def parse_args(argv: list[str] | None = None) -> tuple[BenchConfig, argparse.Namespace]:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--out", default="runs/bench", help="output folder (JSON + Markdown)")
+    p.add_argument("--out", default="runs/bench/bench_kinematics.json",
+                   help="results JSON (a folder: <folder>/bench_kinematics.json); the Markdown goes beside it")
     p.add_argument("--quick", action="store_true", help="small sizes, few repeats (smoke run)")
     p.add_argument("--gpu-only", action="store_true",
                    help="GPU machine: jaxclutter (+ layout variants) and NumPy only, large batches")
@@ -113,55 +116,7 @@ def parse_args(argv: list[str] | None = None) -> tuple[BenchConfig, argparse.Nam
     return BenchConfig(**kw), args
 
 
-# --- timing helpers (also used by tests/test_bench_kinematics.py) --------------------------------
-
-
-def median_time(fn: Callable[[], Any], repeats: int = 5, min_sample_s: float = 0.02,
-                sync: Callable[[Any], Any] = lambda x: x) -> float:
-    """Median wall time of one call of ``fn`` [s], after one warm-up call.
-
-    Each of the ``repeats`` samples runs ``fn`` k times back to back (k doubled until a sample
-    lasts ``min_sample_s``, so microsecond calls are not lost in timer noise) and ``sync`` on the
-    last result (e.g. ``jax.block_until_ready``) before the clock stops.
-    """
-    if repeats < 1:
-        raise ValueError(f"repeats must be >= 1, got {repeats}")
-    sync(fn())
-    k = 1
-    while True:
-        t0 = time.perf_counter()
-        for _ in range(k):
-            out = fn()
-        sync(out)
-        dt = time.perf_counter() - t0
-        if dt >= min_sample_s or k >= 1 << 16:
-            break
-        k *= 2
-    samples = [dt / k]
-    for _ in range(repeats - 1):
-        t0 = time.perf_counter()
-        for _ in range(k):
-            out = fn()
-        sync(out)
-        samples.append((time.perf_counter() - t0) / k)
-    samples.sort()
-    return samples[len(samples) // 2]
-
-
-def interleaved(timers: dict[str, Callable[[], float]], rounds: int) -> dict[str, float]:
-    """Median over ``rounds`` of each timer's sample, taking the timers in turn each round."""
-    samples: dict[str, list[float]] = {name: [] for name in timers}
-    for _ in range(rounds):
-        for name, timer in timers.items():
-            samples[name].append(timer())
-    return {name: sorted(v)[len(v) // 2] for name, v in samples.items()}
-
-
-def throughput(items: int, seconds: float) -> float:
-    """Items per second (configs/s or iterations/s)."""
-    if seconds <= 0:
-        raise ValueError(f"seconds must be > 0, got {seconds}")
-    return items / seconds
+# --- table helpers (also used by tests/test_bench_kinematics.py) ---------------------------------
 
 
 def format_rate(x: float | None) -> str:
@@ -293,16 +248,6 @@ def numpy_clik_rollout(dh: dict[str, Any], q0, goal, task: str, secondary: str, 
 # --- the benchmark ---------------------------------------------------------------------------------
 
 
-def _device_info() -> dict[str, Any]:
-    import jax
-
-    d = jax.devices()[0]
-    return dict(platform=d.platform, device_kind=d.device_kind, n_devices=len(jax.devices()),
-                jax=jax.__version__, cpu_count=os.cpu_count(), machine=platform.node(),
-                python=platform.python_version(),
-                loadavg=os.getloadavg() if hasattr(os, "getloadavg") else None)
-
-
 def _dh_numpy(robot, dtype) -> dict[str, Any]:
     import numpy as np
 
@@ -413,10 +358,7 @@ def bench_fk_jacobian(cfg: BenchConfig, robot, log, mesh=None) -> list[dict[str,
                 continue  # layout variants only where they matter (large batch)
             x = jnp.asarray(q_np if in_ax == 0 else q_np.T.copy())
             x = _shard(x, mesh, 0 if in_ax == 0 else 1)
-            f = jax.jit(jax.vmap(fn, in_axes=in_ax, out_axes=out_ax))
-            t0 = time.perf_counter()
-            compiled = f.lower(x).compile()
-            row[f"{name}_compile_s"] = time.perf_counter() - t0
+            compiled, row[f"{name}_compile_s"] = compile_time(jax.vmap(fn, in_axes=in_ax, out_axes=out_ax), x)
             out = compiled(x)
             if ref is None:
                 ref = [np.asarray(o) for o in out]
@@ -455,10 +397,9 @@ def bench_fk_jacobian(cfg: BenchConfig, robot, log, mesh=None) -> list[dict[str,
             for nt in pk_threads:
                 torch.set_num_threads(nt)
                 with torch.no_grad():
-                    t0 = time.perf_counter()
-                    J_pk, T_pk = pk_compiled[nt](th)
-                    pk_sync()
-                    row[f"pk-compiled-t{nt}_compile_s"] = time.perf_counter() - t0  # first call at this size
+                    # first call at this size (compiles)
+                    (J_pk, T_pk), row[f"pk-compiled-t{nt}_compile_s"] = wall_time(pk_compiled[nt], th,
+                                                                                   sync=lambda _: pk_sync())
                     row["pk_maxdiff"] = float(max(np.max(np.abs(J_pk.cpu().numpy() - ref[2])),
                                                   np.max(np.abs(T_pk[:, :3, 3].cpu().numpy() - ref[0]))))
                     del J_pk, T_pk
@@ -536,14 +477,13 @@ def bench_clik(cfg: BenchConfig, robots_by_name: dict, log, mesh=None, save=None
             continue
         robot = robots_by_name[rname]
         ccfg = CLIKConfig(horizon=cfg.clik_horizon, task=task, secondary=secondary)
-        f = jax.jit(jax.vmap(clik_rollout, in_axes=(None, 0, 0, None)))
+        f = jax.vmap(clik_rollout, in_axes=(None, 0, 0, None))
         for B in batches:
             q0, goal = _clik_inputs(robot, task, B, cfg.seed)
             x0, g = _shard(jnp.asarray(q0), mesh, 0), _shard(jnp.asarray(goal), mesh, 0)
-            t0 = time.perf_counter()
-            compiled = f.lower(robot, x0, g, ccfg).compile()
+            compiled, t_compile = compile_time(f, robot, x0, g, ccfg)
             row: dict[str, Any] = dict(robot=rname, task=task, secondary=secondary, batch=B,
-                                       horizon=cfg.clik_horizon, compile_s=time.perf_counter() - t0)
+                                       horizon=cfg.clik_horizon, compile_s=t_compile)
             out = compiled(robot, x0, g, ccfg)
             row["reached_frac"] = float(np.mean(np.asarray(out.reached)))
             t = median_time(lambda: compiled(robot, x0, g, ccfg), max(3, cfg.repeats // 2), cfg.min_sample_s,
@@ -554,8 +494,7 @@ def bench_clik(cfg: BenchConfig, robots_by_name: dict, log, mesh=None, save=None
             from jaxclutter.ik.batched import _auto, clik_rollout_batch
 
             row["batched_backend"] = _auto(robot, ccfg)
-            fb = jax.jit(lambda a, b: clik_rollout_batch(robot, a, b, ccfg))
-            cb = fb.lower(x0, g).compile()
+            cb, _ = compile_time(lambda a, b: clik_rollout_batch(robot, a, b, ccfg), x0, g)
             ob = cb(x0, g)
             qb, qv = np.asarray(ob.q), np.asarray(out.q)
             okb = np.all(np.isfinite(qb), axis=(1, 2)) & np.all(np.isfinite(qv), axis=(1, 2))
@@ -590,32 +529,29 @@ def bench_clik(cfg: BenchConfig, robots_by_name: dict, log, mesh=None, save=None
     return rows
 
 
-def run(cfg: BenchConfig, outdir: str | os.PathLike, host_devices: int = 0, log=print) -> dict[str, Any]:
-    """Runs the benchmark and writes ``bench_kinematics.json`` and ``bench_kinematics.md`` to outdir."""
-    import jax
+def run(cfg: BenchConfig, out: str | os.PathLike, host_devices: int = 0, log=print) -> dict[str, Any]:
+    """Runs the benchmark; writes its JSON (``utils.bench.write_result``) to ``result_path(out)``
+    and a Markdown table beside it (same name, ``.md``) after every section."""
     import jax.numpy as jnp
 
     from jaxclutter import robots
 
-    outdir = Path(outdir)
-    outdir.mkdir(parents=True, exist_ok=True)
+    path = result_path(out, "bench_kinematics")
     mesh = None
     if host_devices > 1:
         from jaxclutter.parallel import make_mesh
 
         mesh = make_mesh(host_devices)
-    info = _device_info()
-    log(f"device: {info['device_kind']} ({info['platform']}, {info['n_devices']} device(s)), jax {info['jax']}, "
-        f"{info['cpu_count']} CPU cores, load {info['loadavg']}")
+    info = machine()
+    log(f"device: {info['device_kind']} ({info['backend']}, {len(info['devices'])} device(s)), "
+        f"jax {info['versions']['jax']}, {info['cpu_count']} CPU cores, load {info['loadavg']}")
     rb = {name: getattr(robots, name)(jnp.float32) for name in cfg.robots}
-    result: dict[str, Any] = dict(config=dataclasses.asdict(cfg), device=info, host_devices=host_devices,
-                                  command=" ".join(sys.argv), fk_jacobian=[], clik=[])
-    from jaxclutter.utils.io import atomic_write_json, atomic_write_text
+    result: dict[str, Any] = dict(host_devices=host_devices, command=" ".join(sys.argv),
+                                  loadavg_start=info["loadavg"], fk_jacobian=[], clik=[])
 
     def save():  # after every section, so a run cut short still leaves its rows
-        result["device"]["loadavg_end"] = os.getloadavg() if hasattr(os, "getloadavg") else None
-        atomic_write_json(outdir / "bench_kinematics.json", result)
-        atomic_write_text(outdir / "bench_kinematics.md", render_markdown(result))
+        write_result(path, result, cfg)
+        atomic_write_text(path.with_suffix(".md"), render_markdown(result, machine()))
 
     for name, robot in rb.items():
         log(f"FK + Jacobian, {name} (n = {robot.n}):")
@@ -624,10 +560,11 @@ def run(cfg: BenchConfig, outdir: str | os.PathLike, host_devices: int = 0, log=
     log("CLIK:")
     bench_clik(cfg, rb, log, mesh, save, rows=result["clik"])
     save()
+    result["path"] = str(path)
     return result
 
 
-def render_markdown(result: dict[str, Any]) -> str:
+def render_markdown(result: dict[str, Any], mach: dict[str, Any]) -> str:
     fk_cols = [c for c in ("robot", "batch", "jaxclutter", "jaxclutter-soa", "python-unrolled",
                            "python-unrolled-soa", "scan-rolled", "scan-rolled-soa", "jaxclutter-soa-tuple", "pk-compiled",
                            "pk-compiled_threads", "pk-plain", "pinocchio", "numpy", "x_pk-compiled", "x_pk-plain", "x_pinocchio",
@@ -637,11 +574,11 @@ def render_markdown(result: dict[str, Any]) -> str:
                  "batched_it_s", "numpy_it_s", "numpy_batch", "x_numpy", "x_batched_numpy", "reached_frac",
                  "batched_maxdiff_q_vs_vmap", "batched_reached_agree", "jaxclutter_nonfinite_frac", "compile_s",
                  "numpy_maxdiff_q"]
-    d = result["device"]
+    d = mach
     return "\n\n".join([
-        f"# Kinematics benchmark\n\nDevice: {d['device_kind']} ({d['platform']}, {d['n_devices']} device(s)), "
-        f"jax {d['jax']}, {d['cpu_count']} CPU cores, batch split over {max(1, result['host_devices'])} XLA "
-        f"device(s), load average {d['loadavg']} -> {d.get('loadavg_end')}.\n"
+        f"# Kinematics benchmark\n\nDevice: {d['device_kind']} ({d['backend']}, {len(d['devices'])} device(s)), "
+        f"jax {d['versions']['jax']}, {d['cpu_count']} CPU cores ({d['cpu']}), batch split over "
+        f"{max(1, result['host_devices'])} XLA device(s), load average {result['loadavg_start']} -> {d['loadavg']}.\n"
         f"Command: `{result['command']}`",
         "## FK + Jacobian, configs/s (x_*: jaxclutter / other)\n\n"
         "Per config: p (3), R (3, 3), J (6, n) float32 written, q (n) read.\n\n"
@@ -655,11 +592,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.host_devices > 1:  # must be set before JAX initialises its CPU backend
         os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") +
                                    f" --xla_force_host_platform_device_count={args.host_devices}")
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout without install
-    t0 = time.perf_counter()
-    result = run(cfg, args.out, args.host_devices, log=lambda s: print(s, flush=True))
-    print(f"\nwrote {args.out}/bench_kinematics.json and .md in {time.perf_counter() - t0:.0f} s")
-    print(render_markdown(result))
+    result, secs = wall_time(run, cfg, args.out, args.host_devices, log=lambda s: print(s, flush=True))
+    print(f"\nwrote {result['path']} and .md in {secs:.0f} s")
+    print(Path(result["path"]).with_suffix(".md").read_text())
     return 0
 
 

@@ -1,6 +1,6 @@
 """GPU run for issue 2: batched FK + Jacobian and CLIK, Pallas kernels against ``vmap``, one process.
 
-    PYTHONUNBUFFERED=1 PYTHONPATH=. python3 experiments/gpu_kinematics.py --out $OUT        # one GPU
+    PYTHONUNBUFFERED=1 python3 experiments/gpu_kinematics.py --out $OUT/gpu_kinematics.json   # one GPU
     # pytorch-kinematics on the GPU: carry its wheels (.whl_kin: pytorch-kinematics 0.10.0,
     # arm-pytorch-utilities 0.5.0, pytorch-seed 0.2.0; the device image has torch) and add --parts pk
     .venv/bin/python experiments/gpu_kinematics.py --smoke --out runs/gpu_kin_smoke          # CPU dry run
@@ -14,8 +14,8 @@ Rows (all on the same float32 inputs, uniform in [-pi, pi] for FK + J; CLIK inpu
 * CLIK: ``jax.jit(jax.vmap(clik_rollout))`` against ``clik_rollout_batch(backend="pallas")``, same
   outputs (q trajectory, errors, w_m, reached); agreement of the trajectories and of ``reached``.
 
-Timings: median of several calls after a warm-up (``bench_kinematics.median_time``), synchronised
-with ``block_until_ready``; compile time apart. ``--smoke`` runs tiny sizes with the kernels in
+Timings: ``jaxclutter.utils.bench`` (``jax_time``: median of several calls after a warm-up,
+synchronised with ``block_until_ready``; ``compile_time`` apart). ``--smoke`` runs tiny sizes with the kernels in
 interpret mode (no GPU needed) to check the script end to end.
 """
 
@@ -24,27 +24,22 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+import jax
+import jax.numpy as jnp
+import numpy as np
+from bench_kinematics import _clik_inputs  # experiments/ is on sys.path: Python puts the script's folder there
 
-import jax  # noqa: E402
-import jax.numpy as jnp  # noqa: E402
-import numpy as np  # noqa: E402
-from bench_kinematics import _clik_inputs, _device_info, median_time  # noqa: E402
-
-from jaxclutter import robots  # noqa: E402
-from jaxclutter.ik import CLIKConfig, clik_rollout  # noqa: E402
-from jaxclutter.ik.batched import clik_rollout_batch  # noqa: E402
-from jaxclutter.kinematics import position_and_jacobian  # noqa: E402
-from jaxclutter.kinematics.batched import position_and_jacobian_batch  # noqa: E402
-from jaxclutter.utils.io import atomic_write_json  # noqa: E402
+from jaxclutter import robots
+from jaxclutter.ik import CLIKConfig, clik_rollout
+from jaxclutter.ik.batched import clik_rollout_batch
+from jaxclutter.kinematics import position_and_jacobian
+from jaxclutter.kinematics.batched import position_and_jacobian_batch
+from jaxclutter.utils.bench import compile_time, jax_time, machine, median_time, result_path, wall_time, write_result
 
 
 def _time(compiled, args, repeats):
-    return median_time(lambda: compiled(*args), repeats, 0.05, jax.block_until_ready)
+    return jax_time(compiled, *args, repeats=repeats, min_sample_s=0.05)
 
 
 def fk_rows(robot, sizes, kernels, repeats, interpret, log):
@@ -53,19 +48,17 @@ def fk_rows(robot, sizes, kernels, repeats, interpret, log):
     for B in sizes:
         q = jnp.asarray(rng.uniform(-np.pi, np.pi, (B, robot.n)).astype(np.float32))
         qT = jnp.asarray(np.asarray(q).T.copy())
-        base = jax.jit(jax.vmap(lambda x: position_and_jacobian(robot, x)))
+        base = jax.vmap(lambda x: position_and_jacobian(robot, x))
         variants = {"vmap": (base, q, "aos")}
         for layout, block, warps in kernels:
-            f = jax.jit(lambda x, layout=layout, block=block, warps=warps: position_and_jacobian_batch(
+            f = (lambda x, layout=layout, block=block, warps=warps: position_and_jacobian_batch(
                 robot, x, layout=layout, backend="pallas", block=block, num_warps=warps, interpret=interpret))
             variants[f"pallas-{layout}-b{block}-w{warps}"] = (f, q if layout == "aos" else qT, layout)
         ref = None
         for name, (f, x, layout) in variants.items():
             row = dict(robot=robot.name, batch=B, variant=name)
             try:
-                t0 = time.perf_counter()
-                c = f.lower(x).compile()
-                row["compile_s"] = time.perf_counter() - t0
+                c, row["compile_s"] = compile_time(f, x)
                 out = [np.asarray(o) for o in c(x)]
                 if layout == "soa":
                     out = [np.moveaxis(o, -1, 0) for o in out]
@@ -101,9 +94,9 @@ def competitor_rows(robot, sizes, repeats, interpret, log):
         q_np = rng.uniform(-np.pi, np.pi, (B, robot.n)).astype(np.float32)
         q, qT = jnp.asarray(q_np), jnp.asarray(q_np.T.copy())
         row = dict(robot=robot.name, batch=B, torch_device=dev)
-        vm = jax.jit(jax.vmap(lambda x: position_and_jacobian(robot, x))).lower(q).compile()
-        ker = jax.jit(lambda x: position_and_jacobian_batch(robot, x, layout="soa", backend="pallas",
-                                                            interpret=interpret)).lower(qT).compile()
+        vm, _ = compile_time(jax.vmap(lambda x: position_and_jacobian(robot, x)), q)
+        ker, _ = compile_time(lambda x: position_and_jacobian_batch(robot, x, layout="soa", backend="pallas",
+                                                                    interpret=interpret), qT)
         J_ref = np.asarray(vm(q)[2])
         row["vmap"] = B / _time(vm, (q,), repeats)
         row["pallas_soa"] = B / _time(ker, (qT,), repeats)
@@ -111,10 +104,7 @@ def competitor_rows(robot, sizes, repeats, interpret, log):
         for name, fn in (("pk_compiled", compiled), ("pk_plain", plain)):
             try:
                 with torch.no_grad():
-                    t0 = time.perf_counter()
-                    J_pk, _ = fn(th)
-                    sync()
-                    row[f"{name}_first_call_s"] = time.perf_counter() - t0
+                    (J_pk, _), row[f"{name}_first_call_s"] = wall_time(fn, th, sync=lambda _: sync())
                     row[f"{name}_maxdiff_J"] = float(np.max(np.abs(J_pk.cpu().numpy() - J_ref)))
                     del J_pk
 
@@ -144,18 +134,16 @@ def clik_rows(cases, B, horizon, kernels, repeats, interpret, log):
         robot = getattr(robots, rname)(jnp.float32)
         cfg = CLIKConfig(horizon=horizon, task=task, secondary=secondary)
         q0, goal = (jnp.asarray(a) for a in _clik_inputs(robot, task, B, 0))
-        variants = {"vmap": jax.jit(jax.vmap(lambda a, b: clik_rollout(robot, a, b, cfg)))}
+        variants = {"vmap": jax.vmap(lambda a, b: clik_rollout(robot, a, b, cfg))}
         for block, warps in kernels:
-            variants[f"pallas-b{block}-w{warps}"] = jax.jit(
+            variants[f"pallas-b{block}-w{warps}"] = (
                 lambda a, b, block=block, warps=warps: clik_rollout_batch(
                     robot, a, b, cfg, backend="pallas", block=block, num_warps=warps, interpret=interpret))
         ref = None
         for name, f in variants.items():
             row = dict(robot=rname, task=task, secondary=secondary, batch=B, horizon=horizon, variant=name)
             try:
-                t0 = time.perf_counter()
-                c = f.lower(q0, goal).compile()
-                row["compile_s"] = time.perf_counter() - t0
+                c, row["compile_s"] = compile_time(f, q0, goal)
                 out = c(q0, goal)
                 qs, reached = np.asarray(out.q), np.asarray(out.reached)
                 row["reached_frac"] = float(reached.mean())
@@ -179,17 +167,16 @@ def clik_rows(cases, B, horizon, kernels, repeats, interpret, log):
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--out", default="runs/gpu_kinematics")
+    p.add_argument("--out", default="runs/gpu_kinematics/gpu_kinematics.json",
+                   help="results JSON (a folder: <folder>/gpu_kinematics.json)")
     p.add_argument("--smoke", action="store_true", help="tiny sizes, kernels in interpret mode (CPU)")
     p.add_argument("--parts", default="fk,clik", help="comma list of fk, clik, pk (pytorch-kinematics + NumPy rows)")
     p.add_argument("--clik-cases", default=None,
                    help="comma list of robot:task:secondary (default: all five), e.g. planar3:position2d:manipulability")
     args = p.parse_args(argv)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     log = lambda s: print(s, flush=True)  # noqa: E731
-    res = {"device": _device_info(), "command": " ".join(sys.argv)}
-    log(json.dumps(res["device"]))
+    res = {"command": " ".join(sys.argv), "parts": args.parts, "smoke": args.smoke}
+    log(json.dumps(machine()))
     if args.smoke:
         sizes, cb, ch, reps = (300,), 40, 5, 2
         fk_k = [("aos", 128, 4), ("soa", 128, 4)]
@@ -204,17 +191,17 @@ def main(argv=None) -> int:
         cases = tuple(tuple(c.split(":")) for c in args.clik_cases.split(","))
         if any(len(c) != 3 for c in cases):
             p.error(f"--clik-cases entries must be robot:task:secondary, got {args.clik_cases!r}")
-    path = out / "gpu_kinematics.json"
+    path = result_path(args.out, "gpu_kinematics")
     if "fk" in args.parts:
         res["fk_jacobian"] = fk_rows(robots.jaco2(jnp.float32), sizes, fk_k, reps, args.smoke, log)
-        atomic_write_json(path, res)
+        write_result(path, res)
     if "pk" in args.parts:
         res["competitors"] = competitor_rows(robots.jaco2(jnp.float32), (1_000, 2_000) if args.smoke else
                                              (100_000, 1_000_000, 4_194_304), reps, args.smoke, log)
-        atomic_write_json(path, res)
+        write_result(path, res)
     if "clik" in args.parts:
         res["clik"] = clik_rows(cases, cb, ch, clik_k, max(3, reps // 2), args.smoke, log)
-        atomic_write_json(path, res)
+        write_result(path, res)
     log(f"wrote {path}")
     return 0
 

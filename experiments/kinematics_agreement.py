@@ -2,10 +2,11 @@
 thesis DH model of the Jaco2 with the manufacturer's URDF (the numbers behind the test tolerances
 in tests/test_kinematics.py and tests/test_robots.py).
 
-Needs the test extras (Pinocchio, pytorch-kinematics) and a source checkout (it reuses the
-references in tests/_kin_refs.py and the URDF in tests/fixtures).
+Needs the test extras (Pinocchio, pytorch-kinematics); the references are those of the test suite
+(``jaxclutter.testing.kinematics_refs``). The manufacturer's URDF is the test fixture
+``tests/fixtures/j2s7s300.urdf`` of a source checkout (run from its root, or pass ``--urdf``).
 
-  .venv/bin/python experiments/kinematics_agreement.py --out runs/kinematics_agreement
+  .venv/bin/python experiments/kinematics_agreement.py --out results/kinematics_agreement.json
   .venv/bin/python experiments/kinematics_agreement.py --quick --out runs/kinematics_agreement
 """
 
@@ -13,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import sys
 from pathlib import Path
 
 import jax
@@ -23,13 +23,10 @@ jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tests"))
-
-import _kin_refs as R  # noqa: E402
 from jaxclutter import robots, to_urdf  # noqa: E402
 from jaxclutter.kinematics import fk, fk_and_jacobian  # noqa: E402
-from jaxclutter.utils.io import atomic_write_json, run_metadata  # noqa: E402
+from jaxclutter.testing import kinematics_refs as R  # noqa: E402
+from jaxclutter.utils.bench import result_path, write_result  # noqa: E402
 
 
 @dataclasses.dataclass(frozen=True)
@@ -47,7 +44,10 @@ class Config:
         return Config(n_q=20, n_q_jaco_urdf=500)
 
 
-def run(config: Config, outdir: Path) -> dict:
+def run(config: Config, out: Path, urdf_path: Path = Path("tests/fixtures/j2s7s300.urdf")) -> dict:
+    """Measures the agreement; writes the JSON to ``result_path(out, "kinematics_agreement")``."""
+    if not Path(urdf_path).is_file():
+        raise FileNotFoundError(f"Jaco2 URDF {urdf_path} not found: run from the checkout root or pass --urdf")
     rng = np.random.default_rng(config.seed)
     named = [("jaco2", robots.jaco2(jnp.float64)), ("planar3", robots.planar3(jnp.float64))]
     named += [(f"random{s}", R.random_dh_robot(s)) for s in range(config.n_random)]
@@ -69,7 +69,7 @@ def run(config: Config, outdir: Path) -> dict:
     # Jaco2: thesis DH (Table 2.1) vs the manufacturer's URDF, q uniform in the URDF limits.
     import pinocchio as pin
 
-    model = pin.buildModelFromUrdf(str(ROOT / "tests" / "fixtures" / "j2s7s300.urdf"))
+    model = pin.buildModelFromUrdf(str(urdf_path))
     data = model.createData()
     fid = model.getFrameId("j2s7s300_end_effector")
     s, o = robots.jaco2_urdf_to_dh()
@@ -97,19 +97,21 @@ def run(config: Config, outdir: Path) -> dict:
         "jaco2_dh_vs_urdf_ee_distance_m": {"min": float(np.min(dist)), "median": float(np.median(dist)),
                                            "max": float(np.max(dist))},
         "jaco2_dh_vs_urdf_relative_rotation_spread": float(np.abs(rel - rel[0]).max()),
-        "meta": run_metadata(),
     }
-    outdir.mkdir(parents=True, exist_ok=True)
-    atomic_write_json(outdir / "metrics.json", metrics)
+    config_d = metrics.pop("config")
+    write_result(result_path(out, "kinematics_agreement"), metrics, config_d)
     return metrics
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, default=Path("runs/kinematics_agreement"))
+    ap.add_argument("--out", type=Path, default=Path("runs/kinematics_agreement"),
+                    help="results JSON (a folder: <folder>/kinematics_agreement.json)")
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--urdf", type=Path, default=Path("tests/fixtures/j2s7s300.urdf"),
+                    help="the manufacturer's Jaco2 URDF (default: the test fixture of the checkout)")
     args = ap.parse_args()
-    m = run(Config.quick() if args.quick else Config(), args.out)
+    m = run(Config.quick() if args.quick else Config(), args.out, args.urdf)
     print(f"{m['robots']} robots; max |diff|: {m['max_abs_diff']}")
     print(f"Jaco2 DH vs URDF ee distance [m]: {m['jaco2_dh_vs_urdf_ee_distance_m']}; "
           f"relative rotation spread {m['jaco2_dh_vs_urdf_relative_rotation_spread']:.2e}")

@@ -1,7 +1,7 @@
 """``jaxclutter reproduce``: runs every chapter's experiment and writes one Markdown report.
 
-Each chapter registers a function ``reproduce(outdir: Path, quick: bool, progress) -> ChapterResult``
-in :data:`CHAPTERS`. The chapter writes its own ``metrics.json`` and figures into ``outdir``
+Each chapter registers a function ``reproduce(outdir: Path, quick: bool, progress) -> ChapterResult``,
+always in the module ``jaxclutter/<package>/experiment.py``, in :data:`CHAPTERS`. The chapter writes its own ``metrics.json`` and figures into ``outdir``
 (``<out>/<key>/``); this module collects the Markdown sections into ``<out>/report.md``.
 """
 
@@ -9,11 +9,11 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
-import time
 from pathlib import Path
 from typing import Any, Callable
 
-from jaxclutter.utils.io import atomic_write_json, atomic_write_text, run_metadata
+from jaxclutter.utils.bench import machine, wall_time
+from jaxclutter.utils.io import atomic_write_json, atomic_write_text
 
 
 @dataclasses.dataclass
@@ -35,8 +35,8 @@ class ChapterResult:
 
 # (key, "module:function"): order = order in the report. Each later chapter adds its line.
 CHAPTERS: list[tuple[str, str]] = [
-    ("kinematics", "jaxclutter.ik.demo:reproduce"),
-    ("dynamics", "jaxclutter.dynamics.demo:reproduce"),
+    ("kinematics", "jaxclutter.ik.experiment:reproduce"),
+    ("dynamics", "jaxclutter.dynamics.experiment:reproduce"),
     ("collision_data", "jaxclutter.collision.experiment:reproduce"),
     ("workspace", "jaxclutter.priority.experiment:reproduce"),
 ]
@@ -63,7 +63,7 @@ def run(out: Path, quick: bool = True, only: list[str] | None = None,
             raise ValueError(f"unknown chapter(s) {unknown}; known: {keys}")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    meta = run_metadata()
+    meta = machine()
     sections = []
     summary = {}
     for key, target in CHAPTERS:
@@ -72,9 +72,7 @@ def run(out: Path, quick: bool = True, only: list[str] | None = None,
         mod_name, fn_name = target.split(":")
         fn = getattr(importlib.import_module(mod_name), fn_name)
         say(f"[{key}] running ({'quick' if quick else 'full'}) ...")
-        t0 = time.perf_counter()
-        res: ChapterResult = fn(out / key, quick=quick, progress=say)
-        dt = time.perf_counter() - t0
+        res, dt = wall_time(fn, out / key, quick=quick, progress=say)
         say(f"[{key}] done in {dt:.1f} s")
         for line in res.summary:
             say(f"[{key}]   {line}")
@@ -83,7 +81,7 @@ def run(out: Path, quick: bool = True, only: list[str] | None = None,
     header = (
         "# jaxclutter reproduction report\n\n"
         f"Mode: {'quick' if quick else 'full'}. Device: {meta['device_kind']} ({meta['backend']}), "
-        f"jax {meta['jax']}, {meta['cpu_count']} CPU cores.\n\n"
+        f"jax {meta['versions']['jax']}, {meta['cpu_count']} CPU cores.\n\n"
         "All results come from simulation: there is no real robot, camera or recorded thesis data "
         "here; see README.md for what each simulated stand-in replaces.\n\n"
     )

@@ -2,13 +2,12 @@
 
 * ``jacobian_derivative`` (kinematic Hessian) against ``jax.jacfwd`` of the geometric Jacobian.
 * CLIK's analytic manipulability gradient against ``jax.grad`` of the public ``manipulability``.
-* The benchmark's NumPy references against jaxclutter (they are independent code), and its timing
-  helpers on a function whose cost is known.
+* The benchmark's NumPy references against jaxclutter (they are independent code) and its table
+  helper (the timers are ``jaxclutter.utils.bench``, tested in tests/test_bench.py).
 """
 
 import importlib.util
 import sys
-import time
 from pathlib import Path
 
 import jax
@@ -108,21 +107,6 @@ def test_numpy_clik_matches_jaxclutter(which, task, secondary):
     assert float(np.max(np.abs(traj[-1] - traj[0]))) > 1e-3  # the rollout moved: the check is not vacuous
 
 
-def test_median_time_and_interleaved():
-    calls = []
-
-    def sleeper():
-        calls.append(1)
-        time.sleep(0.002)
-
-    t = bench.median_time(sleeper, repeats=3, min_sample_s=0.004)
-    assert 0.0015 < t < 0.02
-    assert len(calls) >= 1 + 3 * 2  # warm-up, then k >= 2 calls per sample to reach 4 ms
-    with pytest.raises(ValueError, match="repeats"):
-        bench.median_time(sleeper, repeats=0)
-    order = []
-    res = bench.interleaved({"a": lambda: order.append("a") or 1.0, "b": lambda: order.append("b") or 2.0}, 3)
-    assert order == ["a", "b"] * 3 and res == {"a": 1.0, "b": 2.0}
-    assert bench.throughput(10, 2.0) == 5.0
+def test_markdown_table():
     table = bench.markdown_table([{"x": 1.23456, "y": None}], ["x", "y"])
     assert table.splitlines()[2] == "| 1.23 | - |"

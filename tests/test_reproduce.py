@@ -5,11 +5,11 @@ import json
 import pytest
 
 from jaxclutter.cli import main
-from jaxclutter.ik.demo import DemoConfig, run
+from jaxclutter.ik.experiment import ExperimentConfig, run
 
 
-def test_kinematics_demo_writes_metrics_and_figures(tmp_path):
-    cfg = DemoConfig(n_planar=64, n_jaco=16, n_unreachable=32, horizon=300, seed=1)
+def test_kinematics_chapter_writes_metrics_and_figures(tmp_path):
+    cfg = ExperimentConfig(n_planar=64, n_jaco=16, n_unreachable=32, horizon=300, seed=1)
     m = run(cfg, tmp_path)
     saved = json.loads((tmp_path / "metrics.json").read_text())
     assert saved["planar3"]["none"]["success_rate"] == m["planar3"]["none"]["success_rate"]

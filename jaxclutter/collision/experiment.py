@@ -9,7 +9,6 @@ coloured by source, with the FCL label in each title.
 from __future__ import annotations
 
 import dataclasses
-import time
 from pathlib import Path
 from typing import Callable
 
@@ -20,7 +19,8 @@ from jaxclutter.collision.dataset import GenerationConfig, generate
 from jaxclutter.collision.gripper import make_gripper
 from jaxclutter.collision.samples import SampleConfig, SceneContext, make_sample, sample_pose
 from jaxclutter.collision.scene import SPLITS, make_scene
-from jaxclutter.utils.io import atomic_write_json, run_metadata
+from jaxclutter.utils.bench import machine, wall_time
+from jaxclutter.utils.io import atomic_write_json
 
 
 @dataclasses.dataclass(frozen=True)
@@ -90,13 +90,11 @@ def run(cfg: ExperimentConfig, outdir: Path, progress: Callable[[str], None] | N
     say = progress or (lambda s: None)
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
-    metrics = {"config": dataclasses.asdict(cfg), "meta": run_metadata(), "splits": {}}
+    metrics = {"config": dataclasses.asdict(cfg), "meta": machine(), "splits": {}}
     for split, n in (("train", cfg.train_samples), ("test_unseen", cfg.unseen_samples)):
         gcfg = GenerationConfig(samples=n, split=split, seed=cfg.seed + (split != "train"),
                                 samples_per_scene=50 if n < 5000 else 100, scenes_per_shard=4)
-        t0 = time.perf_counter()
-        man = generate(gcfg, outdir / split, workers=cfg.workers)
-        dt = time.perf_counter() - t0
+        man, dt = wall_time(generate, gcfg, outdir / split, workers=cfg.workers)
         c = man["counts"]
         metrics["splits"][split] = {"samples": c["samples"], "seconds": dt, "samples_per_s": c["samples"] / dt,
                                     "colliding_fraction": man["class_balance"]["colliding_fraction"],

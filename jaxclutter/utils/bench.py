@@ -8,10 +8,13 @@ always means the same thing:
   microsecond calls are not lost in timer noise) and synchronises the last result (``sync``, e.g.
   ``jax.block_until_ready``) before the clock stops.
 * :func:`compile_time`: ``jax.jit(f).lower(*args).compile()`` timed apart from steady state.
+* :func:`wall_time`: one call timed once, for stages that are not repeated (generating a dataset,
+  a chapter, a first call that compiles).
 * :func:`interleaved`: several timers sampled in turn, so a competitor and ours see the same
   machine state (thermal, other load) in each round.
 * :func:`machine`: versions, CPU, devices and their kinds, for every results JSON.
-* :func:`write_result`: one results file (``{"machine": ..., "config": ..., **payload}``), atomic.
+* :func:`write_result`: one results file (``{"machine": ..., "config": ..., **payload}``), atomic;
+  :func:`result_path` maps a benchmark's ``--out`` (a ``.json`` file or a folder) to that file.
 """
 
 from __future__ import annotations
@@ -85,6 +88,20 @@ def compile_time(fn: Callable[..., Any], *args: Any, **jit_kwargs: Any) -> tuple
     return compiled, time.perf_counter() - t0
 
 
+def wall_time(fn: Callable[..., Any], *args: Any, sync: Callable[[Any], Any] | None = None,
+              **kwargs: Any) -> tuple[Any, float]:
+    """Runs ``fn(*args, **kwargs)`` once; returns (its result, wall seconds).
+
+    For stages that are run once, not sampled (a dataset generation, a chapter, torch.compile's first
+    call); ``sync`` (e.g. ``jax.block_until_ready``) is applied to the result before the clock stops.
+    """
+    t0 = time.perf_counter()
+    out = fn(*args, **kwargs)
+    if sync is not None:
+        sync(out)
+    return out, time.perf_counter() - t0
+
+
 def interleaved(timers: dict[str, Callable[[], float]], rounds: int) -> dict[str, float]:
     """Median over ``rounds`` of each timer's sample [s], taking the timers in turn each round."""
     if rounds < 1:
@@ -117,7 +134,8 @@ def machine() -> dict[str, Any]:
     """Versions and hardware of this process: the ``machine`` entry of every results JSON.
 
     Names the CPU and core count, JAX's backend and every device's kind (e.g. ``NVIDIA H100 80GB
-    HBM3``), and the versions of the packages the numbers depend on.
+    HBM3``), the versions of the packages the numbers depend on, the host name and the 1/5/15-minute
+    load average when it was called (CPU figures on a shared machine move with it).
     """
     import jax
 
@@ -142,7 +160,15 @@ def machine() -> dict[str, Any]:
         "device_kind": devs[0].device_kind,
         "devices": [d.device_kind for d in devs],
         "x64": bool(jax.config.jax_enable_x64),
+        "host": platform.node(),
+        "loadavg": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
     }
+
+
+def result_path(out: str | os.PathLike, name: str) -> Path:
+    """Where a benchmark's ``--out`` puts its JSON: ``out`` itself if it ends in ``.json``, else ``out/<name>.json``."""
+    out = Path(out)
+    return out if out.suffix == ".json" else out / f"{name}.json"
 
 
 def write_result(path: str | os.PathLike, payload: dict[str, Any], config: Any = None) -> Path:

@@ -1,10 +1,9 @@
-"""Atomic file writes and run metadata (host-side; never traced)."""
+"""Atomic file writes (host-side; never traced). The machine description is :func:`jaxclutter.utils.bench.machine`."""
 
 from __future__ import annotations
 
 import json
 import os
-import platform
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -75,21 +74,7 @@ def atomic_write_json(path: str | os.PathLike, obj: Any) -> Path:
 
 
 def run_metadata() -> dict[str, Any]:
-    """Versions and device of this process, for every experiment's output."""
-    import jax
+    """Alias of :func:`jaxclutter.utils.bench.machine` (the one machine description), kept for old callers."""
+    from jaxclutter.utils.bench import machine  # function-level: bench imports this module
 
-    from jaxclutter import __version__
-
-    dev = jax.devices()[0]
-    return {
-        "jaxclutter": __version__,
-        "jax": jax.__version__,
-        "numpy": np.__version__,
-        "python": platform.python_version(),
-        "platform": platform.platform(),
-        "device_kind": dev.device_kind,
-        "backend": jax.default_backend(),
-        "n_devices": jax.device_count(),
-        "cpu_count": os.cpu_count(),
-        "x64": bool(jax.config.jax_enable_x64),
-    }
+    return machine()

@@ -9,7 +9,6 @@ be reported as failures.
 from __future__ import annotations
 
 import dataclasses
-import time
 from pathlib import Path
 from typing import Callable
 
@@ -23,12 +22,13 @@ from jaxclutter.kinematics.forward import fk
 from jaxclutter.kinematics.orientation import rotation_to_quat
 from jaxclutter.kinematics.redundancy import joint_limit_distance
 from jaxclutter.robot import Robot
-from jaxclutter.utils.io import atomic_write_json, run_metadata
+from jaxclutter.utils.bench import compile_time, machine, median_time
+from jaxclutter.utils.io import atomic_write_json
 
 
 @dataclasses.dataclass(frozen=True)
-class DemoConfig:
-    """Sizes of the kinematics demo.
+class ExperimentConfig:
+    """Sizes of the kinematics chapter.
 
     Attributes:
       n_planar: planar start/goal pairs. n_jaco: Jaco2 start/goal pairs.
@@ -43,8 +43,8 @@ class DemoConfig:
     seed: int = 0
 
     @staticmethod
-    def quick() -> "DemoConfig":
-        return DemoConfig(n_planar=2_000, n_jaco=1_000, n_unreachable=500, horizon=300)
+    def quick() -> "ExperimentConfig":
+        return ExperimentConfig(n_planar=2_000, n_jaco=1_000, n_unreachable=500, horizon=300)
 
 
 def sample_within_limits(key: jax.Array, robot: Robot, batch: int) -> jax.Array:
@@ -77,7 +77,7 @@ def _batched_rollout(robot: Robot, cfg: CLIKConfig):
             "within_limits": jnp.all((r.q >= robot.lower) & (r.q <= robot.upper)),
         }
 
-    return jax.jit(jax.vmap(one))
+    return jax.vmap(one)
 
 
 def _summarise(res: dict, horizon: int) -> dict:
@@ -94,12 +94,11 @@ def _summarise(res: dict, horizon: int) -> dict:
     }
 
 
-def _timed(f, *args):
-    compiled = f.lower(*args).compile()
-    jax.block_until_ready(compiled(*args))
-    t0 = time.perf_counter()
-    out = jax.block_until_ready(compiled(*args))
-    return out, time.perf_counter() - t0
+def _timed(f, *args, repeats: int = 3):
+    """(outputs, median steady-state seconds of one call) of jitted ``f`` on ``args`` (compile apart)."""
+    compiled, _ = compile_time(f, *args)
+    out = jax.block_until_ready(compiled(*args))  # also the warm-up call
+    return out, median_time(lambda: compiled(*args), repeats, 0.0, jax.block_until_ready, warmup=0)
 
 
 def _run_secondaries(robot: Robot, task: str, q0, goal, horizon: int, metrics: dict, curves: dict, say) -> None:
@@ -114,13 +113,13 @@ def _run_secondaries(robot: Robot, task: str, q0, goal, horizon: int, metrics: d
         say(f"{robot.name} CLIK secondary={sec}: success {s['success_rate']:.3f}, {s['iterations_per_s']:.3g} it/s")
 
 
-def run(cfg: DemoConfig, outdir: Path, progress: Callable[[str], None] | None = None) -> dict:
-    """Runs the demo, writes metrics.json and figures into ``outdir``, returns the metrics."""
+def run(cfg: ExperimentConfig, outdir: Path, progress: Callable[[str], None] | None = None) -> dict:
+    """Runs the chapter, writes metrics.json and figures into ``outdir``, returns the metrics."""
     say = progress or (lambda s: None)
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
     k_pq, k_pg, k_jq, k_jg, k_ur, k_ua = jax.random.split(jax.random.PRNGKey(cfg.seed), 6)
-    metrics: dict = {"config": dataclasses.asdict(cfg), "meta": run_metadata(), "planar3": {}, "jaco2": {}}
+    metrics: dict = {"config": dataclasses.asdict(cfg), "meta": machine(), "planar3": {}, "jaco2": {}}
     curves = {}
 
     planar = robots.planar3()
@@ -133,7 +132,7 @@ def run(cfg: DemoConfig, outdir: Path, progress: Callable[[str], None] | None = 
     ang = jax.random.uniform(k_ua, (cfg.n_unreachable,), minval=-jnp.pi, maxval=jnp.pi)
     far = jnp.stack([radius * jnp.cos(ang), radius * jnp.sin(ang)], axis=1)
     ccfg = CLIKConfig(task="position2d", secondary="none", horizon=cfg.horizon)
-    res, _ = _timed(_batched_rollout(planar, ccfg), q0[: cfg.n_unreachable], far)
+    res = jax.jit(_batched_rollout(planar, ccfg))(q0[: cfg.n_unreachable], far)
     metrics["planar3"]["unreachable_reported_failed_rate"] = float(1 - np.mean(res["reached"]))
 
     jaco = robots.jaco2()
@@ -201,7 +200,7 @@ def reproduce(outdir: Path, quick: bool = True, progress=None):
     """Chapter entry of ``jaxclutter reproduce``."""
     from jaxclutter.reproduce import ChapterResult
 
-    cfg = DemoConfig.quick() if quick else DemoConfig()
+    cfg = ExperimentConfig.quick() if quick else ExperimentConfig()
     m = run(cfg, outdir, progress)
     rows = ["| robot | task | secondary | success | median steps | final w_m | final w_jl | it/s |",
             "|---|---|---|---|---|---|---|---|"]

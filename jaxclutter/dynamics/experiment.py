@@ -7,7 +7,6 @@ the stacked regressor of 30,000 samples (5 trajectories x 60 s x 100 Hz).
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 import jax
@@ -18,7 +17,8 @@ from jaxclutter import robots
 from jaxclutter.dynamics.cli import base_params_report
 from jaxclutter.dynamics.regressor import regressor
 from jaxclutter.dynamics.rnea import rnea
-from jaxclutter.utils.io import atomic_write_json, atomic_write_text, run_metadata
+from jaxclutter.utils.bench import compile_time, jax_time, machine
+from jaxclutter.utils.io import atomic_write_json, atomic_write_text
 
 
 def _regressor_check(bp, n_check: int, n_stack: int) -> dict:
@@ -37,15 +37,10 @@ def _regressor_check(bp, n_check: int, n_stack: int) -> dict:
     }
     r32 = robots.jaco2(jnp.float32)
     Xs = jax.random.uniform(jax.random.PRNGKey(7), (3, n_stack, 7), jnp.float32, -2.0, 2.0)
-    f = jax.jit(jax.vmap(lambda a, b, c: regressor(r32, a, b, c))).lower(Xs[0], Xs[1], Xs[2]).compile()
-    jax.block_until_ready(f(Xs[0], Xs[1], Xs[2]))
-    ts = []
-    for _ in range(3):
-        t0 = time.perf_counter()
-        jax.block_until_ready(f(Xs[0], Xs[1], Xs[2]))
-        ts.append(time.perf_counter() - t0)
+    f, _ = compile_time(jax.vmap(lambda a, b, c: regressor(r32, a, b, c)), Xs[0], Xs[1], Xs[2])
+    stack_s = jax_time(f, Xs[0], Xs[1], Xs[2], repeats=3, min_sample_s=0.0)
     out["stack_samples"] = n_stack
-    out["stack_seconds_float32_median"] = float(np.median(ts))
+    out["stack_seconds_float32_median"] = stack_s
     return out
 
 
@@ -62,7 +57,7 @@ def reproduce(outdir: Path, quick: bool = True, progress=None):
     check = _regressor_check(bp, 1000, 30_000)
     say(f"stacked regressor of 30,000 samples: {check['stack_seconds_float32_median']:.3f} s (float32)")
     metrics = {
-        "meta": run_metadata(),
+        "meta": machine(),
         "jaco2": {"n_b": bp.n_b, "n_combinations": bp.n_combinations, "rtol": bp.rtol, "tol": bp.tol,
                   "r_diag_last_kept": float(bp.r_diag[bp.n_b - 1]), "r_diag_first_dropped": float(bp.r_diag[bp.n_b]),
                   "labels": bp.labels, "symbolic": bp.symbolic, "samples": samples},

@@ -1,0 +1,81 @@
+"""The one benchmark timer and machine description (``jaxclutter.utils.bench``), on functions whose
+cost is known (sleeps), plus the results-file helpers."""
+
+import json
+import time
+
+import jax.numpy as jnp
+import pytest
+
+from jaxclutter.utils import bench
+
+SLEEP_S = 0.002
+# time.sleep never undershoots; it overshoots by scheduler latency, which on a 2-core machine shared with
+# other jobs reached 20 ms, so the upper bound only catches a timer that is off by orders of magnitude.
+SLEEP_LO, SLEEP_HI = 0.75 * SLEEP_S, 0.2
+
+
+def test_median_time_batches_short_calls_to_reach_min_sample():
+    calls = []
+
+    def sleeper():
+        calls.append(1)
+        time.sleep(SLEEP_S)
+
+    t = bench.median_time(sleeper, repeats=3, min_sample_s=2 * SLEEP_S)
+    assert SLEEP_LO < t < SLEEP_HI
+    assert len(calls) >= 1 + 3 * 2  # warm-up, then k >= 2 calls per sample to reach 4 ms
+    calls.clear()
+    bench.median_time(sleeper, repeats=2, min_sample_s=0.0, warmup=0)
+    assert len(calls) == 2  # no warm-up, one call per sample
+
+
+def test_median_time_syncs_the_last_result():
+    synced = []
+    bench.median_time(lambda: 7, repeats=2, min_sample_s=0.0, sync=synced.append)
+    assert synced and set(synced) == {7}
+
+
+@pytest.mark.parametrize("kwargs,match", [({"repeats": 0}, "repeats"), ({"warmup": -1}, "warmup")])
+def test_median_time_rejects_bad_counts(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        bench.median_time(lambda: None, **kwargs)
+
+
+def test_interleaved_takes_timers_in_turn_and_returns_medians():
+    order = []
+    vals = iter([3.0, 1.0, 2.0])
+    res = bench.interleaved({"a": lambda: order.append("a") or next(vals), "b": lambda: order.append("b") or 5.0}, 3)
+    assert order == ["a", "b"] * 3 and res == {"a": 2.0, "b": 5.0}
+    with pytest.raises(ValueError, match="rounds"):
+        bench.interleaved({}, 0)
+
+
+def test_throughput_wall_time_and_compile_time():
+    assert bench.throughput(10, 2.0) == 5.0
+    with pytest.raises(ValueError, match="seconds"):
+        bench.throughput(10, 0.0)
+    out, secs = bench.wall_time(lambda a, b=0: (time.sleep(SLEEP_S), a + b)[1], 2, b=3)
+    assert out == 5 and SLEEP_LO < secs < SLEEP_HI
+    compiled, c_s = bench.compile_time(lambda x: x * 2, jnp.arange(3.0))
+    assert c_s > 0 and compiled(jnp.arange(3.0)).tolist() == [0.0, 2.0, 4.0]
+    assert bench.jax_time(compiled, jnp.arange(3.0), repeats=2, min_sample_s=0.0) > 0
+
+
+def test_result_path_and_write_result(tmp_path):
+    assert bench.result_path(tmp_path / "x.json", "name") == tmp_path / "x.json"
+    assert bench.result_path(tmp_path / "folder", "name") == tmp_path / "folder" / "name.json"
+    path = bench.write_result(tmp_path / "sub" / "r.json", {"rate": jnp.float32(2.5), "rows": [1, 2]},
+                              config={"batch": 4})
+    saved = json.loads(path.read_text())
+    assert saved["rate"] == 2.5 and saved["rows"] == [1, 2] and saved["config"] == {"batch": 4}
+    m = saved["machine"]
+    for key in ("versions", "cpu", "cpu_count", "backend", "device_kind", "devices", "x64", "loadavg"):
+        assert key in m, key
+    assert m["backend"] == "cpu" and m["versions"]["jax"]
+
+
+def test_run_metadata_is_the_machine_description():
+    from jaxclutter.utils.io import run_metadata
+
+    assert set(run_metadata()) == set(bench.machine())
