@@ -3,7 +3,7 @@
 Runs the same pure functions sharded with :mod:`jaxclutter.parallel` over the first k devices of
 the host and reports throughput and scaling efficiency ``throughput_k / (k * throughput_1)``.
 
-  GPU host:   PYTHONPATH=. python3 experiments/bench_scaling.py --pairs 4000000 --out $OUT
+  GPU host:   PYTHONPATH=. python3 experiments/bench_scaling.py --pairs 4000000 --out $OUT/bench_scaling.json
   CPU check:  XLA_FLAGS=--xla_force_host_platform_device_count=8 \
               .venv/bin/python experiments/bench_scaling.py --pairs 20000 --train 65536 --out runs/scaling
 (forced host devices share the same cores, so the CPU run checks the code path, not the speed).
@@ -12,27 +12,15 @@ the host and reports throughput and scaling efficiency ``throughput_k / (k * thr
 from __future__ import annotations
 
 import argparse
-import json
-import time
-from pathlib import Path
+import sys
 
 import jax
 import numpy as np
 
 from jaxclutter.parallel import make_mesh
+from jaxclutter.utils.bench import median_time, result_path, throughput, write_result
 from jaxclutter.workspace import label_pairs
 from jaxclutter.workspace.model import TrainConfig, train
-from jaxclutter.utils.io import atomic_write_json, run_metadata
-
-
-def _median_time(fn, repeats: int) -> float:
-    fn()  # warm-up / compile
-    ts = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t0)
-    return float(np.median(ts))
 
 
 def main() -> None:
@@ -41,7 +29,7 @@ def main() -> None:
     ap.add_argument("--train", type=int, default=1_048_576, help="training samples for the epoch timing")
     ap.add_argument("--batch", type=int, default=8192, help="global minibatch size")
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--out", default="runs/scaling")
+    ap.add_argument("--out", default="runs/scaling", help="results JSON (a folder: <folder>/bench_scaling.json)")
     args = ap.parse_args()
 
     rng = np.random.default_rng(0)
@@ -56,21 +44,23 @@ def main() -> None:
     rows = []
     for k in counts:
         mesh = make_mesh(k)
-        t_label = _median_time(lambda: label_pairs(q0, goal, mesh=mesh), args.repeats)
+        # label_pairs returns host arrays, so a call is finished when it returns (no sync needed)
+        t_label = median_time(lambda: label_pairs(q0, goal, mesh=mesh), args.repeats, min_sample_s=0.0)
         # Epoch 1 includes compilation; the steady-state epoch time is the median of the later ones.
         cfg = TrainConfig(batch_size=args.batch, epochs=1 + args.repeats, hidden=(256, 256, 256))
         hist = train(cfg, X, y, X[:0], y[:0], mesh=mesh)["history"]
         t_epoch = float(np.median(np.diff([h["seconds"] for h in hist])))
-        rows.append({"devices": k, "label_s": t_label, "rollouts_per_s": 3 * args.pairs / t_label,
-                     "epoch_s": t_epoch, "train_samples_per_s": len(X) / t_epoch})
+        rows.append({"devices": k, "label_s": t_label, "rollouts_per_s": throughput(3 * args.pairs, t_label),
+                     "epoch_s": t_epoch, "train_samples_per_s": throughput(len(X), t_epoch)})
         print(f"{k} device(s): label {t_label:.3f} s ({3 * args.pairs / t_label:.3g} rollouts/s), "
               f"epoch {t_epoch:.3f} s", flush=True)
     base = rows[0]
     for r in rows:
         r["label_efficiency"] = r["rollouts_per_s"] / (r["devices"] * base["rollouts_per_s"])
         r["train_efficiency"] = r["train_samples_per_s"] / (r["devices"] * base["train_samples_per_s"])
-    out = Path(args.out)
-    atomic_write_json(out / "scaling.json", {"meta": run_metadata(), "args": vars(args), "rows": rows})
+    path = write_result(result_path(args.out, "bench_scaling"), {"command": " ".join(sys.argv), "rows": rows},
+                        vars(args))
+    print(f"wrote {path}")
     print("| devices | label s | rollouts/s | eff. | epoch s | samples/s | eff. |")
     print("|---|---|---|---|---|---|---|")
     for r in rows:

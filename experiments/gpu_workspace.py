@@ -1,8 +1,11 @@
 """One GPU run for chapter 5: label 1 M pairs (timed apart from compilation), then the full experiment
 (>= 1 M training samples, Adam and SGD, 400 x 400 maps). Writes at most 8 files to $OUT.
 
-    PYTHONUNBUFFERED=1 PYTHONPATH=. python3 experiments/gpu_workspace.py
-    WS_SMOKE=1 .venv/bin/python experiments/gpu_workspace.py   # tiny local dry run
+    PYTHONUNBUFFERED=1 PYTHONPATH=. python3 experiments/gpu_workspace.py --out $OUT/gpu_workspace.json
+    .venv/bin/python experiments/gpu_workspace.py --smoke --out runs/gpu_ws_smoke   # tiny local dry run
+
+The results JSON (``utils.bench.write_result``: bench, metrics, timings) goes to ``--out`` (a ``.json``
+file, or a folder for ``gpu_workspace.json``), the maps and figures beside it.
 
 Sizes default to ``ExperimentConfig()``; these variables override them for a larger run:
 WS_N_UNIFORM, WS_MIN_PER_CLASS, WS_RESAMPLE (pairs per resampling round), WS_EPOCHS, WS_HIDDEN
@@ -11,20 +14,17 @@ WS_N_UNIFORM, WS_MIN_PER_CLASS, WS_RESAMPLE (pairs per resampling round), WS_EPO
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import os
 import shutil
 import sys
-import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_workspace import bench  # experiments/ is on sys.path: Python puts the script's folder there
 
-from bench_workspace import bench  # noqa: E402
-
-from jaxclutter.workspace.experiment import ExperimentConfig, run  # noqa: E402
-from jaxclutter.utils.io import atomic_write_json  # noqa: E402
+from jaxclutter.utils.bench import result_path, stopwatch, write_result
+from jaxclutter.workspace.experiment import ExperimentConfig, run
 
 
 def sized(cfg: ExperimentConfig, env) -> ExperimentConfig:
@@ -38,32 +38,40 @@ def sized(cfg: ExperimentConfig, env) -> ExperimentConfig:
                                adam=dataclasses.replace(cfg.adam, **tr), sgd=dataclasses.replace(cfg.sgd, **tr))
 
 
-def main() -> int:
-    smoke = os.environ.get("WS_SMOKE") == "1"
-    out = Path(os.environ.get("OUT") or "runs/gpu_workspace")
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--out", default=os.environ.get("OUT") or "runs/gpu_workspace",
+                   help="results JSON, or a folder for gpu_workspace.json (figures beside it)")
+    p.add_argument("--smoke", action="store_true", default=os.environ.get("WS_SMOKE") == "1",
+                   help="tiny sizes (seconds on a CPU)")
+    args = p.parse_args(argv)
+    smoke = args.smoke
+    path = result_path(args.out, "gpu_workspace")
+    out = path.parent
     work = Path(os.environ.get("WS_WORK") or "/tmp/ws_run")
     out.mkdir(parents=True, exist_ok=True)
-    t0 = time.perf_counter()
+    elapsed = stopwatch()
     b = None if os.environ.get("WS_SKIP_BENCH") == "1" else bench(
         2_000 if smoke else 1_000_000, np_pairs=5 if smoke else 30, repeats=3)
     if b is not None:
-        print(f"[{time.perf_counter() - t0:.0f}s] bench: {b['jax_pairs_per_s']:.4g} pairs/s, 1M pairs in "
+        print(f"[{elapsed():.0f}s] bench: {b['jax_pairs_per_s']:.4g} pairs/s, 1M pairs in "
               f"{b['jax_seconds'] * 1e6 / b['config']['pairs']:.2f} s, compile {b['compile_s']:.1f} s, numpy "
               f"{b['numpy_rollouts_per_s']:.3g} rollouts/s, ratio {b['speedup']:.4g}, agree {b['numpy_agrees_on_subset']}",
               flush=True)
-        atomic_write_json(out / "metrics.json", {"bench": b})
+        write_result(path, {"bench": b, "command": " ".join(sys.argv)})
     cfg = sized(ExperimentConfig.quick() if smoke else ExperimentConfig(), os.environ)
     print(f"config {cfg.to_json()}", flush=True)
 
     def say(stage, done, total):
         if stage.startswith("train") and done % 10:
             return
-        print(f"[{time.perf_counter() - t0:.0f}s] {stage}: {done}/{total}", flush=True)
+        print(f"[{elapsed():.0f}s] {stage}: {done}/{total}", flush=True)
 
     m = run(cfg, work, progress=say)
     m["bench"] = b
-    m["wall_s"] = time.perf_counter() - t0
-    atomic_write_json(out / "metrics.json", m)
+    m["wall_s"] = elapsed()
+    m["command"] = " ".join(sys.argv)
+    write_result(path, m)
     for name in ("maps.npz", "areas.md", "maps_q0_pos.png", "maps_q0_neg.png", "confusion_adam.png",
                  "confusion_sgd.png", "training.png"):
         shutil.copy(work / name, out / name)

@@ -10,9 +10,7 @@ import argparse
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-
-from jaxclutter.workspace.experiment import ExperimentConfig, run  # noqa: E402
+from jaxclutter.workspace.experiment import ExperimentConfig, run
 
 
 def main(argv=None) -> int:

@@ -9,7 +9,7 @@ always means the same thing:
   ``jax.block_until_ready``) before the clock stops.
 * :func:`compile_time`: ``jax.jit(f).lower(*args).compile()`` timed apart from steady state.
 * :func:`wall_time`: one call timed once, for stages that are not repeated (generating a dataset,
-  a chapter, a first call that compiles).
+  a chapter, a first call that compiles); :func:`stopwatch` for elapsed time in progress lines.
 * :func:`interleaved`: several timers sampled in turn, so a competitor and ours see the same
   machine state (thermal, other load) in each round.
 * :func:`machine`: versions, CPU, devices and their kinds, for every results JSON.
@@ -100,6 +100,12 @@ def wall_time(fn: Callable[..., Any], *args: Any, sync: Callable[[Any], Any] | N
     if sync is not None:
         sync(out)
     return out, time.perf_counter() - t0
+
+
+def stopwatch() -> Callable[[], float]:
+    """A clock started now: the returned function gives the seconds since (progress lines of long runs)."""
+    t0 = time.perf_counter()
+    return lambda: time.perf_counter() - t0
 
 
 def interleaved(timers: dict[str, Callable[[], float]], rounds: int) -> dict[str, float]:
