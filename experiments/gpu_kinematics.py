@@ -173,6 +173,8 @@ def main(argv=None) -> int:
     p.add_argument("--parts", default="fk,clik", help="comma list of fk, clik, pk (pytorch-kinematics + NumPy rows)")
     p.add_argument("--clik-cases", default=None,
                    help="comma list of robot:task:secondary (default: all five), e.g. planar3:position2d:manipulability")
+    p.add_argument("--fk-sizes", default=None,
+                   help="comma list of FK + J batch sizes (default 1048576,4194304,16777216,33554432)")
     args = p.parse_args(argv)
     log = lambda s: print(s, flush=True)  # noqa: E731
     res = {"command": " ".join(sys.argv), "parts": args.parts, "smoke": args.smoke}
@@ -185,6 +187,8 @@ def main(argv=None) -> int:
         sizes, cb, ch, reps = (1_000_000, 4_194_304, 16_777_216, 33_554_432), 1_048_576, 50, 10
         fk_k = [("aos", 128, 4), ("aos", 256, 4), ("aos", 512, 4), ("soa", 256, 4), ("soa", 512, 4)]
         clik_k = [(128, 4), (64, 2)]
+    if args.fk_sizes:
+        sizes = tuple(int(x) for x in args.fk_sizes.split(","))
     cases = (("jaco2", "pose", "none"), ("jaco2", "pose", "manipulability"), ("jaco2", "pose", "joint_limits"),
              ("planar3", "position2d", "none"), ("planar3", "position2d", "manipulability"))
     if args.clik_cases:
