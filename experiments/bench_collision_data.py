@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from jaxclutter.utils.bench import compile_time, jax_time, result_path, throughput, wall_time, write_result
+from jaxclutter.utils.bench import compile_time, jax_time, result_path, throughput, timed, write_result
 
 
 def bench_stages(seed: int = 0) -> dict:
@@ -34,14 +34,14 @@ def bench_stages(seed: int = 0) -> dict:
 
     rng = np.random.default_rng(seed)
     cam, g = Camera.d455(), make_gripper()
-    scene, t_settle = wall_time(make_scene, rng, TRAIN_FAMILIES, n_objects=30)
-    ctx, t_ctx = wall_time(SceneContext, scene, cam, g)
+    scene, t_settle = timed(make_scene, rng, TRAIN_FAMILIES, n_objects=30)
+    ctx, t_ctx = timed(SceneContext, scene, cam, g)
     cfg = SampleConfig()
     tp = ts = 0.0
     n = 200
     for i in range(n):  # each stage once per pose (the rng stream makes every call different)
-        (T, uv), dp = wall_time(sample_pose, ctx, rng, CATEGORIES[i % 4], cfg)
-        _, dsamp = wall_time(make_sample, ctx, T, rng, cfg, uv)
+        (T, uv), dp = timed(sample_pose, ctx, rng, CATEGORIES[i % 4], cfg)
+        _, dsamp = timed(make_sample, ctx, T, rng, cfg, uv)
         tp += dp
         ts += dsamp
     return {"settle_30_objects_s": t_settle, "scene_context_s (I_s 640x480 + BVHs)": t_ctx,
@@ -63,7 +63,7 @@ def bench_cpu(samples: int, workers: int, seed: int = 0) -> dict:
 
         load0 = os.getloadavg()[0]
         c0 = cpu_s()
-        man, dt = wall_time(generate, cfg, tmp, workers=workers)
+        man, dt = timed(generate, cfg, tmp, workers=workers)
         core_s = cpu_s() - c0  # pool workers are joined, so their CPU time is counted
         size = sum(p.stat().st_size for p in tmp.iterdir())
     finally:
@@ -176,7 +176,7 @@ def _bench_crops(out, ctx, cam, g, rng, batch) -> dict:
         for k in range(batch):
             caster.depth(poses[k], pixel_rays(cam, uvs[k][0], uvs[k][1], c, c))
 
-    _, t_embree = wall_time(embree_batch)
+    _, t_embree = timed(embree_batch)
     out["embree_crops_per_s_1core"] = throughput(batch, t_embree)
     return out
 

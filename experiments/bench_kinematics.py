@@ -28,7 +28,7 @@ What is timed, in one process on the same inputs (float32 joint angles, uniform 
   n > 3 or the manipulability objective), both writing the full trajectory, errors and manipulability per step, against the same
   CLIK law in NumPy vectorised over the batch with a Python loop over the steps.
 
-Timing: ``jaxclutter.utils.bench`` only. Compile time (``compile_time``; ``wall_time`` of the first
+Timing: ``jaxclutter.utils.bench`` only. Compile time (``compile_time``; ``timed``, one call, of the first
 call for torch.compile) is reported separately; every timing is ``median_time`` (median of several
 samples after a warm-up), synchronised with ``block_until_ready`` (JAX) or by construction (torch
 CPU, NumPy), the implementations sampled in turn (``interleaved``).
@@ -44,7 +44,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from jaxclutter.utils.bench import compile_time, interleaved, machine, median_time, result_path, throughput, \
-    wall_time, write_result
+    timed, write_result
 from jaxclutter.utils.io import atomic_write_text
 
 
@@ -398,8 +398,8 @@ def bench_fk_jacobian(cfg: BenchConfig, robot, log, mesh=None) -> list[dict[str,
                 torch.set_num_threads(nt)
                 with torch.no_grad():
                     # first call at this size (compiles)
-                    (J_pk, T_pk), row[f"pk-compiled-t{nt}_compile_s"] = wall_time(pk_compiled[nt], th,
-                                                                                   sync=lambda _: pk_sync())
+                    (J_pk, T_pk), row[f"pk-compiled-t{nt}_compile_s"] = timed(pk_compiled[nt], th,
+                                                                              sync=lambda _: pk_sync())
                     row["pk_maxdiff"] = float(max(np.max(np.abs(J_pk.cpu().numpy() - ref[2])),
                                                   np.max(np.abs(T_pk[:, :3, 3].cpu().numpy() - ref[0]))))
                     del J_pk, T_pk
@@ -592,7 +592,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.host_devices > 1:  # must be set before JAX initialises its CPU backend
         os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") +
                                    f" --xla_force_host_platform_device_count={args.host_devices}")
-    result, secs = wall_time(run, cfg, args.out, args.host_devices, log=lambda s: print(s, flush=True))
+    result, secs = timed(run, cfg, args.out, args.host_devices, log=lambda s: print(s, flush=True))
     print(f"\nwrote {result['path']} and .md in {secs:.0f} s")
     print(Path(result["path"]).with_suffix(".md").read_text())
     return 0

@@ -23,7 +23,7 @@ from jaxclutter import robots
 from jaxclutter.workspace.dataset import sample_uniform
 from jaxclutter.workspace.labels import LabelConfig, batched_labeler, labeler
 from jaxclutter.workspace.numpy_reference import label_pairs_np
-from jaxclutter.utils.bench import compile_time, median_time, result_path, throughput, wall_time, write_result
+from jaxclutter.utils.bench import compile_time, median_time, result_path, throughput, timed, write_result
 
 
 def bench(pairs: int, np_pairs: int, repeats: int = 3, seed: int = 0, config: LabelConfig | None = None) -> dict:
@@ -32,16 +32,16 @@ def bench(pairs: int, np_pairs: int, repeats: int = 3, seed: int = 0, config: La
     q0, goal = sample_uniform(np.random.default_rng(seed), pairs)
     qd, gd = jax.device_put(jnp.asarray(q0)), jax.device_put(jnp.asarray(goal))
 
-    def timed(fn):
+    def compiled_and_timed(fn):
         compiled, c_s = compile_time(fn, qd, gd)
         out = jax.block_until_ready(compiled(qd, gd))  # also the warm-up call
         t = median_time(lambda: compiled(qd, gd), repeats, 0.0, jax.block_until_ready, warmup=0)
         return c_s, t, np.asarray(out)
 
     # what label_pairs runs on this backend, and (for the ratio) vmap of label_pair
-    compile_s, jax_s, classes = timed(labeler(config, np.float32))
-    _, vmap_s, vmap_classes = timed(functools.partial(batched_labeler(config), robots.planar3(jnp.float32)))
-    ref, np_s = wall_time(label_pairs_np, q0[:np_pairs], goal[:np_pairs], config)  # seconds per call: once
+    compile_s, jax_s, classes = compiled_and_timed(labeler(config, np.float32))
+    _, vmap_s, vmap_classes = compiled_and_timed(functools.partial(batched_labeler(config), robots.planar3(jnp.float32)))
+    ref, np_s = timed(label_pairs_np, q0[:np_pairs], goal[:np_pairs], config)  # seconds per call: once
     jax_rate = throughput(3 * pairs, jax_s)
     np_rate = throughput(3 * np_pairs, np_s)
     return {

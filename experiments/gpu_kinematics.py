@@ -35,7 +35,7 @@ from jaxclutter.ik import CLIKConfig, clik_rollout
 from jaxclutter.ik.batched import clik_rollout_batch
 from jaxclutter.kinematics import position_and_jacobian
 from jaxclutter.kinematics.batched import position_and_jacobian_batch
-from jaxclutter.utils.bench import compile_time, jax_time, machine, median_time, result_path, wall_time, write_result
+from jaxclutter.utils.bench import compile_time, jax_time, machine, median_time, result_path, timed, write_result
 
 
 def _time(compiled, args, repeats):
@@ -104,7 +104,7 @@ def competitor_rows(robot, sizes, repeats, interpret, log):
         for name, fn in (("pk_compiled", compiled), ("pk_plain", plain)):
             try:
                 with torch.no_grad():
-                    (J_pk, _), row[f"{name}_first_call_s"] = wall_time(fn, th, sync=lambda _: sync())
+                    (J_pk, _), row[f"{name}_first_call_s"] = timed(fn, th, sync=lambda _: sync())
                     row[f"{name}_maxdiff_J"] = float(np.max(np.abs(J_pk.cpu().numpy() - J_ref)))
                     del J_pk
 

@@ -12,7 +12,7 @@ import importlib
 from pathlib import Path
 from typing import Any, Callable
 
-from jaxclutter.utils.bench import machine, wall_time
+from jaxclutter.utils.bench import machine, timed
 from jaxclutter.utils.io import atomic_write_json, atomic_write_text
 
 
@@ -72,7 +72,7 @@ def run(out: Path, quick: bool = True, only: list[str] | None = None,
         mod_name, fn_name = target.split(":")
         fn = getattr(importlib.import_module(mod_name), fn_name)
         say(f"[{key}] running ({'quick' if quick else 'full'}) ...")
-        res, dt = wall_time(fn, out / key, quick=quick, progress=say)
+        res, dt = timed(fn, out / key, quick=quick, progress=say)
         say(f"[{key}] done in {dt:.1f} s")
         for line in res.summary:
             say(f"[{key}]   {line}")

@@ -51,12 +51,14 @@ def test_interleaved_takes_timers_in_turn_and_returns_medians():
         bench.interleaved({}, 0)
 
 
-def test_throughput_wall_time_and_compile_time():
+def test_throughput_stopwatch_and_compile_time():
     assert bench.throughput(10, 2.0) == 5.0
     with pytest.raises(ValueError, match="seconds"):
         bench.throughput(10, 0.0)
-    out, secs = bench.wall_time(lambda a, b=0: (time.sleep(SLEEP_S), a + b)[1], 2, b=3)
-    assert out == 5 and SLEEP_LO < secs < SLEEP_HI
+    elapsed = bench.stopwatch()
+    time.sleep(SLEEP_S)
+    first = elapsed()
+    assert SLEEP_LO < first < SLEEP_HI and elapsed() >= first  # (timed: tests/test_bench_timed.py)
     compiled, c_s = bench.compile_time(lambda x: x * 2, jnp.arange(3.0))
     assert c_s > 0 and compiled(jnp.arange(3.0)).tolist() == [0.0, 2.0, 4.0]
     assert bench.jax_time(compiled, jnp.arange(3.0), repeats=2, min_sample_s=0.0) > 0

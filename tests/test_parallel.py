@@ -81,10 +81,29 @@ WORKER = textwrap.dedent(
     tcfg = TrainConfig(batch_size=64, epochs=2, hidden=(16, 16, 16))
     r1 = train(tcfg, X, c1, X[:32], c1[:32])
     r8 = train(tcfg, X, c1, X[:32], c1[:32], mesh=make_mesh(8))
-    l1 = jax.tree_util.tree_leaves(r1["params"]); l8 = jax.tree_util.tree_leaves(r8["params"])
+    from flax import nnx
+
+    l1 = jax.tree_util.tree_leaves(nnx.state(r1.model, nnx.Param))
+    l8 = jax.tree_util.tree_leaves(nnx.state(r8.model, nnx.Param))
     assert len(l8[0].sharding.device_set) == 8
     for a, b in zip(l1, l8):
         np.testing.assert_allclose(np.asarray(b), np.asarray(a), rtol=1e-4, atol=1e-5)
+
+    # The engine's host-stream path with a mesh: every streamed batch is split over the 8 devices.
+    from jaxclutter import learn
+
+    class Lin(nnx.Module):
+        def __init__(self, rngs):
+            self.l = nnx.Linear(5, 8, rngs=rngs)
+
+        def __call__(self, x):
+            return self.l(x)
+
+    stream = learn.StreamData(lambda ep: learn.array_batches(X, c1 - 1, 64, shuffle_seed=ep), 2)
+    s1 = learn.fit(Lin, stream, None, learn.TrainConfig(epochs=2))
+    s8 = learn.fit(Lin, stream, None, learn.TrainConfig(epochs=2), mesh=make_mesh(8))
+    for a, b in zip(learn.parameter_leaves(s1.model), learn.parameter_leaves(s8.model), strict=True):
+        np.testing.assert_allclose(b, a, rtol=1e-4, atol=1e-5)
     print("OK")
     """
 )

@@ -19,7 +19,7 @@ from jaxclutter.collision.dataset import GenerationConfig, generate
 from jaxclutter.collision.gripper import make_gripper
 from jaxclutter.collision.samples import SampleConfig, SceneContext, make_sample, sample_pose
 from jaxclutter.collision.scene import SPLITS, make_scene
-from jaxclutter.utils.bench import machine, wall_time
+from jaxclutter.utils.bench import machine, timed
 from jaxclutter.utils.io import atomic_write_json
 
 
@@ -94,7 +94,7 @@ def run(cfg: ExperimentConfig, outdir: Path, progress: Callable[[str], None] | N
     for split, n in (("train", cfg.train_samples), ("test_unseen", cfg.unseen_samples)):
         gcfg = GenerationConfig(samples=n, split=split, seed=cfg.seed + (split != "train"),
                                 samples_per_scene=50 if n < 5000 else 100, scenes_per_shard=4)
-        man, dt = wall_time(generate, gcfg, outdir / split, workers=cfg.workers)
+        man, dt = timed(generate, gcfg, outdir / split, workers=cfg.workers)
         c = man["counts"]
         metrics["splits"][split] = {"samples": c["samples"], "seconds": dt, "samples_per_s": c["samples"] / dt,
                                     "colliding_fraction": man["class_balance"]["colliding_fraction"],

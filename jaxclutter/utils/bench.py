@@ -8,8 +8,8 @@ always means the same thing:
   microsecond calls are not lost in timer noise) and synchronises the last result (``sync``, e.g.
   ``jax.block_until_ready``) before the clock stops.
 * :func:`compile_time`: ``jax.jit(f).lower(*args).compile()`` timed apart from steady state.
-* :func:`wall_time`: one call timed once, for stages that are not repeated (generating a dataset,
-  a chapter, a first call that compiles); :func:`stopwatch` for elapsed time in progress lines.
+* :func:`timed`: one call and its wall time, for a stage that runs once (dataset, training run, a
+  chapter, a first call that compiles); :func:`stopwatch` for elapsed time in progress lines.
 * :func:`interleaved`: several timers sampled in turn, so a competitor and ours see the same
   machine state (thermal, other load) in each round.
 * :func:`machine`: versions, CPU, devices and their kinds, for every results JSON.
@@ -88,13 +88,10 @@ def compile_time(fn: Callable[..., Any], *args: Any, **jit_kwargs: Any) -> tuple
     return compiled, time.perf_counter() - t0
 
 
-def wall_time(fn: Callable[..., Any], *args: Any, sync: Callable[[Any], Any] | None = None,
-              **kwargs: Any) -> tuple[Any, float]:
-    """Runs ``fn(*args, **kwargs)`` once; returns (its result, wall seconds).
-
-    For stages that are run once, not sampled (a dataset generation, a chapter, torch.compile's first
-    call); ``sync`` (e.g. ``jax.block_until_ready``) is applied to the result before the clock stops.
-    """
+def timed(fn: Callable[..., Any], *args: Any, sync: Callable[[Any], Any] | None = None,
+          **kwargs: Any) -> tuple[Any, float]:
+    """One call ``fn(*args, **kwargs)`` and its wall time [s], for a stage run once (a dataset, a
+    training run) whose result is needed; ``sync`` (e.g. ``jax.block_until_ready``) before the clock stops."""
     t0 = time.perf_counter()
     out = fn(*args, **kwargs)
     if sync is not None:
