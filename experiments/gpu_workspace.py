@@ -9,7 +9,8 @@ file, or a folder for ``gpu_workspace.json``), the maps and figures beside it.
 
 Sizes default to ``ExperimentConfig()``; these variables override them for a larger run:
 WS_N_UNIFORM, WS_MIN_PER_CLASS, WS_RESAMPLE (pairs per resampling round), WS_EPOCHS, WS_HIDDEN
-(e.g. ``1024,1024,1024``), WS_BATCH.
+(e.g. ``1024,1024,1024``), WS_BATCH. WS_WORK: folder for the dataset and checkpoints (default: a
+fresh temporary folder; name an earlier one to resume there).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ import dataclasses
 import os
 import shutil
 import sys
+import tempfile
 from pathlib import Path
 
 from bench_workspace import bench  # experiments/ is on sys.path: Python puts the script's folder there
@@ -48,7 +50,9 @@ def main(argv=None) -> int:
     smoke = args.smoke
     path = result_path(args.out, "gpu_workspace")
     out = path.parent
-    work = Path(os.environ.get("WS_WORK") or "/tmp/ws_run")
+    # checkpoints and dataset outside --out (only the figures are copied there); a fresh folder unless
+    # WS_WORK names one to resume in
+    work = Path(os.environ.get("WS_WORK") or tempfile.mkdtemp(prefix="ws_run_"))
     out.mkdir(parents=True, exist_ok=True)
     elapsed = stopwatch()
     b = None if os.environ.get("WS_SKIP_BENCH") == "1" else bench(
