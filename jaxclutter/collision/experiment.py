@@ -19,8 +19,8 @@ from jaxclutter.collision.dataset import GenerationConfig, generate
 from jaxclutter.collision.gripper import make_gripper
 from jaxclutter.collision.samples import SampleConfig, SceneContext, make_sample, sample_pose
 from jaxclutter.collision.scene import SPLITS, make_scene
-from jaxclutter.utils.bench import timed
-from jaxclutter.utils.io import atomic_write_json, run_metadata
+from jaxclutter.utils.bench import machine, timed
+from jaxclutter.utils.io import atomic_write_json
 
 
 @dataclasses.dataclass(frozen=True)
@@ -90,7 +90,7 @@ def run(cfg: ExperimentConfig, outdir: Path, progress: Callable[[str], None] | N
     say = progress or (lambda s: None)
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
-    metrics = {"config": dataclasses.asdict(cfg), "meta": run_metadata(), "splits": {}}
+    metrics = {"config": dataclasses.asdict(cfg), "meta": machine(), "splits": {}}
     for split, n in (("train", cfg.train_samples), ("test_unseen", cfg.unseen_samples)):
         gcfg = GenerationConfig(samples=n, split=split, seed=cfg.seed + (split != "train"),
                                 samples_per_scene=50 if n < 5000 else 100, scenes_per_shard=4)
