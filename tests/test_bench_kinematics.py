@@ -20,7 +20,7 @@ from jaxclutter import robots
 from jaxclutter.ik import CLIKConfig, clik_rollout
 from jaxclutter.ik.clik import _kinematics
 from jaxclutter.kinematics import jacobian, manipulability, position_and_jacobian
-from jaxclutter.kinematics._chain import jacobian_derivative, joint_axes
+from jaxclutter.core.chain import jacobian_derivative, joint_axes
 from jaxclutter.robot import Robot
 
 # float64 analytic vs autodiff: both exact up to rounding of a few dozen operations.

@@ -282,7 +282,7 @@ def test_damped_pinv_rejects_bad_J():
 def test_sincos_matches_numpy(dtype, tol):
     """The joint-angle sin/cos (one Cody-Waite reduction, two polynomials) against float64 NumPy,
     over a few turns, far out (4e4 rad) and at the quadrant boundaries."""
-    from jaxclutter.kinematics._trig import sincos
+    from jaxclutter.core.trig import sincos
 
     x = np.concatenate([np.random.default_rng(0).uniform(-20, 20, 20_000),
                         np.random.default_rng(1).uniform(-4e4, 4e4, 2_000),

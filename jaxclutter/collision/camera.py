@@ -20,7 +20,7 @@ import numpy as np
 from jaxclutter.utils.data import read_json
 
 
-def _xp(*arrays):
+def array_module(*arrays):
     """NumPy unless any argument is a JAX array (then jax.numpy)."""
     for a in arrays:
         if type(a).__module__.startswith("jax"):
@@ -135,7 +135,7 @@ def backproject(cam: Camera, d, u, v):
     Returns:
       (..., 3) points [x, y, z] in the camera frame [m].
     """
-    xp = _xp(d, u, v)
+    xp = array_module(d, u, v)
     z = xp.asarray(d) / cam.depth_scale
     x = (xp.asarray(u) - cam.cx) * z / cam.fx
     y = (xp.asarray(v) - cam.cy) * z / cam.fy
@@ -160,7 +160,7 @@ def depth_to_points(cam: Camera, depth_raw, u0: int = 0, v0: int = 0):
 
 def project(cam: Camera, p_c):
     """Pinhole projection of camera-frame points: (..., 3) -> (..., 2) pixel coordinates (u, v)."""
-    xp = _xp(p_c)
+    xp = array_module(p_c)
     p_c = xp.asarray(p_c)
     return xp.stack([cam.fx * p_c[..., 0] / p_c[..., 2] + cam.cx,
                      cam.fy * p_c[..., 1] / p_c[..., 2] + cam.cy], axis=-1)

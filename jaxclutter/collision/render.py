@@ -16,7 +16,8 @@ import numpy as np
 import trimesh
 
 
-def _check_pose(name: str, T) -> np.ndarray:
+def check_pose(name: str, T) -> np.ndarray:
+    """A (4, 4) pose as a float64 array; ValueError naming ``name`` for a wrong shape or NaN/inf."""
     T = np.asarray(T, dtype=np.float64)
     if T.shape != (4, 4):
         raise ValueError(f"{name} must be a (4, 4) pose, got shape {T.shape}")
@@ -71,7 +72,7 @@ class MeshRaycaster:
         Returns:
           (P,) depth z [m] of the first hit, 0 where a ray misses.
         """
-        T_c_m = _check_pose("T_c_m", T_c_m)
+        T_c_m = check_pose("T_c_m", T_c_m)
         R, p = T_c_m[:3, :3], T_c_m[:3, 3]
         o_m = np.broadcast_to(-R.T @ p, dirs_c.shape)
         d_m = dirs_c @ R  # rows: R^T d

@@ -22,9 +22,9 @@ import fcl
 import numpy as np
 import trimesh
 
-from jaxclutter.collision.camera import Camera, _xp, depth_to_points, metres_to_raw, pixel_rays, project
+from jaxclutter.collision.camera import Camera, array_module, depth_to_points, metres_to_raw, pixel_rays, project
 from jaxclutter.collision.gripper import TIP_BITS, Gripper
-from jaxclutter.collision.render import MeshRaycaster, _check_pose
+from jaxclutter.collision.render import MeshRaycaster, check_pose
 from jaxclutter.collision.scene import BIN_INNER, Scene
 
 CROP = 156
@@ -41,7 +41,7 @@ def compose_depth(I_s, I_g):
     Returns:
       (H, W) composed depth: the nearer valid value, 0 where neither has a return.
     """
-    xp = _xp(I_s, I_g)
+    xp = array_module(I_s, I_g)
     if I_s.shape != I_g.shape:
         raise ValueError(f"I_s and I_g must have the same shape, got {I_s.shape} and {I_g.shape}")
     take_g = (I_g > 0) & ((I_s <= 0) | (I_g < I_s))
@@ -54,7 +54,7 @@ def crop_window(cam: Camera, T_c_g, gripper: Gripper, size: int = CROP) -> tuple
     Raises:
       ValueError: if the gripper is behind the camera, too large to fit or leaves the image.
     """
-    T_c_g = _check_pose("T_c_g", T_c_g)
+    T_c_g = check_pose("T_c_g", T_c_g)
     p = gripper.mesh.vertices @ T_c_g[:3, :3].T + T_c_g[:3, 3]
     if np.any(p[:, 2] <= cam.z_min):
         raise ValueError("T_c_g puts part of the gripper behind or too close to the camera")
@@ -126,7 +126,7 @@ class SceneContext:
 
     def in_collision(self, T_w_g) -> bool:
         """Whether the gripper at T_w_g intersects any true scene mesh (FCL, prebuilt BVHs)."""
-        return self._collides(self._g_all, _check_pose("T_w_g", T_w_g))
+        return self._collides(self._g_all, check_pose("T_w_g", T_w_g))
 
     def label(self, T_w_g) -> dict:
         """FCL label of the gripper at world pose T_w_g.
@@ -135,7 +135,7 @@ class SceneContext:
           dict with collision (bool), parts_mask (int, bit i = gripper PART_NAMES[i] collides),
           fingertip_only (bool), min_distance (float, >= 0 [m]; 0 when colliding).
         """
-        T_w_g = _check_pose("T_w_g", T_w_g)
+        T_w_g = check_pose("T_w_g", T_w_g)
         hit = self._collides(self._g_all, T_w_g)
         mask = 0
         dist = 0.0
@@ -155,7 +155,7 @@ class SceneContext:
         Rays are cast only inside the projected bounding box of the gripper's vertices (a convex
         hull of the mesh contains its image), the rest of the crop is "no return".
         """
-        T_c_g = _check_pose("T_c_g", T_c_g)
+        T_c_g = check_pose("T_c_g", T_c_g)
         p = self.gripper.mesh.vertices @ T_c_g[:3, :3].T + T_c_g[:3, 3]
         uv = project(self.cam, p)
         ua, va = np.maximum(np.floor(uv.min(axis=0)).astype(int) - 1, (u0, v0))
@@ -250,7 +250,7 @@ def make_sample(ctx: SceneContext, T_w_g, rng: np.random.Generator, cfg: SampleC
       [x, y, z, source] (camera frame, source 0 scene / 1 gripper); pc_gripper (N_g, 3) float32;
       crop_uv (2,) int16; pose (7,) world [p; quat wxyz]; T_c_g (4, 4); label fields.
     """
-    T_w_g = _check_pose("T_w_g", T_w_g)
+    T_w_g = check_pose("T_w_g", T_w_g)
     T_c_g = ctx.T_c_w @ T_w_g
     u0, v0 = crop_window(ctx.cam, T_c_g, ctx.gripper, cfg.crop) if uv is None else uv
     c = cfg.crop

@@ -20,20 +20,20 @@ import jax
 import jax.numpy as jnp
 
 from jaxclutter.dynamics.rnea import (
-    _V3,
-    _base_v,
-    _check_g0,
-    _check_state,
-    _cross,
-    _dot,
+    V3,
+    check_g0,
+    check_state,
+    cross3,
+    dot3,
     soa_init,
     soa_link_step,
     soa_scan_inputs,
+    to_base,
 )
 from jaxclutter.robot import Array, Robot
 
 
-def link_columns(w: _V3, wd: _V3, a: _V3) -> tuple[list[_V3], list[_V3]]:
+def link_columns(w: V3, wd: V3, a: V3) -> tuple[list[V3], list[V3]]:
     """Columns of the (6, 10) Newton-Euler block ``[f; n] = A(w, wd, a) pi_i`` of one link.
 
     ``f = m a + wd x h + w x (w x h)``, ``n = L wd + w x (L w) + h x a`` with ``h = m c``, written out
@@ -52,11 +52,11 @@ def link_columns(w: _V3, wd: _V3, a: _V3) -> tuple[list[_V3], list[_V3]]:
     ax, ay, az = a
     xx, yy, zz, xy, xz, yz = wx * wx, wy * wy, wz * wz, wx * wy, wx * wz, wy * wz
     O = jnp.zeros_like(wx)
-    f_cols = [_V3(ax, ay, az), _V3(-(yy + zz), xy + dz, xz - dy), _V3(xy - dz, -(xx + zz), yz + dx),
-              _V3(xz + dy, yz - dx, -(xx + yy))]
-    n_cols = [_V3(O, -az, ay), _V3(az, O, -ax), _V3(-ay, ax, O),
-              _V3(dx, xz, -xy), _V3(dy - xz, dx + yz, xx - yy), _V3(dz + xy, zz - xx, dx - yz),
-              _V3(-yz, dy, xy), _V3(yy - zz, dz - xy, dy + xz), _V3(yz, -xz, dz)]
+    f_cols = [V3(ax, ay, az), V3(-(yy + zz), xy + dz, xz - dy), V3(xy - dz, -(xx + zz), yz + dx),
+              V3(xz + dy, yz - dx, -(xx + yy))]
+    n_cols = [V3(O, -az, ay), V3(az, O, -ax), V3(-ay, ax, O),
+              V3(dx, xz, -xy), V3(dy - xz, dx + yz, xx - yy), V3(dz + xy, zz - xx, dx - yz),
+              V3(-yz, dy, xy), V3(yy - zz, dz - xy, dy + xz), V3(yz, -xz, dz)]
     return f_cols, n_cols
 
 
@@ -75,21 +75,21 @@ def regressor(robot: Robot, q: Array, qd: Array, qdd: Array, g0: Array | None = 
     Raises:
       ValueError: naming the argument, for wrong shapes or non-finite concrete input.
     """
-    q, qd, qdd = _check_state(robot, q, qd, qdd)
+    q, qd, qdd = check_state(robot, q, qd, qdd)
     dtype, n = q.dtype, robot.n
-    g0 = _check_g0(g0, dtype)
+    g0 = check_g0(g0, dtype)
 
     def forward(carry, x):
         carry, z, p, f, motion = soa_link_step(carry, x)
         f_cols, n_cols = link_columns(*motion)
-        F = [_base_v(f, c) for c in f_cols]
-        N = [_base_v(f, c) for c in n_cols]
-        N0 = [_cross(f.p, F[0])] + [N[k] + _cross(f.p, F[k + 1]) for k in range(3)] + N[3:]
-        return carry, (z, _cross(p, z), F, N0)
+        F = [to_base(f, c) for c in f_cols]
+        N = [to_base(f, c) for c in n_cols]
+        N0 = [cross3(f.p, F[0])] + [N[k] + cross3(f.p, F[k + 1]) for k in range(3)] + N[3:]
+        return carry, (z, cross3(p, z), F, N0)
 
     _, (u, v, F, N0) = jax.lax.scan(forward, soa_init(g0), soa_scan_inputs(robot, q, qd, qdd))
     o = jnp.zeros((), dtype)
-    pick = lambda V, i: _V3(V.x[i], V.y[i], V.z[i])  # noqa: E731
+    pick = lambda V, i: V3(V.x[i], V.y[i], V.z[i])  # noqa: E731
     rows = []
     for j in range(n):
         uj, vj = pick(u, j), pick(v, j)
@@ -99,7 +99,7 @@ def regressor(robot: Robot, q: Array, qd: Array, qdd: Array, g0: Array | None = 
                 row += [o] * 10
                 continue
             for k in range(10):
-                e = _dot(uj, pick(N0[k], i))
-                row.append(e + _dot(vj, pick(F[k], i)) if k < 4 else e)
+                e = dot3(uj, pick(N0[k], i))
+                row.append(e + dot3(vj, pick(F[k], i)) if k < 4 else e)
         rows.append(jnp.stack(row))
     return jnp.stack(rows)

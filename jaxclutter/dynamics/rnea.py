@@ -33,8 +33,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxclutter.kinematics._chain import Frame, base_frame, dh_step
-from jaxclutter.kinematics._linalg import spd_solve
+from jaxclutter.core.chain import Frame, base_frame, dh_step
+from jaxclutter.core.linalg import spd_solve
 from jaxclutter.robot import Array, Robot, check_q
 
 GRAVITY = (0.0, 0.0, -9.81)
@@ -67,14 +67,16 @@ def check_pi(robot: Robot, pi_full: Array, name: str = "pi_full") -> Array:
     return pi_full
 
 
-def _check_g0(g0, dtype) -> Array:
+def check_g0(g0, dtype) -> Array:
+    """Gravity (3,) [m/s^2, base frame] as an array of ``dtype`` (default :data:`GRAVITY`); ValueError on a bad shape."""
     g0 = jnp.asarray(GRAVITY if g0 is None else g0, dtype)
     if g0.shape != (3,):
         raise ValueError(f"g0 must have shape (3,), got {g0.shape}")
     return g0
 
 
-def _check_state(robot: Robot, q, qd, qdd):
+def check_state(robot: Robot, q, qd, qdd):
+    """Checks (q, qd, qdd), each (n,), and returns them in q's dtype; ValueError names the bad one."""
     q = check_q(robot, q, "q")
     qd = check_q(robot, qd, "qd").astype(q.dtype)
     qdd = check_q(robot, qdd, "qdd").astype(q.dtype)
@@ -103,7 +105,7 @@ def _inertia_matrices(P: Array) -> Array:
                       jnp.stack([P[:, 6], P[:, 8], P[:, 9]], -1)], -2)
 
 
-class _V3(NamedTuple):
+class V3(NamedTuple):
     """A 3-vector as three scalars (each (B,) under vmap: contiguous, SIMD-friendly)."""
 
     x: Array
@@ -111,26 +113,28 @@ class _V3(NamedTuple):
     z: Array
 
     def __add__(self, o):  # type: ignore[override]
-        return _V3(self.x + o.x, self.y + o.y, self.z + o.z)
+        return V3(self.x + o.x, self.y + o.y, self.z + o.z)
 
     def __sub__(self, o):
-        return _V3(self.x - o.x, self.y - o.y, self.z - o.z)
+        return V3(self.x - o.x, self.y - o.y, self.z - o.z)
 
     def __mul__(self, s):  # type: ignore[override]
-        return _V3(self.x * s, self.y * s, self.z * s)
+        return V3(self.x * s, self.y * s, self.z * s)
 
     __rmul__ = __mul__
 
 
-def _cross(u: _V3, v: _V3) -> _V3:
-    return _V3(u.y * v.z - u.z * v.y, u.z * v.x - u.x * v.z, u.x * v.y - u.y * v.x)
+def cross3(u: V3, v: V3) -> V3:
+    """Cross product ``u x v`` of two :class:`V3`."""
+    return V3(u.y * v.z - u.z * v.y, u.z * v.x - u.x * v.z, u.x * v.y - u.y * v.x)
 
 
-def _dot(u: _V3, v: _V3) -> Array:
+def dot3(u: V3, v: V3) -> Array:
+    """Dot product of two :class:`V3` (a scalar, or (B,) under vmap)."""
     return u.x * v.x + u.y * v.y + u.z * v.z
 
 
-def _base_v(f: Frame, v: _V3) -> _V3:
+def to_base(f: Frame, v: V3) -> V3:
     """Base-frame components of a vector given in frame f (``R v``)."""
     return f.x * v.x + f.y * v.y + f.z * v.z
 
@@ -145,8 +149,8 @@ def soa_scan_inputs(robot: Robot, q: Array, qd: Array, qdd: Array) -> tuple:
 def soa_init(g0: Array) -> tuple:
     """Initial carry of :func:`soa_link_step`: base frame, zero velocities, ``a_0 = -g0``."""
     o, l = jnp.zeros((), g0.dtype), jnp.ones((), g0.dtype)
-    zero = _V3(o, o, o)
-    return (_V3(l, o, o), _V3(o, l, o), _V3(o, o, l), zero, zero, zero, _V3(-g0[0], -g0[1], -g0[2]))
+    zero = V3(o, o, o)
+    return (V3(l, o, o), V3(o, l, o), V3(o, o, l), zero, zero, zero, V3(-g0[0], -g0[1], -g0[2]))
 
 
 def soa_link_step(carry: tuple, x: tuple):
@@ -162,11 +166,11 @@ def soa_link_step(carry: tuple, x: tuple):
     X, Y, Z, p, w, wd, acc = carry
     th, ca, sa, a, d, qd_i, qdd_i = x
     f = dh_step(Frame(X, Y, Z, p), th, ca, sa, a, d)
-    wd = wd + Z * qdd_i + _cross(w, Z) * qd_i
+    wd = wd + Z * qdd_i + cross3(w, Z) * qd_i
     w = w + Z * qd_i
     r = f.p - p
-    acc = acc + _cross(wd, r) + _cross(w, _cross(w, r))
-    loc = lambda v: _V3(_dot(f.x, v), _dot(f.y, v), _dot(f.z, v))  # noqa: E731
+    acc = acc + cross3(wd, r) + cross3(w, cross3(w, r))
+    loc = lambda v: V3(dot3(f.x, v), dot3(f.y, v), dot3(f.z, v))  # noqa: E731
     return (f.x, f.y, f.z, f.p, w, wd, acc), Z, p, f, (loc(w), loc(wd), loc(acc))
 
 
@@ -189,33 +193,33 @@ def rnea(robot: Robot, pi_full: Array, q: Array, qd: Array, qdd: Array, g0: Arra
     Raises:
       ValueError: naming the argument, for wrong shapes or non-finite concrete input.
     """
-    q, qd, qdd = _check_state(robot, q, qd, qdd)
+    q, qd, qdd = check_state(robot, q, qd, qdd)
     dtype = q.dtype
     P = check_pi(robot, pi_full).astype(dtype).reshape(robot.n, 10)
-    g0 = _check_g0(g0, dtype)
+    g0 = check_g0(g0, dtype)
     xs = soa_scan_inputs(robot, q, qd, qdd) + (P,)
 
     def forward(carry, x):
         carry, z, p, f, (wl, wdl, al) = soa_link_step(carry, x[:7])
         prm = x[7]
-        m, h = prm[0], _V3(prm[1], prm[2], prm[3])
+        m, h = prm[0], V3(prm[1], prm[2], prm[3])
         xx, xy, xz, yy, yz, zz = (prm[k] for k in range(4, 10))
-        L = lambda v: _V3(xx * v.x + xy * v.y + xz * v.z, xy * v.x + yy * v.y + yz * v.z,  # noqa: E731
+        L = lambda v: V3(xx * v.x + xy * v.y + xz * v.z, xy * v.x + yy * v.y + yz * v.z,  # noqa: E731
                           xz * v.x + yz * v.y + zz * v.z)
-        fl = al * m + _cross(wdl, h) + _cross(wl, _cross(wl, h))
-        nl = L(wdl) + _cross(wl, L(wl)) + _cross(h, al)
-        fw = _base_v(f, fl)
-        nw = _base_v(f, nl) + _cross(f.p, fw)  # about the base origin
+        fl = al * m + cross3(wdl, h) + cross3(wl, cross3(wl, h))
+        nl = L(wdl) + cross3(wl, L(wl)) + cross3(h, al)
+        fw = to_base(f, fl)
+        nw = to_base(f, nl) + cross3(f.p, fw)  # about the base origin
         return carry, (z, p, fw, nw)
 
     def backward(carry, x):
         F, N = carry
         z, p, fw, nw = x
         F, N = F + fw, N + nw
-        return (F, N), _dot(z, N - _cross(p, F))  # subtree moment about p_{i-1}, along z_{i-1}
+        return (F, N), dot3(z, N - cross3(p, F))  # subtree moment about p_{i-1}, along z_{i-1}
 
     _, per_link = jax.lax.scan(forward, soa_init(g0), xs)
-    zero = _V3(*jnp.zeros((3,), dtype))
+    zero = V3(*jnp.zeros((3,), dtype))
     _, tau = jax.lax.scan(backward, (zero, zero), per_link, reverse=True)
     return tau
 

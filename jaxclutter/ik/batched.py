@@ -2,6 +2,7 @@
 
 ``clik_rollout_batch(robot, q0, goal, cfg)`` returns what ``jax.vmap(clik_rollout)`` returns (a
 :class:`~jaxclutter.ik.clik.Rollout` with a leading batch axis) with one of the backends
+(:mod:`jaxclutter.backends`)
 
 * ``"pallas"``: a Pallas (Triton) kernel in which each program carries a block of configurations
   through all ``cfg.horizon`` steps in registers, writing q, the errors and w_m of every step; the
@@ -11,17 +12,11 @@
 * ``"lanes"``: the same lane-wise step as XLA operations inside a ``lax.scan`` over steps.
 * ``"vmap"``: ``jax.vmap`` of :func:`~jaxclutter.ik.clik.clik_rollout`.
 
-``"auto"`` takes ``"pallas"`` on a GPU for chains of more than 3 joints and, for shorter chains,
-with the manipulability objective; ``"lanes"`` on other backends (CPU), and ``"vmap"`` otherwise and
-whenever the robot or the config is traced. On the 2-core CPU (float32, batch 1,000, horizon 300)
-the lane-wise scan ran Jaco2 pose rollouts 4.6x (no secondary objective) and 6x (manipulability)
-faster than ``vmap``, planar3 1.6-1.9x. Measured on one H100 (float32, batch 1M, horizon 50;
-RESULTS.md): Jaco2 pose rollouts 3.3e9-4.3e9 iterations/s with the kernel against 1.8e8-6.3e8 with
-``vmap``; the 3-joint planar arm's 2-D task is cheap enough that ``vmap`` is faster there (4.2e9
-against 2.8e9). On one H200 (same sizes, all three secondaries in one process) the planar arm's
-kernel lost to ``vmap`` without a secondary objective and with joint limits (3.3e9 against 4.9e9 /
-4.8e9) and won with manipulability (3.6e9 against 2.8e9). The kernel compiles the robot's DH
-constants and the config's gains in, so both must be concrete.
+``"auto"`` follows the "clik" rows of :data:`jaxclutter.backends.RULES`: ``"pallas"`` on a GPU for
+chains of more than 3 joints and, for shorter chains, with the manipulability objective; ``"vmap"``
+for the other short-chain cases on a GPU and whenever the robot or the config is traced; ``"lanes"``
+on other backends (CPU). The kernel compiles the robot's DH constants and the config's gains in, so
+both must be concrete. Speeds of each backend: RESULTS.md, "Throughput: FK + Jacobian and CLIK".
 """
 
 from __future__ import annotations
@@ -33,14 +28,15 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 
+from jaxclutter import backends as bk
+from jaxclutter.backends import check_batch
 from jaxclutter.ik.clik import CLIKConfig, Rollout, check_goal, clik_rollout
-from jaxclutter.kinematics import lanes as ln
-from jaxclutter.kinematics._linalg import cholesky_unrolled, solve_unrolled, spd_solve_unrolled
-from jaxclutter.kinematics.batched import check_batch
+from jaxclutter.core import lanes as ln
+from jaxclutter.core.linalg import cholesky_unrolled, solve_unrolled, spd_solve_unrolled
 from jaxclutter.kinematics.redundancy import TASK_ROWS
 from jaxclutter.robot import Array, Robot
 
-BACKENDS = ln.BACKENDS
+BACKENDS = bk.BACKENDS
 _ROWS = {task: rows.stop for task, rows in TASK_ROWS.items()}  # Jacobian rows per task: 6, 3, 2
 
 
@@ -103,6 +99,24 @@ def _manipulability(J: list, eps: float) -> tuple[list, ln.Lane]:
     return L, w
 
 
+def joint_limit_grad_lanes(dh: ln.DHConstants, q: list, tiny: float) -> list:
+    """Gradient of the joint-limit functional w_jl, Eq. (2.25), lane-wise: n lanes [1/rad].
+
+    ``dw_jl/dq_i = -(q_i - qbar_i) / (n (q_iM - q_im)^2)``, 0 for a joint without finite limits; the
+    lane-wise twin of :func:`jaxclutter.kinematics.joint_limit_grad` (tests/test_twins.py holds them
+    together). ``tiny`` floors the range as ``jnp.finfo(dtype).tiny`` does there.
+    """
+    n, out = dh.n, []
+    for i in range(n):
+        lo, hi = dh.lower[i], dh.upper[i]
+        if math.isfinite(lo) and math.isfinite(hi):
+            rng = max(hi - lo, tiny)
+            out.append(-(q[i] - 0.5 * (lo + hi)) / (n * rng * rng))
+        else:
+            out.append(0.0)
+    return out
+
+
 def lane_step(dh: ln.DHConstants, q: list, goal: list, task: str, secondary: str, g: _Gains, eps: float,
               tiny: float):
     """One CLIK step, Eq. (2.27), lane-wise: (q_next (n lanes), LaneInfo of q)."""
@@ -119,14 +133,7 @@ def lane_step(dh: ln.DHConstants, q: list, goal: list, task: str, secondary: str
         qd_a = [g.k0 * w_m * ln.total([ln.mul(Mcols[i][r], H[r][i][j]) for r in range(m) for i in range(n)])
                 for j in range(n)]
     elif secondary == "joint_limits":
-        qd_a = []
-        for i in range(n):
-            lo, hi = dh.lower[i], dh.upper[i]
-            if math.isfinite(lo) and math.isfinite(hi):
-                rng = max(hi - lo, tiny)
-                qd_a.append(g.k0 * (-(q[i] - 0.5 * (lo + hi)) / (n * rng * rng)))
-            else:
-                qd_a.append(0.0)
+        qd_a = [ln.mul(g.k0, x) for x in joint_limit_grad_lanes(dh, q, tiny)]
     else:
         qd_a = [0.0] * n
     A = [[ln.add(ln.dot(J[r], J[s]), g.damping ** 2 if r == s else 0.0) for s in range(m)] for r in range(m)]
@@ -150,12 +157,8 @@ def lane_evaluate(dh: ln.DHConstants, q: list, goal: list, task: str, g: _Gains,
 
 
 def _auto(robot: Robot, cfg: CLIKConfig) -> str:
-    """The backend "auto" resolves to (module docstring)."""
-    if not ln.is_concrete(robot, cfg):
-        return "vmap"
-    if jax.default_backend() == "gpu":
-        return "pallas" if robot.n > 3 or cfg.secondary == "manipulability" else "vmap"
-    return "lanes"
+    """The backend "auto" resolves to: the "clik" rule of :data:`jaxclutter.backends.RULES`."""
+    return bk.auto_backend("clik", concrete=bk.is_concrete(robot, cfg), n=robot.n, secondary=cfg.secondary)
 
 
 def clik_rollout_batch(robot: Robot, q0: Array, goal: Array, cfg: CLIKConfig | None = None, *,
@@ -176,7 +179,7 @@ def clik_rollout_batch(robot: Robot, q0: Array, goal: Array, cfg: CLIKConfig | N
     cfg = CLIKConfig() if cfg is None else cfg
     q0 = check_batch(robot, q0, "aos", "q0")
     goal = check_goal(goal, cfg, q0.dtype, batch=q0.shape[0])
-    ln.check_backend(backend)
+    bk.check_backend(backend)
     if backend == "auto":
         backend = _auto(robot, cfg)
     if backend == "vmap":
@@ -186,7 +189,7 @@ def clik_rollout_batch(robot: Robot, q0: Array, goal: Array, cfg: CLIKConfig | N
     eps, tiny = float(fi.eps), float(fi.tiny)
     if backend == "lanes" or q0.shape[0] == 0:  # an empty batch has no kernel grid to launch
         return _lanes_rollout(dh, q0, goal, cfg, g, eps, tiny)
-    ln.check_kernel_launch(block, interpret, q0)
+    bk.check_kernel_launch(block, interpret, q0)
     return _pallas_rollout(dh, q0, goal, cfg, g, eps, tiny, block, num_warps, interpret)
 
 

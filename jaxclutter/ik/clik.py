@@ -23,8 +23,8 @@ import jax.numpy as jnp
 import numpy as np
 from jax import lax
 
-from jaxclutter.kinematics._chain import Frame, jacobian_derivative, jacobian_from_axes, joint_axes
-from jaxclutter.kinematics._linalg import cholesky_solve, cholesky_unrolled, spd_solve
+from jaxclutter.core.chain import Frame, jacobian_derivative, jacobian_from_axes, joint_axes
+from jaxclutter.core.linalg import cholesky_solve, cholesky_unrolled, spd_solve
 from jaxclutter.kinematics.orientation import quat_multiply, quat_conjugate, rotation_to_quat
 from jaxclutter.kinematics.redundancy import TASK_ROWS, joint_limit_grad
 from jaxclutter.robot import Array, Robot, check_q

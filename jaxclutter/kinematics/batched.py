@@ -1,23 +1,21 @@
 """Batched FK + Jacobian for many configurations at once: a Pallas GPU kernel and XLA paths.
 
 ``position_and_jacobian_batch(robot, q)`` gives what ``jax.vmap(position_and_jacobian)`` gives,
-computed by one of three backends:
+computed by one of three backends (:mod:`jaxclutter.backends`):
 
 * ``"pallas"``: a Pallas (Triton) kernel, one program per block of configurations, the whole DH
-  recursion and Jacobian in registers (:mod:`jaxclutter.kinematics.lanes`). GPU only (or
+  recursion and Jacobian in registers (:mod:`jaxclutter.core.lanes`). GPU only (or
   ``interpret=True`` anywhere, for tests).
 * ``"lanes"``: the same lane-wise code as ordinary XLA operations on (B,) arrays.
 * ``"vmap"``: ``jax.vmap`` of :func:`~jaxclutter.kinematics.forward.position_and_jacobian`.
 
-``backend="auto"`` takes ``"pallas"`` on a GPU for the "soa" layout and ``"vmap"`` otherwise (also
-whenever the robot is traced, e.g. passed as a ``jit`` argument).
-Measured on one H100 (Jaco2, float32, RESULTS.md): the "soa" kernel writes 1.1e10 configs/s
-(2.7 TB/s, the card's copy rate) against 1.95e9 for ``vmap``; in the "aos" layout each thread's
-54 outputs are 216 bytes apart and the kernel reaches only 1.2e9, below ``vmap``.
+``backend="auto"`` follows the "fk_jacobian" rows of :data:`jaxclutter.backends.RULES`: ``"pallas"``
+on a GPU for the "soa" layout, ``"vmap"`` otherwise (also whenever the robot is traced, e.g. passed
+as a ``jit`` argument). Speeds of each backend: RESULTS.md, "Throughput: FK + Jacobian and CLIK".
 
 Layouts: ``"aos"`` (default): q (B, n) -> p (B, 3), R (B, 3, 3), J (B, 6, n);
 ``"soa"``: q (n, B) -> p (3, B), R (3, 3, B), J (6, n, B) (batch last: on the GPU consecutive
-threads then read and write consecutive addresses).
+threads then read and write consecutive addresses, while in "aos" each thread's outputs are strided).
 """
 
 from __future__ import annotations
@@ -25,43 +23,21 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from jaxclutter.kinematics import lanes as ln
+from jaxclutter import backends as bk
+from jaxclutter.backends import check_batch
+from jaxclutter.core import lanes as ln
 from jaxclutter.kinematics.forward import position_and_jacobian
 from jaxclutter.robot import Array, Robot
 
-BACKENDS = ln.BACKENDS
-LAYOUTS = ("aos", "soa")
-
-
-def check_batch(robot: Robot, q: Array, layout: str, name: str = "q") -> Array:
-    """Checks a batch of joint vectors and returns it as a float array.
-
-    Raises:
-      ValueError: wrong layout name, shape, integer dtype, or (when concrete) NaN/inf.
-    """
-    if layout not in LAYOUTS:
-        raise ValueError(f"layout must be one of {LAYOUTS}, got {layout!r}")
-    q = jnp.asarray(q)
-    want = f"(B, {robot.n})" if layout == "aos" else f"({robot.n}, B)"
-    axis = 1 if layout == "aos" else 0
-    if q.ndim != 2 or q.shape[axis] != robot.n:
-        raise ValueError(f"{name} must have shape {want} for layout {layout!r} of a {robot.n}-joint robot, "
-                         f"got {q.shape}")
-    if not jnp.issubdtype(q.dtype, jnp.floating):
-        raise ValueError(f"{name} must be a float array, got dtype {q.dtype}")
-    if not isinstance(q, jax.core.Tracer):
-        with jax.ensure_compile_time_eval():  # a concrete q closed over inside jit: still checked eagerly
-            finite = bool(jnp.isfinite(q).all())  # on the device: only the flag comes back
-        if not finite:
-            raise ValueError(f"{name} contains NaN or inf")
-    return q
+BACKENDS = bk.BACKENDS
+LAYOUTS = bk.LAYOUTS
 
 
 def _pick(backend: str, layout: str, robot: Robot | None = None) -> str:
-    ln.check_backend(backend)
+    """The backend to run: ``backend`` itself, or for "auto" the "fk_jacobian" rule (module docstring)."""
+    bk.check_backend(backend)
     if backend == "auto":
-        gpu = jax.default_backend() == "gpu" and ln.is_concrete(robot)
-        return "pallas" if gpu and layout == "soa" else "vmap"
+        return bk.auto_backend("fk_jacobian", concrete=bk.is_concrete(robot), layout=layout)
     return backend
 
 
@@ -103,7 +79,7 @@ def position_and_jacobian_batch(robot: Robot, q: Array, *, layout: str = "aos", 
         ax = 1 if layout == "aos" else 0  # where the (3,) / (3, 3) / (6, n) axes go around the batch
         stack = lambda xs: jnp.stack([ln.full(x, cols[0]) for x in xs], axis=ax)  # noqa: E731
         return stack(p), jnp.stack([stack(r) for r in R], ax), jnp.stack([stack(r) for r in J], ax)
-    ln.check_kernel_launch(block, interpret, q)
+    bk.check_kernel_launch(block, interpret, q)
     return _pallas_fkj(dh, q, layout, block, num_warps, interpret)
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
-from jaxclutter.kinematics._chain import chain_frames, frame_to_matrix, jacobian_from_axes, joint_axes
+from jaxclutter.core.chain import chain_frames, frame_to_matrix, jacobian_from_axes, joint_axes
 from jaxclutter.robot import Array, Robot, check_q
 
 

@@ -6,7 +6,7 @@ import jax
 import jax.numpy as jnp
 
 from jaxclutter.kinematics.forward import jacobian
-from jaxclutter.kinematics._linalg import spd_logdet, spd_solve
+from jaxclutter.core.linalg import spd_logdet, spd_solve
 from jaxclutter.robot import Array, Robot, check_q
 
 TASK_ROWS = {"pose": slice(0, 6), "position": slice(0, 3), "position2d": slice(0, 2)}

@@ -16,7 +16,7 @@ def cholesky_unrolled(A, min_pivot: float | Array | None = None) -> list[list[Ar
     """Lower Cholesky factor of an SPD (m, m) matrix as nested lists of scalars (unrolled).
 
     ``A`` is an (m, m) array or m rows of m scalars; a scalar may also be a (L,) lane of L
-    independent matrices (:mod:`jaxclutter.kinematics.lanes`), since only element-wise arithmetic is
+    independent matrices (:mod:`jaxclutter.core.lanes`), since only element-wise arithmetic is
     used. ``min_pivot`` (optional) floors every pivot before its square root, so a positive
     semi-definite matrix whose rounding makes a pivot <= 0 (e.g. ``J J^T`` at a singular
     configuration in float32) gives a finite factor instead of NaN.

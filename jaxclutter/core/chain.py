@@ -14,7 +14,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import lax
 
-from jaxclutter.kinematics._trig import sincos
+from jaxclutter.core.trig import sincos
 from jaxclutter.robot import Array, Robot
 
 
@@ -97,7 +97,7 @@ def joint_axes(robot: Robot, q: Array, unroll: int | None = None) -> tuple[Frame
     """The DH recursion as a ``lax.scan`` over joints: end frame plus every joint's axis and origin.
 
     Same arithmetic as :func:`chain_frames` (one :func:`dh_step` per joint), with sin/cos of all
-    joint angles computed up front (:func:`~jaxclutter.kinematics._trig.sincos`) and the frame
+    joint angles computed up front (:func:`~jaxclutter.core.trig.sincos`) and the frame
     carried as 12 separate scalars: under ``vmap`` each becomes one contiguous (B,) array, which
     XLA vectorises, where (B, 3) columns were 2.5x slower on the CPU.
 

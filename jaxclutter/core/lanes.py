@@ -1,6 +1,6 @@
 """DH kinematics written lane-wise, for hand-written batched kernels.
 
-Every scalar of the single-configuration math (:mod:`jaxclutter.kinematics._chain`) becomes a
+Every scalar of the single-configuration math (:mod:`jaxclutter.core.chain`) becomes a
 *lane*: a (L,) vector holding that scalar for L independent configurations, or a Python float
 when it is the same for all of them (a DH constant, a zero). Vectors are tuples of lanes and
 matrices lists of rows. The helpers fold Python-float zeros and ones away at trace time, so the
@@ -8,8 +8,8 @@ base frame, ``a = 0`` links and ``alpha = +-pi/2`` twists cost no arithmetic.
 
 Written this way the same code runs
 
-* inside a Pallas kernel (:mod:`jaxclutter.kinematics.batched`), one block of L configurations
-  per program with every intermediate in registers, which a plain ``vmap`` cannot give on the GPU
+* inside a Pallas kernel (:mod:`jaxclutter.kinematics.batched`, :mod:`jaxclutter.ik.batched`), one
+  block of L configurations per program with every intermediate in registers, which a plain ``vmap`` cannot give on the GPU
   (XLA computes each output element in its own thread and so re-evaluates the chain for each of
   the 6 n Jacobian entries), and
 * as ordinary XLA operations on (B,) arrays (the reference the kernel is tested against).
@@ -26,7 +26,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxclutter.kinematics._trig import sincos
+from jaxclutter.core.trig import sincos
 from jaxclutter.robot import Array, Robot
 
 Lane = Union[float, Array]
@@ -60,36 +60,6 @@ def _snap(x: float) -> float:
         if abs(x - v) < 1e-12:
             return v
     return float(x)
-
-
-def is_concrete(*trees) -> bool:
-    """True when no leaf of the pytrees is traced (so it can be compiled into a kernel)."""
-    return not any(isinstance(x, jax.core.Tracer) for t in trees for x in jax.tree_util.tree_leaves(t))
-
-
-BACKENDS = ("auto", "pallas", "lanes", "vmap")
-"""Backends of the batched entry points (:mod:`jaxclutter.kinematics.batched`, :mod:`jaxclutter.ik.batched`)."""
-
-
-def check_backend(backend: str) -> None:
-    """Raises a ValueError for a backend name not in :data:`BACKENDS`."""
-    if backend not in BACKENDS:
-        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
-
-
-def check_kernel_launch(block: int, interpret: bool, x) -> None:
-    """Checks a Pallas (Triton) launch: ``block`` a power of 2, and a GPU or interpret mode when the
-    kernel is called eagerly (``x`` concrete). Under ``jit`` (``x`` traced) the platform is not checked:
-    the trace may be lowered for another one, e.g. ``.lower(lowering_platforms=("cuda",))`` on a CPU host.
-
-    Raises:
-      ValueError: naming what is wrong.
-    """
-    if block < 1 or block & (block - 1):
-        raise ValueError(f"block must be a power of 2, got {block}")
-    if not interpret and jax.default_backend() != "gpu" and not isinstance(x, jax.core.Tracer):
-        raise ValueError(f"backend='pallas' needs a GPU (default backend here: {jax.default_backend()!r}); "
-                         "use backend='auto' or 'vmap', or interpret=True for testing")
 
 
 def dh_constants(robot: Robot) -> DHConstants:
@@ -193,7 +163,7 @@ BASE = LaneFrame((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0), (0.0, 0.0, 0
 
 
 def dh_step(f: LaneFrame, ct: Lane, st: Lane, ca: float, sa: float, a: float, d: float) -> LaneFrame:
-    """Same arithmetic as :func:`jaxclutter.kinematics._chain.dh_step`, lane-wise."""
+    """Same arithmetic as :func:`jaxclutter.core.chain.dh_step`, lane-wise."""
     x1 = tuple(add(mul(ct, f.x[k]), mul(st, f.y[k])) for k in range(3))
     y1 = tuple(sub(mul(ct, f.y[k]), mul(st, f.x[k])) for k in range(3))
     p = tuple(add(add(f.p[k], mul(d, f.z[k])), mul(a, x1[k])) for k in range(3))
@@ -226,7 +196,7 @@ def jacobian(zs: Sequence[Vec3], ps: Sequence[Vec3], pe: Vec3) -> list[list[Lane
 
 
 def hessian(zs: Sequence[Vec3], J: Sequence[Sequence[Lane]], rows: int) -> list[list[list[Lane]]]:
-    """dJ[r][i]/dq_j for the first ``rows`` Jacobian rows (see ``_chain.jacobian_derivative``).
+    """dJ[r][i]/dq_j for the first ``rows`` Jacobian rows (see :func:`jaxclutter.core.chain.jacobian_derivative`).
 
     Returns:
       H[r][i][j] lanes, r < rows.
