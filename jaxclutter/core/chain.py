@@ -74,10 +74,9 @@ def chain_frames(robot: Robot, q: Array) -> list[Frame]:
 def default_unroll(n: int) -> int:
     """How many DH steps :func:`joint_axes` unrolls per ``lax.scan`` iteration.
 
-    CPU: 1 (rolled). Measured on the 2-core machine, Jaco2 batch 10k split over 2 XLA host devices:
-    1.09e7 configs/s rolled against 7.1e6 fully unrolled (on one device the two were within 10 %).
-    GPU: all n, so the chain fuses into one kernel instead of n launches with the frame
-    round-tripping through memory.
+    CPU: 1 (rolled), which was the faster of the two when the batch is split over several XLA host
+    devices. GPU: all n, so the chain fuses into one kernel instead of n launches with the frame
+    round-tripping through memory. Timings: RESULTS.md, "Throughput: FK + Jacobian and CLIK".
     """
     return 1 if jax.default_backend() == "cpu" else n
 
@@ -99,7 +98,7 @@ def joint_axes(robot: Robot, q: Array, unroll: int | None = None) -> tuple[Frame
     Same arithmetic as :func:`chain_frames` (one :func:`dh_step` per joint), with sin/cos of all
     joint angles computed up front (:func:`~jaxclutter.core.trig.sincos`) and the frame
     carried as 12 separate scalars: under ``vmap`` each becomes one contiguous (B,) array, which
-    XLA vectorises, where (B, 3) columns were 2.5x slower on the CPU.
+    XLA vectorises better than (B, 3) columns on the CPU (RESULTS.md, "Throughput: FK + Jacobian and CLIK").
 
     Args:
       robot: the chain.

@@ -1,8 +1,8 @@
 """sin and cos of joint angles together, by one quadrant reduction and two short polynomials.
 
-XLA:CPU's ``sin``/``cos`` cost about 5 ns per pair per core here (13x the element-wise arithmetic
-below) and dominated the CPU time of batched FK + Jacobian (7 pairs per Jaco2 configuration).
-This version vectorises like any other fused element-wise code:
+XLA:CPU's ``sin``/``cos`` are far dearer than the element-wise arithmetic around them and dominated
+the CPU time of batched FK + Jacobian (one pair per joint; RESULTS.md, "Throughput: FK + Jacobian and
+CLIK"). This version vectorises like any other fused element-wise code:
 
 1. k = nearest integer to x / (pi/2); r = x - k pi/2 with pi/2 split into three parts (Cody-Waite), so each
    product k * part is exact and r is accurate for |x| below about 5e4 rad (float32) or 8e5 rad

@@ -10,8 +10,8 @@ The torque at joint j of a unit wrench about the origin is ``u_j . N0 + v_j . F`
     Y_full[j, 10 i + k] = u_j . N0_k(i) + v_j . F_k(i)   for links i at or after joint j, else 0
 
 (block upper triangular). Vectors are held as three scalars (see :func:`jaxclutter.dynamics.rnea.rnea`),
-so under ``vmap`` everything is element-wise on contiguous batches; this was 4-5x faster on the CPU
-than the same maths on (n, n, 3) link arrays.
+so under ``vmap`` everything is element-wise on contiguous batches, which runs faster on the CPU than
+the same maths on (n, n, 3) link arrays (RESULTS.md, "Dynamics, regressor and base parameters").
 """
 
 from __future__ import annotations

@@ -20,9 +20,9 @@ subtree moment about the base origin, ``tau_i = z_{i-1} . (N_i - p_{i-1} x F_i)`
 
 Why a scan and link-vectorised arrays rather than a python-unrolled recursion: unrolled (python loop,
 or ``lax.scan(unroll=True)``), XLA fuses the whole chain into element-wise kernels that re-compute
-shared sub-expressions in every consumer; for the 7-link arm that compiled in 10-40 s and ran RNEA
-100-200x slower under vmap (measured: 235 us instead of about 1.5 us per configuration). The scan body
-is compiled once and everything after it is a few array operations over the (n,) or (n, n) link axes.
+shared sub-expressions in every consumer, which for the 7-link arm compiled slowly and ran RNEA two
+orders of magnitude slower under vmap (RESULTS.md, "Dynamics, regressor and base parameters"). The
+scan body is compiled once and everything after it is a few array operations over the (n,) or (n, n) link axes.
 """
 
 from __future__ import annotations
