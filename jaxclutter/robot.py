@@ -41,6 +41,11 @@ class Robot:
       inertial: (n, 10) inertial parameters per link in the DH frames (see module docstring),
         or None when the robot carries no dynamics.
       name: a label (static).
+      qd_max: (n,) joint speed limits, ``|qd_i| <= qd_max_i`` [rad/s] (``+inf``: unrated), or None
+        when the model has no ratings.
+      tau_max: (n,) joint torque limits, ``|tau_i| <= tau_max_i`` [N m] (``+inf``: unrated), or None.
+        Both are bounds on the DH joint variables; a sign flip between another joint convention and
+        DH (``q_DH = sign q + offset``) leaves a symmetric bound unchanged.
     """
 
     a: Array
@@ -51,6 +56,8 @@ class Robot:
     upper: Array
     inertial: Array | None = None
     name: str = dataclasses.field(default="robot", metadata=dict(static=True))
+    qd_max: Array | None = None
+    tau_max: Array | None = None
 
     @property
     def n(self) -> int:
@@ -73,6 +80,8 @@ class Robot:
         inertial: Any = None,
         name: str = "robot",
         dtype: Any = None,
+        qd_max: Any = None,
+        tau_max: Any = None,
     ) -> "Robot":
         """Builds a robot from DH arrays, checking them.
 
@@ -83,10 +92,12 @@ class Robot:
           inertial: (n, 10) inertial parameters in the DH frames, or None.
           name: label.
           dtype: floating dtype of the arrays; float64 if x64 is enabled, else float32.
+          qd_max: (n,) joint speed limits [rad/s] (+inf for an unrated joint), or None.
+          tau_max: (n,) joint torque limits [N m] (+inf for an unrated joint), or None.
 
         Raises:
-          ValueError: naming the argument, for unequal lengths, non-finite DH values, NaN limits
-            or lower > upper.
+          ValueError: naming the argument, for unequal lengths, non-finite DH values, NaN limits,
+            lower > upper, or speed/torque limits that are not > 0.
         """
         if dtype is None:
             dtype = jnp.float64 if jax.config.jax_enable_x64 else jnp.float32
@@ -131,6 +142,17 @@ class Robot:
             if not np.all(np.isfinite(inert)):
                 raise ValueError("Robot.from_dh: inertial contains non-finite values")
             inert = jnp.asarray(inert, dtype)
+        ratings = {}
+        for key, val in (("qd_max", qd_max), ("tau_max", tau_max)):
+            if val is None:
+                ratings[key] = None
+                continue
+            v = np.asarray(val, dtype=np.float64)
+            if v.shape != (n,):
+                raise ValueError(f"Robot.from_dh: {key} must have shape ({n},), got {v.shape}")
+            if not np.all(v > 0):  # also refuses NaN
+                raise ValueError(f"Robot.from_dh: {key} must be > 0 (inf for unrated), got {v.tolist()}")
+            ratings[key] = jnp.asarray(v, dtype)
         return Robot(
             a=jnp.asarray(arrs["a"], dtype),
             alpha=jnp.asarray(arrs["alpha"], dtype),
@@ -140,6 +162,8 @@ class Robot:
             upper=jnp.asarray(arrs["upper"], dtype),
             inertial=inert,
             name=name,
+            qd_max=ratings["qd_max"],
+            tau_max=ratings["tau_max"],
         )
 
     def astype(self, dtype: Any) -> "Robot":

@@ -8,12 +8,15 @@ import pytest
 import jax
 import jax.numpy as jnp
 
-pin = pytest.importorskip("pinocchio")
+try:  # only the tests against Pinocchio need it (marked needs_pinocchio); the others run without
+    import pinocchio as pin
+except ImportError:
+    pin = None
+needs_pinocchio = pytest.mark.skipif(pin is None, reason="needs pinocchio (the 'test' extra: pip install pin)")
 
 from jaxclutter import robots  # noqa: E402
 from jaxclutter import dynamics as dyn  # noqa: E402
 from jaxclutter.dynamics import base_parameters  # noqa: E402
-from jaxclutter.dynamics import models  # noqa: E402
 from jaxclutter.dynamics.inertia import (  # noqa: E402
     PIN_ORDER,
     inertial_from_com,
@@ -22,7 +25,8 @@ from jaxclutter.dynamics.inertia import (  # noqa: E402
     transform_matrix,
 )
 from jaxclutter.robot import Robot  # noqa: E402
-from jaxclutter.urdf import fixed_part, to_urdf  # noqa: E402
+from jaxclutter.urdf import to_urdf  # noqa: E402
+from jaxclutter.utils.se3 import dh_fixed_part  # noqa: E402
 
 # float64 dynamics vs Pinocchio agree to rounding; torques are O(1-10) N m.
 TIGHT = 1e-9
@@ -80,7 +84,7 @@ def _pin_params_matrix(robot: Robot) -> np.ndarray:
     G = np.zeros((10 * n, 10 * n))
     a, al, d = (np.asarray(x, float) for x in (robot.a, robot.alpha, robot.d))
     for i in range(n):
-        G[10 * i:10 * i + 10, 10 * i:10 * i + 10] = transform_matrix(fixed_part(a[i], al[i], d[i]))[PIN_ORDER]
+        G[10 * i:10 * i + 10, 10 * i:10 * i + 10] = transform_matrix(dh_fixed_part(a[i], al[i], d[i]))[PIN_ORDER]
     return G
 
 
@@ -96,6 +100,7 @@ def _pi(robot: Robot) -> jnp.ndarray:
 # ---------------------------------------------------------------- inertial parameters and models
 
 
+@needs_pinocchio
 def test_transform_inertial_matches_pinocchio_se3_action():
     rng = np.random.default_rng(0)
     for _ in range(5):
@@ -109,6 +114,7 @@ def test_transform_inertial_matches_pinocchio_se3_action():
         np.testing.assert_allclose(ours, ref, atol=TIGHT)
 
 
+@needs_pinocchio
 @pytest.mark.parametrize("name", ["jaco2", "planar3", "random5"])
 def test_urdf_inertial_export_matches_pinocchio(name):
     robot = ROBOTS[name]()
@@ -133,10 +139,11 @@ def _fixture_q(model, ids, q_urdf):
     return q
 
 
+@needs_pinocchio
 def test_jaco2_urdf_table_matches_fixture_urdf():
     """The numbers typed into data/robots/jaco2.json equal the manufacturer URDF (Pinocchio parse)."""
     model, data, ids = _fixture_model()
-    for (m, c, I_c), jid in zip(models.jaco2_urdf_link_inertials(), ids):
+    for (m, c, I_c), jid in zip(robots.jaco2_urdf_link_inertials(), ids):
         Y = model.inertias[jid]
         assert Y.mass == pytest.approx(m, rel=1e-12)
         np.testing.assert_allclose(Y.lever, c, atol=1e-12)
@@ -145,18 +152,19 @@ def test_jaco2_urdf_table_matches_fixture_urdf():
     for _ in range(5):
         q_u = rng.uniform(-np.pi, np.pi, 7)
         pin.forwardKinematics(model, data, _fixture_q(model, ids, q_u))
-        ours = models.jaco2_urdf_poses(q_u)
+        ours = robots.jaco2_urdf_poses(q_u)
         for i, jid in enumerate(ids):
             np.testing.assert_allclose(ours[i + 1], data.oMi[jid].homogeneous, atol=1e-12)
 
 
 def test_jaco2_dh_urdf_relative_pose_is_constant():
     rng = np.random.default_rng(2)
-    dR, dp = models.jaco2_frame_mismatch(rng.uniform(-np.pi, np.pi, (50, 7)))
+    dR, dp = robots.jaco2_frame_mismatch(rng.uniform(-np.pi, np.pi, (50, 7)))
     assert dR < 1e-12  # both frames are fixed to the same link: same rotation
     assert 1e-4 < dp < URDF_DH_MM  # the documented millimetre mismatch of the two chains, not zero
 
 
+@needs_pinocchio
 def test_jaco2_link_coms_agree_between_urdf_and_dh():
     """COMs in the base frame: Pinocchio on the manufacturer URDF vs our DH model."""
     from jaxclutter.kinematics import link_poses
@@ -192,6 +200,7 @@ def test_jaco2_gravity_vanishes_in_vertical_pose_and_planar3_rods():
 # ---------------------------------------------------------------- dynamics against Pinocchio
 
 
+@needs_pinocchio
 @pytest.mark.parametrize("name", list(ROBOTS))
 def test_rnea_mass_matrix_regressor_match_pinocchio(name):
     robot = ROBOTS[name]()

@@ -12,6 +12,8 @@ import pytest
 import _kin_refs as R
 from jaxclutter import robots
 from jaxclutter.kinematics import fk
+from jaxclutter.robot import Robot
+from jaxclutter.urdf import to_urdf as robots_urdf
 
 URDF_FIXTURE = Path(__file__).parent / "fixtures" / "j2s7s300.urdf"
 URDF_EE_FRAME = "j2s7s300_end_effector"
@@ -189,11 +191,38 @@ def test_jaco2_in_dh_limits_agrees_with_urdf_in_its_limits(urdf_model):
 
 
 def test_missing_and_corrupt_tables_raise(tmp_path, monkeypatch):
+    import jaxclutter.utils.data as data  # the tables are read only through it
+
     (tmp_path / "robots").mkdir()
     (tmp_path / "robots" / "broken.json").write_text("{not json")
-    monkeypatch.setattr(robots, "data_dir", lambda: tmp_path)
+    monkeypatch.setattr(data, "data_root", lambda: tmp_path)
     load = robots._load_table.__wrapped__  # bypass the cache
-    with pytest.raises(FileNotFoundError, match=r"robot table .*nothere\.json is missing"):
+    with pytest.raises(FileNotFoundError, match=r"robots/nothere\.json is missing"):
         load("nothere")
-    with pytest.raises(ValueError, match=r"robot table .*broken\.json is not valid JSON"):
+    with pytest.raises(ValueError, match=r"broken\.json is not valid JSON"):
         load("broken")
+
+
+def test_joint_speed_and_torque_ratings_reach_the_model():
+    """qd_max / tau_max come from the table's URDF velocity / effort (jaco2) and are absent for planar3."""
+    table = robots._load_table("jaco2")["urdf_joints"]
+    r = robots.jaco2(jnp.float64)
+    np.testing.assert_array_equal(np.asarray(r.qd_max), table["velocity"])
+    np.testing.assert_array_equal(np.asarray(r.tau_max), table["effort"])
+    assert r.astype(jnp.float32).tau_max.dtype == jnp.float32
+    p = robots.planar3()
+    assert p.qd_max is None and p.tau_max is None
+    import re
+
+    limits = lambda robot: np.array(re.findall(r'effort="([^"]+)" velocity="([^"]+)"', robots_urdf(robot)), float)  # noqa: E731
+    np.testing.assert_array_equal(limits(r), np.stack([table["effort"], table["velocity"]], 1))  # URDF export
+    np.testing.assert_array_equal(limits(p), [[1000.0, 100.0]] * 3)  # unrated: the placeholders
+
+
+def test_bad_ratings_raise():
+    with pytest.raises(ValueError, match=r"qd_max must have shape \(2,\)"):
+        Robot.from_dh([1, 1], [0, 0], [0, 0], qd_max=[1.0])
+    with pytest.raises(ValueError, match="tau_max must be > 0"):
+        Robot.from_dh([1, 1], [0, 0], [0, 0], tau_max=[1.0, 0.0])
+    with pytest.raises(ValueError, match="qd_max must be > 0"):
+        Robot.from_dh([1, 1], [0, 0], [0, 0], qd_max=[1.0, np.nan])

@@ -14,8 +14,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from jaxclutter.urdf import inertial_to_com
-
 PARAM_NAMES: tuple[str, ...] = ("m", "mc_x", "mc_y", "mc_z", "l_xx", "l_xy", "l_xz", "l_yy", "l_yz", "l_zz")
 # pinocchio parameter k = ours[PIN_ORDER[k]] (l_xz and l_yy swap places).
 PIN_ORDER = np.array([0, 1, 2, 3, 4, 5, 7, 6, 8, 9])
@@ -51,6 +49,22 @@ def inertial_from_com(m: float, c, I_c) -> np.ndarray:
     c = np.asarray(c, float)
     L = np.asarray(I_c, float) + m * (c @ c * np.eye(3) - np.outer(c, c))
     return np.array([m, *(m * c), L[0, 0], L[0, 1], L[0, 2], L[1, 1], L[1, 2], L[2, 2]])
+
+
+def inertial_to_com(pi_i: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    """Inverse of :func:`inertial_from_com`: mass, COM and inertia at the COM of one link's (10,) parameters.
+
+    Args:
+      pi_i: (10,) ``[m, mc (3), l_xx, l_xy, l_xz, l_yy, l_yz, l_zz]`` about a frame (thesis order).
+
+    Returns:
+      (m [kg], c (3,) [m], I_c (3, 3) [kg m^2]), all in that frame's axes.
+    """
+    m = float(pi_i[0])
+    c = np.asarray(pi_i[1:4], float) / m
+    L = inertia_matrix(pi_i)
+    I_c = L - m * (c @ c * np.eye(3) - np.outer(c, c))
+    return m, c, I_c
 
 
 def pseudo_inertia(pi_i: np.ndarray) -> np.ndarray:
