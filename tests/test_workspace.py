@@ -319,12 +319,12 @@ def test_lanes_labeller_equals_vmap_labeller():
     """The CPU labeller (lane-wise) and vmap of label_pair give the same classes, float64 and float32."""
     import functools
 
-    from jaxclutter.workspace.labels import LabelConfig, batched_labeler, lanes_labeler
+    from jaxclutter.workspace.labels import LabelConfig, jitted_lanes_labeller, jitted_vmap_labeller
 
     cfg = LabelConfig()
     for dt, (q0, goal) in ((np.float64, _reference_pairs(60, seed=8)),
                            (np.float32, [x.astype(np.float32) for x in _reference_pairs(200, seed=9)])):
-        a = np.asarray(lanes_labeler(cfg, np.dtype(dt))(q0, goal))
-        b = np.asarray(functools.partial(batched_labeler(cfg), robots.planar3(dt))(q0, goal))
+        a = np.asarray(jitted_lanes_labeller(cfg, np.dtype(dt))(q0, goal))
+        b = np.asarray(functools.partial(jitted_vmap_labeller(cfg), robots.planar3(dt))(q0, goal))
         assert len(np.unique(b)) >= 3
         np.testing.assert_array_equal(a, b)

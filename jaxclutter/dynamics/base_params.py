@@ -1,7 +1,7 @@
 """Base (identifiable) parameters by Gautier's numerical QR procedure (thesis Sec. 2.1.4, 2.1.7).
 
 Host-side: samples random (q, qd, qdd), stacks the full regressor ``W`` (N n, 10 n) in float64
-(compiled and vmapped here, at the edge), and
+(compiled and vmapped here, at the named host edge :func:`sample_regressor_jit`), and
 
 1. takes a QR decomposition of ``W`` with column pivoting; the rank ``n_b`` counts the
    ``|R_jj| > rtol * max |R_jj|`` (the tolerance and the diagonal are reported);
@@ -99,8 +99,16 @@ def _preference_order(n: int) -> np.ndarray:
     return np.array(idx(range(4, 10)) + idx((1, 2, 3)) + idx((0,)))
 
 
-def sample_stack(robot: Robot, key: jax.Array, n_samples: int) -> np.ndarray:
-    """(n_samples n, 10 n) float64 stacked regressor at random q ~ U[-pi, pi], qd, qdd ~ N(0, 1)."""
+def sample_regressor_jit(robot: Robot, key: jax.Array, n_samples: int) -> np.ndarray:
+    """Host edge (the dynamics package's one ``jax.jit``): the stacked float64 regressor at random states.
+
+    Args:
+      robot: the chain. key: PRNG key. n_samples: number of random states
+        q ~ U[-pi, pi], qd, qdd ~ N(0, 1).
+
+    Returns:
+      W: (n_samples n, 10 n) ``jit(vmap(regressor))`` of the states, rows stacked.
+    """
     with jax.enable_x64(True):
         r = robot.astype(jnp.float64)
         k_q, k_qd, k_qdd = jax.random.split(key, 3)
@@ -193,7 +201,7 @@ def base_parameters(robot: Robot, key: jax.Array, n_samples: int = 1000, rtol: f
         raise ValueError(f"n_samples must be at least 10 (W needs >= 10 n rows), got {n_samples}")
     if not 0.0 < rtol < 1.0:
         raise ValueError(f"rtol must be in (0, 1), got {rtol}")
-    W = sample_stack(robot, key, n_samples)
+    W = sample_regressor_jit(robot, key, n_samples)
     names = full_param_names(n)
 
     _, R, qr_perm = scipy.linalg.qr(W, mode="economic", pivoting=True)

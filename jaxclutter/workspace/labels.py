@@ -12,7 +12,8 @@ rule is spelled out in :func:`label_pair`), and the class is the Table 5.1 index
 ``c = 1 + 4 zeta_1 + 2 zeta_2 + zeta_3`` (c1 = 000 ... c8 = 111).
 
 The pure single-instance pieces are :func:`rollout_ok` and :func:`label_pair`; :func:`label_pairs`
-is the batched edge (one ``jax.jit(jax.vmap(...))`` over the batch, cached per configuration).
+is the batched edge: one call of the host-edge labeller :func:`make_jitted_labeller` (the only
+functions here that call ``jax.jit``, named ``jitted_*``, cached per configuration).
 """
 
 from __future__ import annotations
@@ -29,7 +30,8 @@ from jax import lax
 from jaxclutter import robots
 from jaxclutter.ik.batched import concrete_gains, lane_step
 from jaxclutter.ik.clik import CLIKConfig, clik_step
-from jaxclutter.kinematics import lanes as ln
+from jaxclutter import backends as bk
+from jaxclutter.core import lanes as ln
 from jaxclutter.parallel import map_batched
 from jaxclutter.robot import Array, Robot, check_q
 
@@ -211,8 +213,8 @@ def check_pairs(q0: Any, goal: Any, n: int = 3) -> tuple[np.ndarray, np.ndarray]
 
 
 @functools.lru_cache(maxsize=16)
-def batched_labeler(config: LabelConfig) -> Callable[[Robot, Array, Array], Array]:
-    """``jax.jit(jax.vmap(label_pair))`` for one configuration (cached): (robot, (B, 3), (B, 2)) -> (B,)."""
+def jitted_vmap_labeller(config: LabelConfig) -> Callable[[Robot, Array, Array], Array]:
+    """Host edge: ``jax.jit(jax.vmap(label_pair))`` for one configuration (cached): (robot, (B, 3), (B, 2)) -> (B,)."""
     return jax.jit(jax.vmap(lambda r, q, g: label_pair(r, q, g, config), in_axes=(None, 0, 0)))
 
 
@@ -220,8 +222,9 @@ def rollout_ok_lanes(robot: Robot, q0: Array, goal: Array, cfgs: tuple[CLIKConfi
     """:func:`rollout_ok` for a batch, written lane-wise (:func:`jaxclutter.ik.batched.lane_step`).
 
     Every scalar of the three rollouts is a (B,) array and the robot's DH constants and limits are
-    compiled in, which XLA:CPU runs about 2x faster than ``vmap`` of :func:`rollout_ok` (no tiny
-    batched matmuls); same formulas and the same success rule.
+    compiled in (no tiny batched matmuls; speed against ``vmap`` of :func:`rollout_ok`: RESULTS.md,
+    "Throughput of ``label_pairs``"); same formulas and the same success rule, held to
+    :func:`rollout_ok` by tests/test_workspace.py (``test_lanes_labeller_equals_vmap_labeller``).
 
     Args:
       robot: the concrete chain. q0: (B, n) starts [rad]. goal: (B, 2) [m]. cfgs, w_min: as rollout_ok.
@@ -261,31 +264,36 @@ def rollout_ok_lanes(robot: Robot, q0: Array, goal: Array, cfgs: tuple[CLIKConfi
 
 
 @functools.lru_cache(maxsize=16)
-def lanes_labeler(config: LabelConfig, dtype: Any) -> Callable[[Array, Array], Array]:
-    """Jitted lane-wise labeller on ``planar3`` for one configuration and dtype (cached): ((B, 3), (B, 2)) -> (B,)."""
+def jitted_lanes_labeller(config: LabelConfig, dtype: Any) -> Callable[[Array, Array], Array]:
+    """Host edge: jitted lane-wise labeller on ``planar3`` for one configuration and dtype (cached):
+    ((B, 3), (B, 2)) -> (B,)."""
     robot = robots.planar3(dtype)
     cfgs = config.clik_configs()
     return jax.jit(lambda q, g: classes_from_zeta(rollout_ok_lanes(robot, q, g, cfgs, config.w_min)))
 
 
-def labeler(config: LabelConfig, dtype: Any) -> Callable[[Array, Array], Array]:
-    """The jitted batch labeller :func:`label_pairs` uses here: ((B, 3), (B, 2)) -> (B,) classes.
+def make_jitted_labeller(config: LabelConfig, dtype: Any) -> Callable[[Array, Array], Array]:
+    """Host edge: the jitted batch labeller :func:`label_pairs` uses here, ((B, 3), (B, 2)) -> (B,) classes.
 
-    On the CPU the lane-wise :func:`lanes_labeler` (2-core machine, float32, 20k pairs: 1.09e5 against
-    1.8e4 pairs/s for ``vmap``, identical classes); on a GPU ``vmap`` of :func:`label_pair`, which
-    was faster there for the 3-joint arm (see :mod:`jaxclutter.ik.batched`).
+    The "labeller" rule of :data:`jaxclutter.backends.RULES` picks it: ``"lanes"`` (on the CPU) gives
+    :func:`jitted_lanes_labeller`, ``"vmap"`` (elsewhere) :func:`jitted_vmap_labeller`; both give the
+    same classes. Speeds: RESULTS.md, "Throughput of ``label_pairs``".
     """
-    if jax.default_backend() == "cpu":
-        return lanes_labeler(config, np.dtype(dtype))
-    return functools.partial(batched_labeler(config), robots.planar3(dtype))
+    if bk.auto_backend("labeller") == "lanes":
+        return jitted_lanes_labeller(config, np.dtype(dtype))
+    return functools.partial(jitted_vmap_labeller(config), robots.planar3(dtype))
+
+
+# Earlier names of the three host edges, still used by experiments/bench_workspace.py.
+batched_labeler, lanes_labeler, labeler = jitted_vmap_labeller, jitted_lanes_labeller, make_jitted_labeller
 
 
 def label_pairs(q0: Any, goal: Any, config: LabelConfig | None = None, *, chunk: int | None = None,
                 progress: Callable[[int], None] | None = None, mesh: Any = None) -> np.ndarray:
     """Table 5.1 classes of a batch of start/goal pairs on ``planar3`` (all three algorithms).
 
-    One jitted batch call (:func:`labeler`: lane-wise on the CPU, ``vmap`` of :func:`label_pair` on a
-    GPU) over the batch; no Python loop over samples or time. With
+    One jitted batch call (:func:`make_jitted_labeller`: lane-wise on the CPU, ``vmap`` of
+    :func:`label_pair` on a GPU) over the batch; no Python loop over samples or time. With
     ``chunk`` the batch is cut into padded chunks of that size (one compilation), which bounds
     memory and lets ``progress`` report.
 
@@ -322,5 +330,5 @@ def label_pairs(q0: Any, goal: Any, config: LabelConfig | None = None, *, chunk:
     q0, goal = check_pairs(q0, goal)
     dtype = jnp.asarray(q0[:1] if np.issubdtype(q0.dtype, np.floating) else q0[:1].astype(float)).dtype
     np_dtype = np.dtype(dtype)
-    return map_batched(labeler(config, np_dtype), q0.astype(np_dtype), goal.astype(np_dtype), mesh=mesh,
+    return map_batched(make_jitted_labeller(config, np_dtype), q0.astype(np_dtype), goal.astype(np_dtype), mesh=mesh,
                        chunk=chunk, progress=progress)
