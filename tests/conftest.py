@@ -17,6 +17,16 @@ from jaxclutter import robots  # noqa: E402
 import _kin_refs  # noqa: E402  (tests/ is on sys.path: pytest's default "prepend" import mode)
 
 
+def pytest_collection_modifyitems(config, items):
+    """Tests marked ``gpu`` (``pytest -m gpu``) run only where JAX's default backend is a GPU."""
+    if jax.default_backend() == "gpu":
+        return
+    skip = pytest.mark.skip(reason=f"needs a GPU (JAX default backend here: {jax.default_backend()!r})")
+    for item in items:
+        if "gpu" in item.keywords:
+            item.add_marker(skip)
+
+
 @pytest.fixture(autouse=True)
 def _x64_on():
     """Re-enables float64 before every test: a test that switches x64 off with
