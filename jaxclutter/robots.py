@@ -30,7 +30,6 @@ from typing import Any
 
 import numpy as np
 
-from jaxclutter.dynamics.inertia import inertial_from_com
 from jaxclutter.robot import Robot
 from jaxclutter.utils.data import data_root, read_json
 from jaxclutter.utils.se3 import dh_poses, homogeneous, rot_z, rpy_to_matrix
@@ -71,6 +70,8 @@ def planar3_inertial_dh() -> np.ndarray:
     DH frame i sits at the distal end of rod i with x along the rod, so the COM is at
     ``(-length/2, 0, 0)``; inertia at the COM ``diag(m r^2 / 2, m (3 r^2 + l^2) / 12, same)``.
     """
+    from jaxclutter.dynamics.inertia import inertial_from_com  # on use: ``import jaxclutter`` leaves the dynamics subpackage unloaded
+
     rods = _load_table("planar3")["rods"]
     rows = []
     for m, l, r in zip(rods["mass"], rods["length"], rods["radius"]):
@@ -214,6 +215,8 @@ def jaco2_urdf_link_inertials() -> list[tuple[float, np.ndarray, np.ndarray]]:
 
 def jaco2_inertial_dh() -> np.ndarray:
     """(7, 10) URDF inertials of the Jaco2 about the DH frames (thesis order, see module docstring)."""
+    from jaxclutter.dynamics.inertia import inertial_from_com  # on use: ``import jaxclutter`` leaves the dynamics subpackage unloaded
+
     T = jaco2_dh_from_urdf()
     rows = []
     for (m, c, I_c), Ti in zip(jaco2_urdf_link_inertials(), T):

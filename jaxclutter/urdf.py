@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from jaxclutter.dynamics.inertia import inertial_to_com
 from jaxclutter.robot import Robot
 from jaxclutter.utils.se3 import dh_fixed_part, matrix_to_rpy, rot_z
 
@@ -43,6 +42,8 @@ def to_urdf(robot: Robot, name: str | None = None) -> str:
     Returns:
       The URDF as a string.
     """
+    from jaxclutter.dynamics.inertia import inertial_to_com  # on use: ``import jaxclutter`` leaves the dynamics subpackage unloaded
+
     a, alpha, d, off = (np.asarray(x, float) for x in (robot.a, robot.alpha, robot.d, robot.offset))
     lo, hi = np.asarray(robot.lower, float), np.asarray(robot.upper, float)
     inert = None if robot.inertial is None else np.asarray(robot.inertial, float)
