@@ -138,6 +138,7 @@ def test_clik_step_twins(name, task, secondary):
         np.testing.assert_allclose(np.broadcast_to(got, (B,)), ref, atol=TOL_STEP)
 
 
+@pytest.mark.slow
 def test_rollout_ok_twins():
     from jaxclutter.workspace import labels
 
