@@ -12,7 +12,9 @@ from jaxclutter.dynamics.inertia import (
     check_physical,
     full_param_names,
     inertial_from_com,
+    inertial_to_com,
     is_physical,
+    pseudo_inertia,
     transform_inertial,
 )
 from jaxclutter.dynamics.regressor import regressor
@@ -29,5 +31,5 @@ from jaxclutter.dynamics.rnea import (
 __all__ = [
     "rnea", "mass_matrix", "bias_forces", "gravity", "coriolis", "forward_dynamics", "regressor",
     "base_parameters", "BaseParameters", "GRAVITY", "PARAM_NAMES", "check_physical", "is_physical",
-    "full_param_names", "inertial_from_com", "transform_inertial",
+    "full_param_names", "inertial_from_com", "transform_inertial", "pseudo_inertia", "inertial_to_com",
 ]

@@ -52,8 +52,7 @@ def _Z(p: np.ndarray) -> np.ndarray:
 
 
 def _E(p: np.ndarray) -> np.ndarray:
-    # MERGE NOTE: jaxclutter.dynamics does not re-export pseudo_inertia yet; switch to the public name.
-    from jaxclutter.dynamics.inertia import pseudo_inertia
+    from jaxclutter.dynamics import pseudo_inertia
 
     return pseudo_inertia(p)
 

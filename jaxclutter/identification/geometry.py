@@ -73,12 +73,9 @@ def move_ellipsoid(e: Ellipsoid, T_new_old: np.ndarray) -> Ellipsoid:
 
 def jaco2_dh_from_urdf_frames() -> np.ndarray:
     """(7, 4, 4) ``T_DHi_URDFi``, the pose of URDF link frame i in DH frame i.
-
-    MERGE NOTE: one of two places this package reaches past ``jaxclutter.dynamics``'s re-exports (the
-    transform lives in ``jaxclutter.dynamics.models``, which another branch is reorganising); switch
-    this import to the public name at merge.
+    (:func:`jaxclutter.robots.jaco2_dh_from_urdf`).
     """
-    from jaxclutter.dynamics.models import jaco2_dh_from_urdf
+    from jaxclutter.robots import jaco2_dh_from_urdf
 
     return jaco2_dh_from_urdf()
 

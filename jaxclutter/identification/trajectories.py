@@ -33,17 +33,11 @@ CONTINUOUS_RANGE = (-np.pi, np.pi)
 
 
 def joint_rate_limits(robot) -> tuple[np.ndarray, np.ndarray]:
-    """(velocity (n,) [rad/s], effort (n,) [N m]) ratings of the robot's joints.
-
-    MERGE NOTE: read from the data table (``urdf_joints`` of ``data/robots/<name>.json``) until the
-    robot model carries them; switch to ``robot.qd_max`` / ``robot.tau_max`` at merge. The URDF->DH
-    joint map only flips signs, so the ratings hold in DH angles too.
-    """
-    t = read_json("robots", f"{robot.name}.json")
-    j = t.get("urdf_joints", {})
-    if "velocity" not in j or "effort" not in j:
-        raise ValueError(f"robot '{robot.name}' has no velocity/effort ratings in data/robots/{robot.name}.json")
-    return np.asarray(j["velocity"], float), np.asarray(j["effort"], float)
+    """(velocity (n,) [rad/s], effort (n,) [N m]) ratings of the robot's joints (``robot.qd_max``, ``robot.tau_max``)."""
+    if robot.qd_max is None or robot.tau_max is None:
+        raise ValueError(f"robot '{robot.name}' has no joint velocity/torque ratings (qd_max/tau_max); "
+                         "identification needs them")
+    return np.asarray(robot.qd_max, float), np.asarray(robot.tau_max, float)
 
 
 def position_range(robot) -> tuple[np.ndarray, np.ndarray]:
