@@ -1,7 +1,9 @@
 """Workspace labelling of thesis ch. 5.1 / 5.2.1: which null-space objective keeps the constraints.
 
 Three CLIK algorithms on :func:`jaxclutter.robots.planar3` with the planar position task
-("position2d", Eq. 2.26 with the (x, y) rows of the Jacobian):
+("position2d", Eq. 2.26 with the (x, y) rows of the Jacobian), or on any other chain (the 7-DoF
+Jaco2, :mod:`jaxclutter.workspace.jaco2`) with the 3-D position task ("position", the 3 x n
+position rows; see :func:`task_of`):
 
 * F1: Eq. (3.1), no secondary objective;
 * F2: Eq. (2.27) maximising the manipulability w_m, Eq. (2.24);
@@ -85,14 +87,14 @@ class LabelConfig:
             if not getattr(self, name) >= 0:
                 raise ValueError(f"LabelConfig.{name} must be >= 0, got {getattr(self, name)!r}")
 
-    def clik_configs(self) -> tuple[CLIKConfig, CLIKConfig, CLIKConfig]:
-        """The CLIK settings of F1, F2 and F3 (task "position2d")."""
+    def clik_configs(self, task: str = "position2d") -> tuple[CLIKConfig, CLIKConfig, CLIKConfig]:
+        """The CLIK settings of F1, F2 and F3 for ``task`` ("position2d" on planar3, "position" else)."""
         k0 = {"none": 0.0, "manipulability": self.k0_manipulability,
               "joint_limits": self.k0_joint_limits}
         return tuple(
             CLIKConfig(dt=self.dt, gain=self.gain, damping=self.damping, k0=k0[sec],
                        tol_pos=self.tol_pos, max_joint_step=self.max_joint_step,
-                       horizon=self.horizon, secondary=sec, task="position2d")
+                       horizon=self.horizon, secondary=sec, task=task)
             for sec in ALGORITHMS
         )
 
@@ -116,6 +118,21 @@ def zeta_from_classes(classes: Array) -> Array:
     """Inverse of :func:`classes_from_zeta`: (...,) classes in 1..8 -> (..., 3) int32 labels."""
     c = jnp.asarray(classes).astype(jnp.int32) - 1
     return jnp.stack([(c >> 2) & 1, (c >> 1) & 1, c & 1], axis=-1)
+
+
+PLANAR_ROBOTS = ("planar3",)
+"""Robot names labelled on the planar (x, y) task; every other chain gets the 3-D position task."""
+
+
+def task_of(robot: Robot) -> str:
+    """The position task a robot is labelled on: "position2d" (goal (2,)) for the planar arm,
+    "position" (goal (3,), the 3 x n position rows of the Jacobian) for any other chain."""
+    return "position2d" if robot.name in PLANAR_ROBOTS else "position"
+
+
+def goal_width(robot: Robot) -> int:
+    """Goal length of :func:`task_of`: 2 for the planar arm, 3 otherwise [m]."""
+    return 2 if task_of(robot) == "position2d" else 3
 
 
 def _constraints_ok(robot: Robot, q: Array, w_m: Array, w_min: float) -> Array:
@@ -173,30 +190,35 @@ def label_pair(robot: Robot, q0: Array, goal: Array, config: LabelConfig | None 
     Horizon, gains, damping and the success rule are those documented in :func:`label_pairs`.
 
     Args:
-      robot: the planar chain (3 joints, z axes parallel).
+      robot: the chain: planar3 (task "position2d") or any other (task "position"), :func:`task_of`.
       q0: (n,) start [rad].
-      goal: (2,) desired end-effector position (x, y) [m, base frame].
+      goal: (2,) desired end-effector position (x, y) on planar3, (3,) otherwise [m, base frame].
       config: settings; defaults to ``LabelConfig()``.
 
     Returns:
       c: () int32 in 1..8, Table 5.1.
     """
     config = LabelConfig() if config is None else config
-    zeta = rollout_ok(robot, q0, goal, config.clik_configs(), config.w_min)
+    zeta = rollout_ok(robot, q0, goal, config.clik_configs(task_of(robot)), config.w_min)
     return classes_from_zeta(zeta)
 
 
-def check_pairs(q0: Any, goal: Any, n: int = 3) -> tuple[np.ndarray, np.ndarray]:
+def check_pairs(q0: Any, goal: Any, n: int = 3, width: int = 2,
+                robot_name: str = "planar3") -> tuple[np.ndarray, np.ndarray]:
     """Host-side check of a batch of start/goal pairs; returns them as NumPy arrays.
 
+    Args:
+      q0: (B, n) starts [rad]. goal: (B, width) goals [m]. robot_name: for the messages.
+
     Raises:
-      ValueError: q0 not (B, n), goal not (B, 2), different B, empty batch, or NaN/inf.
+      ValueError: q0 not (B, n), goal not (B, width), different B, empty batch, or NaN/inf.
     """
     q0, goal = np.asarray(q0), np.asarray(goal)
     if q0.ndim != 2 or q0.shape[1] != n:
-        raise ValueError(f"q0 must have shape (B, {n}) [rad], got {q0.shape}")
-    if goal.ndim != 2 or goal.shape[1] != 2:
-        raise ValueError(f"goal must have shape (B, 2) [m], got {goal.shape}")
+        raise ValueError(f"q0 must have shape (B, {n}) [rad] for robot '{robot_name}', got {q0.shape}")
+    if goal.ndim != 2 or goal.shape[1] != width:
+        raise ValueError(f"goal must have shape (B, {width}) [m] for robot '{robot_name}' "
+                         f"(task {'position2d' if width == 2 else 'position'}), got {goal.shape}")
     if q0.shape[0] != goal.shape[0]:
         raise ValueError(f"q0 and goal must have the same batch size, got {q0.shape[0]} and {goal.shape[0]}")
     if q0.shape[0] == 0:
@@ -224,7 +246,8 @@ def rollout_ok_lanes(robot: Robot, q0: Array, goal: Array, cfgs: tuple[CLIKConfi
     batched matmuls); same formulas and the same success rule.
 
     Args:
-      robot: the concrete chain. q0: (B, n) starts [rad]. goal: (B, 2) [m]. cfgs, w_min: as rollout_ok.
+      robot: the concrete chain. q0: (B, n) starts [rad]. goal: (B, m) [m] (m = 2 or 3, as the
+        task of ``cfgs``). cfgs, w_min: as rollout_ok.
 
     Returns:
       zeta: (B, k) bool.
@@ -235,7 +258,7 @@ def rollout_ok_lanes(robot: Robot, q0: Array, goal: Array, cfgs: tuple[CLIKConfi
     dh = ln.dh_constants(robot)
     fi = jnp.finfo(q0.dtype)
     gains = [concrete_gains(c) for c in cfgs]
-    gl = [goal[:, 0], goal[:, 1]]
+    gl = [goal[:, i] for i in range(goal.shape[1])]
     like = q0[:, 0]
     lim = [(lo, hi) for lo, hi in zip(dh.lower, dh.upper)]
 
@@ -260,29 +283,42 @@ def rollout_ok_lanes(robot: Robot, q0: Array, goal: Array, cfgs: tuple[CLIKConfi
     return jnp.stack([o & (e <= c.tol_pos) for o, e, c in zip(ok, err, cfgs)], axis=1)
 
 
+def lanes_labeler(config: LabelConfig, dtype: Any, robot: Robot | None = None) -> Callable[[Array, Array], Array]:
+    """Jitted lane-wise labeller for one configuration, dtype and robot (default ``planar3``):
+    ((B, n), (B, m)) -> (B,) classes. Cached by the robot's DH constants and limits."""
+    robot = robots.planar3(dtype) if robot is None else robot
+    return _lanes_labeler(config, np.dtype(dtype), ln.dh_constants(robot), robot.name)
+
+
 @functools.lru_cache(maxsize=16)
-def lanes_labeler(config: LabelConfig, dtype: Any) -> Callable[[Array, Array], Array]:
-    """Jitted lane-wise labeller on ``planar3`` for one configuration and dtype (cached): ((B, 3), (B, 2)) -> (B,)."""
-    robot = robots.planar3(dtype)
-    cfgs = config.clik_configs()
+def _lanes_labeler(config: LabelConfig, dtype: Any, dh: ln.DHConstants, name: str):
+    # Rebuilt from its (hashable) constants so the cache never holds a stale chain.
+    robot = Robot.from_dh(dh.a, np.arctan2(dh.sa, dh.ca), dh.d, dh.offset, dh.lower, dh.upper, name=name,
+                          dtype=dtype)
+    cfgs = config.clik_configs(task_of(robot))
     return jax.jit(lambda q, g: classes_from_zeta(rollout_ok_lanes(robot, q, g, cfgs, config.w_min)))
 
 
-def labeler(config: LabelConfig, dtype: Any) -> Callable[[Array, Array], Array]:
-    """The jitted batch labeller :func:`label_pairs` uses here: ((B, 3), (B, 2)) -> (B,) classes.
+def labeler(config: LabelConfig, dtype: Any, robot: Robot | None = None) -> Callable[[Array, Array], Array]:
+    """The jitted batch labeller :func:`label_pairs` uses here: ((B, n), (B, m)) -> (B,) classes.
 
-    On the CPU the lane-wise :func:`lanes_labeler` (2-core machine, float32, 20k pairs: 1.09e5 against
-    1.8e4 pairs/s for ``vmap``, identical classes); on a GPU ``vmap`` of :func:`label_pair`, which
-    was faster there for the 3-joint arm (see :mod:`jaxclutter.ik.batched`).
+    planar3 (``robot`` None): on the CPU the lane-wise :func:`lanes_labeler` (2-core machine, float32,
+    20k pairs: 1.09e5 against 1.8e4 pairs/s for ``vmap``, identical classes); on a GPU ``vmap`` of
+    :func:`label_pair`, which was faster there for the 3-joint arm (see :mod:`jaxclutter.ik.batched`).
+    Any other chain (the 7-joint Jaco2): the lane-wise scan on every backend, the path
+    :mod:`jaxclutter.ik.batched` measured 4.6-6x ``vmap`` for the Jaco2 on the CPU.
     """
+    if robot is not None and robot.name != "planar3":
+        return lanes_labeler(config, np.dtype(dtype), robot)
     if jax.default_backend() == "cpu":
-        return lanes_labeler(config, np.dtype(dtype))
-    return functools.partial(batched_labeler(config), robots.planar3(dtype))
+        return lanes_labeler(config, np.dtype(dtype), robot)
+    return functools.partial(batched_labeler(config), robots.planar3(dtype) if robot is None else robot)
 
 
-def label_pairs(q0: Any, goal: Any, config: LabelConfig | None = None, *, chunk: int | None = None,
-                progress: Callable[[int], None] | None = None, mesh: Any = None) -> np.ndarray:
-    """Table 5.1 classes of a batch of start/goal pairs on ``planar3`` (all three algorithms).
+def label_pairs(q0: Any, goal: Any, config: LabelConfig | None = None, *, robot: Robot | None = None,
+                chunk: int | None = None, progress: Callable[[int], None] | None = None,
+                mesh: Any = None) -> np.ndarray:
+    """Table 5.1 classes of a batch of start/goal pairs on ``planar3`` or ``robot`` (all three algorithms).
 
     One jitted batch call (:func:`labeler`: lane-wise on the CPU, ``vmap`` of :func:`label_pair` on a
     GPU) over the batch; no Python loop over samples or time. With
@@ -303,10 +339,17 @@ def label_pairs(q0: Any, goal: Any, config: LabelConfig | None = None, *, chunk:
       3 m) or a rollout stuck at a singularity a failure even if no threshold was crossed: the
       thesis counts a point of the workspace for an algorithm only if the algorithm gets there.
 
+    With ``robot`` (e.g. ``jc.robots.jaco2()``) the same three algorithms run on that chain with the
+    3-D position task (:func:`task_of`), its joint limits (continuous joints unchecked) and
+    ``config.w_min`` as the threshold on the 3 x n position Jacobian's manipulability; for the Jaco2
+    use :func:`jaxclutter.workspace.jaco2.jaco2_label_config` (documents its threshold and gains).
+
     Args:
-      q0: (B, 3) start configurations [rad]; the dtype is followed (float32 unless x64 is on).
-      goal: (B, 2) goals (x, y) [m].
+      q0: (B, n) start configurations [rad] (n = 3 on planar3); the dtype is followed (float32
+        unless x64 is on).
+      goal: (B, 2) goals (x, y) [m] on planar3, (B, 3) (x, y, z) [m] on any other robot.
       config: settings; defaults to ``LabelConfig()``.
+      robot: the chain (None: ``robots.planar3()``).
       chunk: optional chunk size (default: the whole batch at once).
       progress: called with the number of pairs done after each chunk.
       mesh: optional ``jax.sharding.Mesh`` from :func:`jaxclutter.parallel.make_mesh`: the batch
@@ -319,8 +362,12 @@ def label_pairs(q0: Any, goal: Any, config: LabelConfig | None = None, *, chunk:
     config = LabelConfig() if config is None else config
     if not isinstance(config, LabelConfig):
         raise ValueError(f"config must be a LabelConfig or None, got {type(config).__name__}")
-    q0, goal = check_pairs(q0, goal)
+    if robot is not None and not isinstance(robot, Robot):
+        raise ValueError(f"robot must be a jaxclutter Robot or None, got {type(robot).__name__}")
+    name = "planar3" if robot is None else robot.name
+    n = 3 if robot is None else robot.n
+    q0, goal = check_pairs(q0, goal, n, 2 if robot is None else goal_width(robot), name)
     dtype = jnp.asarray(q0[:1] if np.issubdtype(q0.dtype, np.floating) else q0[:1].astype(float)).dtype
     np_dtype = np.dtype(dtype)
-    return map_batched(labeler(config, np_dtype), q0.astype(np_dtype), goal.astype(np_dtype), mesh=mesh,
+    return map_batched(labeler(config, np_dtype, robot), q0.astype(np_dtype), goal.astype(np_dtype), mesh=mesh,
                        chunk=chunk, progress=progress)

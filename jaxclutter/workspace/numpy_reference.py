@@ -3,7 +3,9 @@
 An independent reference for :func:`jaxclutter.workspace.label_pairs` (tests) and its competitor
 in ``experiments/bench_workspace.py``. It shares no code with the JAX path: the planar arm's
 kinematics are written in closed form (``phi_i = q_1 + ... + q_i``), the manipulability gradient
-is a central finite difference in float64 and the joint-limit gradient is analytic.
+is a central finite difference in float64 and the joint-limit gradient is analytic. The Jaco2
+reference (:func:`label_pairs_dh_np`) builds its chain from 4x4 DH matrices and its Jacobian from
+cross products, with the same finite-difference and analytic gradients.
 """
 
 from __future__ import annotations
@@ -90,3 +92,102 @@ def label_pairs_np(q0: np.ndarray, goal: np.ndarray, config: LabelConfig | None 
         z = [rollout_ok_np(q0[b], goal[b], sec, config) for sec in ("none", "manipulability", "joint_limits")]
         out[b] = 1 + 4 * z[0] + 2 * z[1] + z[2]
     return out
+
+
+
+# --- A general DH chain (the Jaco2) on the 3-D position task -------------------------------------
+# Vectorised over the batch of pairs (NumPy arrays (B, ...)); Python loops over time, joints and
+# finite-difference directions.
+
+
+def dh_position_and_jacobian(dh: dict, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """End-effector positions (B, 3) [m] and (B, 3, n) position Jacobians of a standard-DH revolute chain.
+
+    Written from the textbook recursion ``T_i = T_{i-1} Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i)``
+    with 4x4 NumPy matrices; column i is ``z_{i-1} x (p_e - p_{i-1})``.
+
+    Args:
+      dh: {"a", "alpha", "d", "offset"} (n,) each [m, rad]. q: (B, n) [rad] (or (n,): one pair).
+    """
+    q = np.atleast_2d(np.asarray(q, np.float64))
+    B = q.shape[0]
+    T = np.broadcast_to(np.eye(4), (B, 4, 4)).copy()
+    zs, ps = [], []
+    for i, (a, al, d, off) in enumerate(zip(dh["a"], dh["alpha"], dh["d"], dh["offset"])):
+        zs.append(T[:, :3, 2].copy())
+        ps.append(T[:, :3, 3].copy())
+        th = q[:, i] + off
+        ct, st = np.cos(th), np.sin(th)
+        ca, sa = np.cos(al), np.sin(al)
+        A = np.zeros((B, 4, 4))
+        A[:, 0] = np.stack([ct, -st * ca, st * sa, a * ct], axis=1)
+        A[:, 1] = np.stack([st, ct * ca, -ct * sa, a * st], axis=1)
+        A[:, 2, 1:] = [sa, ca, d]
+        A[:, 3, 3] = 1.0
+        T = T @ A
+    pe = T[:, :3, 3]
+    J = np.stack([np.cross(z, pe - p) for z, p in zip(zs, ps)], axis=2)
+    return pe, J
+
+
+def _w_m_batch(dh: dict, q: np.ndarray) -> np.ndarray:
+    _, J = dh_position_and_jacobian(dh, q)
+    return np.sqrt(np.maximum(np.linalg.det(J @ np.swapaxes(J, 1, 2)), 0.0))
+
+
+def rollout_ok_dh_np(dh: dict, lower: np.ndarray, upper: np.ndarray, q0: np.ndarray, goal: np.ndarray,
+                     secondary: str, cfg: LabelConfig) -> np.ndarray:
+    """F1/F2/F3 rollouts of a batch on the 3-D position task with the success rule of ``label_pair``.
+
+    Joint limits may be infinite (continuous joints: no limit check, no joint-limit gradient).
+    dw_m/dq by central differences (:data:`FD_STEP`), the joint-limit gradient of Eq. (2.25) analytic.
+
+    Args:
+      q0: (B, n) [rad]. goal: (B, 3) [m].
+
+    Returns:
+      (B,) bool.
+    """
+    q = np.array(q0, dtype=np.float64)
+    B, n = q.shape
+    goal = np.asarray(goal, dtype=np.float64)
+    lower, upper = np.asarray(lower, float), np.asarray(upper, float)
+    finite = np.isfinite(lower) & np.isfinite(upper)
+    lo_f, hi_f = np.where(finite, lower, 0.0), np.where(finite, upper, 1.0)
+    mid, rng2 = 0.5 * (lo_f + hi_f), (hi_f - lo_f) ** 2
+    ok = np.ones(B, bool)
+    for t in range(cfg.horizon + 1):
+        p, J = dh_position_and_jacobian(dh, q)
+        ep = goal - p
+        err = np.linalg.norm(ep, axis=1)
+        JJt = J @ np.swapaxes(J, 1, 2)
+        w_m = np.sqrt(np.maximum(np.linalg.det(JJt), 0.0))
+        ok &= np.all((q >= lower) & (q <= upper), axis=1) & (w_m >= cfg.w_min)
+        if t == cfg.horizon:
+            break
+        if secondary == "manipulability":
+            g = np.zeros((B, n))
+            for i in range(n):
+                e = np.zeros(n)
+                e[i] = FD_STEP
+                g[:, i] = (_w_m_batch(dh, q + e) - _w_m_batch(dh, q - e)) / (2 * FD_STEP)
+            qd_a = cfg.k0_manipulability * g
+        elif secondary == "joint_limits":
+            qd_a = cfg.k0_joint_limits * np.where(finite, -(q - mid) / (n * rng2), 0.0)
+        else:
+            qd_a = np.zeros((B, n))
+        A = JJt + cfg.damping**2 * np.eye(3)
+        rhs = cfg.gain * ep - np.einsum("bij,bj->bi", J, qd_a)
+        dq = (qd_a + np.einsum("bji,bj->bi", J, np.linalg.solve(A, rhs[..., None])[..., 0])) * cfg.dt
+        peak = np.max(np.abs(dq), axis=1, keepdims=True)
+        dq = np.where(peak > cfg.max_joint_step, dq * (cfg.max_joint_step / np.maximum(peak, 1e-300)), dq)
+        q = q + dq
+    return ok & (err <= cfg.tol_pos)
+
+
+def label_pairs_dh_np(dh: dict, lower: np.ndarray, upper: np.ndarray, q0: np.ndarray, goal: np.ndarray,
+                      config: LabelConfig) -> np.ndarray:
+    """Table 5.1 classes (B,) of 3-D position-task pairs on a DH chain (q0 (B, n) [rad], goal (B, 3) [m])."""
+    z = [rollout_ok_dh_np(dh, lower, upper, q0, goal, sec, config)
+         for sec in ("none", "manipulability", "joint_limits")]
+    return (1 + 4 * z[0] + 2 * z[1] + z[2]).astype(np.int32)
