@@ -1,9 +1,17 @@
-"""Chapter 5 end to end: dataset, SGD and Adam classifiers, workspace maps and Table 5.2.
+"""Chapter 5 end to end (second edition, issue 16): held-out evaluation, maps, Table 5.2, and optionally
+the Jaco2, the reachability margins and the gain sweeps.
 
-``run(config, outdir, progress)`` writes into ``outdir``: ``dataset/`` (resumable), ``ckpt_adam/``
-and ``ckpt_sgd/`` (orbax), ``maps.npz``, ``metrics.json``, ``areas.md`` and the figures
-``maps_q0_pos.png``, ``maps_q0_neg.png``, ``confusion_adam.png``, ``confusion_sgd.png``,
-``training.png``. ``reproduce`` is the entry of ``jaxclutter reproduce``.
+``run(config, outdir, progress)`` writes into ``outdir``: ``eval/`` (the data sets and one checkpoint
+folder per candidate network, :mod:`jaxclutter.workspace.evaluation`), ``maps.npz``, ``areas.md``,
+``metrics.json`` and the figures ``maps_q0_pos.png``, ``maps_q0_neg.png``, ``confusion_uniform.png``,
+``confusion_test.png`` (and, when configured, ``jaco2_*.png``, ``margins_calibration.png``,
+``gains_*.png``). ``reproduce`` is the entry of ``jaxclutter reproduce``.
+
+``metrics.json`` keys of the selected network (chosen on validation only): ``test_accuracy`` (the
+clean rare-class-enriched test set), ``uniform_test_accuracy`` (fresh uniform pairs) and
+``uniform_test_accuracy_b`` (fresh uniform pairs of another seed), ``macro_recall`` (clean enriched
+test), ``thesis_protocol_accuracy`` (resample-then-split test split, the thesis's protocol),
+``selected_by`` ("validation") and ``checkpoint`` (its folder, relative to ``outdir``).
 """
 
 from __future__ import annotations
@@ -15,14 +23,31 @@ from typing import Any, Callable
 
 import numpy as np
 
-from jaxclutter.workspace.dataset import DatasetConfig, features, generate_dataset, sample_uniform
-from jaxclutter.workspace.labels import label_pairs
-from jaxclutter.workspace.maps import MAP_Q0, THESIS_AREAS, area_table_markdown, draw_thesis_maps, plot_confusion
-from jaxclutter.workspace.model import TrainConfig, classification_report, make_predict_fn, train
 from jaxclutter.utils.io import atomic_write_bytes, atomic_write_json, atomic_write_text, npz_bytes, run_metadata
+from jaxclutter.workspace.dataset import DatasetConfig
+from jaxclutter.workspace.evaluation import Candidate, EvalConfig, predict_u, run_evaluation
+from jaxclutter.workspace.model import TrainConfig
+from jaxclutter.workspace.maps import MAP_Q0, THESIS_AREAS, area_table_markdown, draw_thesis_maps, plot_confusion
 
 Progress = Callable[[str, int, int], None]
-"""progress(stage, done, total): stage names a step ("label", "train adam", "map q0_pos" ...)."""
+"""progress(stage, done, total): stage names a step ("label train uniform", "train seg256", "map q0_pos" ...)."""
+
+FULL_CANDIDATES = (
+    Candidate("segment_full_adam", "segment", (512, 512, 512), "adam", 2e-3, 60, 4096),
+    Candidate("segment_full_sgd", "segment", (512, 512, 512), "sgd", 0.2, 60, 4096),
+    Candidate("kinematic_full_adam", "kinematic", (512, 512, 512), "adam", 2e-3, 60, 4096),
+    Candidate("raw_full_adam", "raw", (512, 512, 512), "adam", 2e-3, 60, 4096),
+    Candidate("kinematic_thesis_adam", "kinematic", (128, 128, 128), "adam", 3e-3, 60, 4096),
+    Candidate("raw_thesis_adam", "raw", (128, 128, 128), "adam", 3e-3, 60, 4096),
+)
+"""Full-size candidates: encodings segment / kinematic / raw (the thesis's u), full width 512 and the
+thesis-like width 128 (the thesis gives 4 layers but no widths), Adam and SGD."""
+
+QUICK_CANDIDATES = (
+    Candidate("segment_adam", "segment", (256, 256, 256), "adam", 3e-3, 8, 1024),
+    Candidate("raw_thesis_adam", "raw", (128, 128, 128), "adam", 3e-3, 4, 1024),
+)
+"""Quick candidates (2 CPU cores): the feature network and the thesis's raw-input network."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -30,45 +55,47 @@ class ExperimentConfig:
     """Sizes of the chapter-5 experiment.
 
     Attributes:
-      dataset: dataset generation (full: 5 M uniform pairs plus one rare-class resampling round of
-        800 k, about 5.8 M samples; labelled in 7.6 s on one H100). With the earlier 1.25 M pairs the
-        classifier was data-limited (test accuracy 96.4-96.9 % while training NLL kept falling); 4x
-        the data took it to 97.6-98.0 % (RESULTS.md).
-      adam, sgd: the two training runs.
-      map_size: goals per side of each workspace map (>= 400 for the full run).
-      uniform_test: fresh uniform pairs labelled by rollouts for an unbiased accuracy.
-      target_accuracy: validation accuracy whose first-reached time is recorded.
+      evaluation: data sets and candidate networks (:class:`~jaxclutter.workspace.evaluation.EvalConfig`).
+      map_size: goals per side of each planar workspace map.
+      adam, sgd: the first edition's two classifiers, trained by ``jaxclutter workspace train``
+        (:func:`jaxclutter.workspace.model.train`; the chapter's evaluation uses ``evaluation``).
+      extras: also run the Jaco2 (:mod:`~jaxclutter.workspace.jaco2`), margin
+        (:mod:`~jaxclutter.workspace.margins`) and gain (:mod:`~jaxclutter.workspace.gains`) parts
+        at these sizes (None: skip them); see :func:`jaxclutter.workspace.extras.run_extras`.
     """
 
-    dataset: DatasetConfig = dataclasses.field(
-        default_factory=lambda: DatasetConfig(n_uniform=5_000_000, shard_size=250_000, min_per_class=80_000,
-                                              resample_per_round=800_000))
+    evaluation: EvalConfig = dataclasses.field(default_factory=lambda: EvalConfig(
+        train=DatasetConfig(n_uniform=5_000_000, shard_size=250_000, min_per_class=80_000,
+                            resample_per_round=800_000),
+        n_val_uniform=400_000, n_test_uniform=400_000, n_uniform_test=400_000, candidates=FULL_CANDIDATES))
+    map_size: int = 400
+    extras: Any = None
     adam: TrainConfig = dataclasses.field(default_factory=lambda: TrainConfig(
         optimizer="adam", learning_rate=2e-3, epochs=60, batch_size=4096, hidden=(512, 512, 512)))
     sgd: TrainConfig = dataclasses.field(default_factory=lambda: TrainConfig(
         optimizer="sgd", learning_rate=0.2, epochs=60, batch_size=4096, hidden=(512, 512, 512)))
-    map_size: int = 400
-    uniform_test: int = 100_000
-    target_accuracy: float = 0.97
+
+    @property
+    def dataset(self) -> DatasetConfig:
+        """The training dataset's settings (``jaxclutter workspace label`` generates it)."""
+        return self.evaluation.train
 
     @staticmethod
     def quick() -> "ExperimentConfig":
-        """Minutes on 2 CPU cores: small dataset, short training, 100 x 100 maps."""
+        """About a minute on 2 otherwise idle CPU cores (RESULTS.md gives the measured time)."""
         return ExperimentConfig(
-            dataset=DatasetConfig.quick(),
+            evaluation=EvalConfig(
+                train=DatasetConfig(n_uniform=250_000, shard_size=250_000, min_per_class=6_000,
+                                    resample_per_round=40_000, max_rounds=1),
+                n_val_uniform=20_000, n_test_uniform=20_000, n_uniform_test=40_000,
+                candidates=QUICK_CANDIDATES),
+            map_size=100,
             adam=TrainConfig(optimizer="adam", epochs=15, batch_size=256, hidden=(128, 128, 128)),
-            sgd=TrainConfig(optimizer="sgd", learning_rate=0.1, epochs=15, batch_size=256,
-                            hidden=(128, 128, 128)),
-            map_size=100, uniform_test=5_000)
+            sgd=TrainConfig(optimizer="sgd", learning_rate=0.1, epochs=15, batch_size=256, hidden=(128, 128, 128)))
 
     def to_json(self) -> dict:
-        return {"dataset": self.dataset.to_json(), "adam": self.adam.to_json(), "sgd": self.sgd.to_json(),
-                "map_size": self.map_size, "uniform_test": self.uniform_test,
-                "target_accuracy": self.target_accuracy}
-
-
-def _report(rep: dict) -> dict:
-    return {k: (np.asarray(v).tolist() if hasattr(v, "shape") else v) for k, v in rep.items()}
+        return {"evaluation": self.evaluation.to_json(), "map_size": self.map_size,
+                "extras": None if self.extras is None else self.extras.to_json()}
 
 
 def run(config: ExperimentConfig, outdir: str | Path, progress: Progress | None = None) -> dict[str, Any]:
@@ -76,90 +103,65 @@ def run(config: ExperimentConfig, outdir: str | Path, progress: Progress | None 
     say = progress or (lambda *a: None)
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
-    timings: dict[str, float] = {}
-
     t0 = time.perf_counter()
-    data = generate_dataset(config.dataset, outdir / "dataset", progress=lambda s, d, n: say(f"label {s}", d, n))
-    timings["dataset_s"] = time.perf_counter() - t0
-    X, y, split = features(data["q0"], data["goal"]), data["classes"], data["split"]
-
-    # An unbiased test set: fresh uniform pairs, as a user of the network would query it.
-    rng = np.random.default_rng([config.dataset.seed, 10**6])
-    uq, ug = sample_uniform(rng, config.uniform_test)
-    uy = label_pairs(uq, ug, config.dataset.label)
-    Xu = features(uq, ug)
-
-    results: dict[str, Any] = {}
-    trained = {}
-    for name, tcfg in (("adam", config.adam), ("sgd", config.sgd)):
-        r = train(tcfg, X[split == 0], y[split == 0], X[split == 1], y[split == 1],
-                  ckpt_dir=outdir / f"ckpt_{name}", target_accuracy=config.target_accuracy,
-                  progress=lambda row, n=name, e=tcfg.epochs: say(f"train {n}", row["epoch"], e))
-        predict = make_predict_fn(r["graphdef"])
-        p = lambda u, pr=predict, params=r["params"]: pr(params, u)  # noqa: E731
-        rep = classification_report(y[split == 2], p(X[split == 2]))
-        rep_u = classification_report(uy, p(Xu))
-        trained[name] = p
-        results[name] = {
-            "test": _report(rep), "uniform_test": _report(rep_u), "history": r["history"],
-            "train_seconds": r["seconds"], "time_to_target_s": r["time_to_target"],
-            "resumed_from": r["resumed_from"],
-        }
-        plot_confusion(rep["confusion_row_normalised"], outdir / f"confusion_{name}.png",
-                       f"{name}: test accuracy {rep['accuracy']:.3f} (row-normalised)")
-
-    best = max(("adam", "sgd"), key=lambda k: results[k]["test"]["accuracy"])
-    drawn = draw_thesis_maps(config.map_size, config.dataset.label, outdir, predict=trained[best],
-                             net_name=f"network ({best})", chunk=config.dataset.shard_size)
-    maps, area_rows, t_map = drawn["maps"], drawn["areas"], drawn["rollout_seconds"]
-    for key, frac in drawn["agreement"].items():
-        results[f"map_agreement_{key}"] = frac
+    ev = run_evaluation(config.evaluation, outdir / "eval", progress=say)
+    models, sets = ev.pop("_models"), ev.pop("_sets")
+    best = ev["selected"]
+    sel = ev["candidates"][best]["heldout"]
+    model = models[best]
+    for name in ("test", "uniform"):
+        plot_confusion(np.asarray(sel[name]["confusion_row_normalised"]), outdir / f"confusion_{name}.png",
+                       f"{best} on {name}: accuracy {sel[name]['accuracy']:.3f}, macro recall "
+                       f"{sel[name]['macro_recall']:.3f}")
+    t1 = time.perf_counter()
+    drawn = draw_thesis_maps(config.map_size, config.evaluation.train.label, outdir,
+                             predict=lambda u: predict_u(model, u), net_name=f"network ({best})",
+                             chunk=min(config.map_size ** 2, 250_000))
     say("maps", len(MAP_Q0), len(MAP_Q0))
-    timings["maps_rollout_s"] = t_map
-    atomic_write_bytes(outdir / "maps.npz", npz_bytes(maps, level=6))
-    _plot_training(results, outdir / "training.png")
-    table = area_table_markdown(area_rows)
-    atomic_write_text(outdir / "areas.md", table + "\n")
-
+    atomic_write_bytes(outdir / "maps.npz", npz_bytes(drawn["maps"], level=6))
+    atomic_write_text(outdir / "areas.md", area_table_markdown(drawn["areas"]) + "\n")
     metrics = {
         "meta": run_metadata(), "config": config.to_json(),
-        "test_accuracy": results[best]["test"]["accuracy"],
-        "test_accuracy_adam": results["adam"]["test"]["accuracy"],
-        "test_accuracy_sgd": results["sgd"]["test"]["accuracy"],
-        "uniform_test_accuracy_adam": results["adam"]["uniform_test"]["accuracy"],
-        "uniform_test_accuracy_sgd": results["sgd"]["uniform_test"]["accuracy"],
-        "best_optimizer": best,
-        "class_counts": data["counts"].tolist(),
-        "n_samples": int(len(y)), "resample_rounds": int(data["rounds"]),
-        "areas": area_rows, "areas_thesis": dict(THESIS_AREAS),
-        "timings": timings, "results": results,
+        "test_accuracy": sel["test"]["accuracy"],
+        "uniform_test_accuracy": sel["uniform"]["accuracy"],
+        "uniform_test_accuracy_b": sel["uniform_b"]["accuracy"],
+        "macro_recall": sel["test"]["macro_recall"],
+        "uniform_macro_recall": sel["uniform"]["macro_recall"],
+        "majority_floor_uniform": sel["uniform"]["majority_floor"],
+        "majority_floor_test": sel["test"]["majority_floor"],
+        "thesis_protocol_accuracy": sel["thesis_test"]["accuracy"],
+        "selected_by": ev["selected_by"], "selected": best,
+        "checkpoint": f"eval/{ev['checkpoint']}",
+        "evaluation": ev,
+        "areas": drawn["areas"], "areas_thesis": dict(THESIS_AREAS),
+        "map_agreement": drawn["agreement"],
+        "timings": {"evaluation_s": ev["seconds"], "label_s": ev["label_seconds"],
+                    "maps_s": time.perf_counter() - t1},
     }
+    if config.extras is not None:
+        from jaxclutter.workspace.extras import run_extras
+
+        metrics["extras"] = run_extras(config.extras, outdir, progress=say,
+                                       planar_areas=drawn["areas"])
+    metrics["timings"]["total_s"] = time.perf_counter() - t0
     atomic_write_json(outdir / "metrics.json", metrics)
     return metrics
 
 
-def _plot_training(results: dict, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.6))
-    for name in ("adam", "sgd"):
-        h = results[name]["history"]
-        ep = [r["epoch"] for r in h]
-        a.semilogy(ep, [r["loss"] for r in h], label=name)
-        b.plot(ep, [r["val_accuracy"] for r in h], label=name)
-    a.set_xlabel("epoch")
-    a.set_ylabel("training NLL, Eq. (5.5)")
-    b.set_xlabel("epoch")
-    b.set_ylabel("validation accuracy")
-    for ax in (a, b):
-        ax.grid(alpha=0.3)
-        ax.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+def candidate_table(m: dict) -> str:
+    """Markdown: one row per candidate with its validation score and held-out numbers."""
+    lines = ["| network | encoding | width | optimizer | params | val score | clean test acc | clean test "
+             "macro recall | uniform acc | uniform acc (seed b) | uniform macro recall | thesis-protocol acc |",
+             "|---" * 12 + "|"]
+    for name, c in m["evaluation"]["candidates"].items():
+        h, cd = c["heldout"], c["candidate"]
+        mark = " (selected)" if name == m["selected"] else ""
+        lines.append(f"| {name}{mark} | {cd['encoding']} | {cd['hidden'][0]} | {cd['optimizer']} | "
+                     f"{c['parameters']:,} | {c['selection_score']:.4f} | {h['test']['accuracy']:.4f} | "
+                     f"{h['test']['macro_recall']:.4f} | {h['uniform']['accuracy']:.4f} | "
+                     f"{h['uniform_b']['accuracy']:.4f} | {h['uniform']['macro_recall']:.4f} | "
+                     f"{h['thesis_test']['accuracy']:.4f} |")
+    return "\n".join(lines)
 
 
 def reproduce(outdir: Path, quick: bool = True, progress: Callable[[str], None] | None = None):
@@ -177,26 +179,32 @@ def reproduce(outdir: Path, quick: bool = True, progress: Callable[[str], None] 
         last[stage] = done
 
     m = run(cfg, outdir, prog)
-    r = m["results"]
+    ev = m["evaluation"]
+    sel = ev["candidates"][m["selected"]]["heldout"]
+    probe = ev["nn_probe"]
     lines = [
-        f"{m['n_samples']} labelled pairs ({m['resample_rounds']} rare-class resampling rounds), "
-        f"class counts c1..c8 {m['class_counts']}.",
-        "",
-        "| optimizer | test accuracy | balanced | uniform-test accuracy | train s |",
-        "|---|---|---|---|---|",
+        f"Held-out evaluation: training {ev['sizes']['train']:,} pairs; validation {ev['sizes']['val']:,}, "
+        f"clean enriched test {ev['sizes']['test']:,}, uniform tests {ev['sizes']['uniform']:,} + "
+        f"{ev['sizes']['uniform_b']:,} pairs, each from its own seeds. Selected on validation: "
+        f"**{m['selected']}**.", "",
+        candidate_table(m), "",
+        f"Majority-class floor: uniform {m['majority_floor_uniform']:.3f}, clean enriched test "
+        f"{m['majority_floor_test']:.3f}. 1-NN probe (leakage): recall c2..c7 on the thesis-protocol split "
+        f"{[round(x, 2) if x is not None else None for x in probe['thesis_test']['recall'][1:7]]}, on the clean "
+        f"test {[round(x, 2) if x is not None else None for x in probe['test']['recall'][1:7]]}.", "",
+        "Per-class recall of the selected network, uniform test: "
+        + ", ".join(f"c{i + 1} {r:.2f}" for i, r in enumerate(sel['uniform']['recall']) if r is not None), "",
+        "Table 5.2 (areas normalised by the union):", "", area_table_markdown(m["areas"]), "",
     ]
-    for k in ("adam", "sgd"):
-        lines.append(f"| {k} | {r[k]['test']['accuracy']:.4f} | {r[k]['test']['balanced_accuracy']:.4f} "
-                     f"| {r[k]['uniform_test']['accuracy']:.4f} | {r[k]['train_seconds']:.1f} |")
-    lines += ["", "Table 5.2 (areas normalised by the union):", "", area_table_markdown(m["areas"]), ""]
     for key in MAP_Q0:
         lines.append(f"![maps]({outdir.name}/maps_{key}.png)")
-    lines.append(f"\n![confusion]({outdir.name}/confusion_{m['best_optimizer']}.png)")
-    md = "\n".join(lines) + "\n"
+    lines.append(f"\n![confusion]({outdir.name}/confusion_uniform.png)")
     a = m["areas"]["q0_pos rollouts"]
     summary = [
-        f"test accuracy adam {m['test_accuracy_adam']:.4f}, sgd {m['test_accuracy_sgd']:.4f} (thesis 0.94)",
+        f"selected {m['selected']} (on validation): uniform accuracy {m['uniform_test_accuracy']:.4f} "
+        f"(seed b {m['uniform_test_accuracy_b']:.4f}), clean test {m['test_accuracy']:.4f} / macro recall "
+        f"{m['macro_recall']:.4f}, thesis protocol {m['thesis_protocol_accuracy']:.4f} (thesis 0.94)",
         f"areas q0=[pi/4,pi/3,pi/3]: F1 {a['no_optimization']:.3f}, F2 {a['manipulability']:.3f}, "
         f"F3 {a['joint_limits']:.3f} (thesis 0.80/0.93/0.82); union gain {100 * a['union_gain_over_best']:.1f} %",
     ]
-    return ChapterResult("Chapter 5: learned choice of null-space objective", md, summary, m)
+    return ChapterResult("Chapter 5: learned choice of null-space objective", "\n".join(lines) + "\n", summary, m)
