@@ -44,8 +44,8 @@ FULL_CANDIDATES = (
 thesis-like width 128 (the thesis gives 4 layers but no widths), Adam and SGD."""
 
 QUICK_CANDIDATES = (
-    Candidate("segment_adam", "segment", (256, 256, 256), "adam", 3e-3, 8, 1024),
-    Candidate("raw_thesis_adam", "raw", (128, 128, 128), "adam", 3e-3, 4, 1024),
+    Candidate("segment_adam", "segment", (256, 256, 256), "adam", 3e-3, 15, 1024),
+    Candidate("raw_thesis_adam", "raw", (128, 128, 128), "adam", 3e-3, 3, 1024),
 )
 """Quick candidates (2 CPU cores): the feature network and the thesis's raw-input network."""
 
@@ -85,8 +85,8 @@ class ExperimentConfig:
         """About a minute on 2 otherwise idle CPU cores (RESULTS.md gives the measured time)."""
         return ExperimentConfig(
             evaluation=EvalConfig(
-                train=DatasetConfig(n_uniform=250_000, shard_size=250_000, min_per_class=6_000,
-                                    resample_per_round=40_000, max_rounds=1),
+                train=DatasetConfig(n_uniform=400_000, shard_size=200_000, min_per_class=10_000,
+                                    resample_per_round=80_000, max_rounds=1),
                 n_val_uniform=20_000, n_test_uniform=20_000, n_uniform_test=40_000,
                 candidates=QUICK_CANDIDATES),
             map_size=100,
