@@ -1,78 +1,128 @@
-"""One GPU run for chapter 5: label 1 M pairs (timed apart from compilation), then the full experiment
-(>= 1 M training samples, Adam and SGD, 400 x 400 maps). Writes at most 8 files to $OUT.
+"""One GPU run for chapter 5 (second edition, issue 16), a single call on one H100 (about 5 minutes):
 
-    PYTHONUNBUFFERED=1 PYTHONPATH=. python3 experiments/gpu_workspace.py
-    WS_SMOKE=1 .venv/bin/python experiments/gpu_workspace.py   # tiny local dry run
+* ``bench``: planar3 ``label_pairs`` throughput on 1 M pairs against the NumPy loop (bench_workspace);
+* ``planar``: the full-size held-out evaluation (5.8 M training pairs, validation, clean enriched test,
+  two uniform test sets, six candidate networks chosen on validation), maps and Table 5.2;
+* ``jaco2``: 1 M Jaco2 pairs labelled (timed apart from compilation), its classifier, slice maps and
+  volume fractions; ``margins``: the margin network against the 8-class one; ``gains``: the k0 / K
+  sweeps of Table 5.2 (all three through ``ExtrasConfig``).
 
-Sizes default to ``ExperimentConfig()``; these variables override them for a larger run:
-WS_N_UNIFORM, WS_MIN_PER_CLASS, WS_RESAMPLE (pairs per resampling round), WS_EPOCHS, WS_HIDDEN
-(e.g. ``1024,1024,1024``), WS_BATCH.
+    python experiments/gpu_workspace.py --out $OUT/ws16            # the GPU run
+    python experiments/gpu_workspace.py --smoke --out /tmp/ws16    # tiny sizes: a CPU check (compilation-bound)
+    python experiments/gpu_workspace.py --cpu-extras --parts jaco2,margins,gains --out results/ws16_cpu
+
+Writes ``<out>/gpu_workspace.json`` (``jaxclutter.utils.bench.write_result``; rewritten after each
+part, so a run cut short keeps what finished) and the figures beside it.
 """
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
-import os
 import shutil
 import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_workspace import bench
 
-from bench_workspace import bench  # noqa: E402
+from jaxclutter.utils.bench import write_result
+from jaxclutter.workspace.dataset import DatasetConfig
+from jaxclutter.workspace.evaluation import Candidate, EvalConfig
+from jaxclutter.workspace.experiment import FULL_CANDIDATES, ExperimentConfig, run
+from jaxclutter.workspace.extras import ExtrasConfig
 
-from jaxclutter.workspace.experiment import ExperimentConfig, run  # noqa: E402
-from jaxclutter.utils.io import atomic_write_json  # noqa: E402
-
-
-def sized(cfg: ExperimentConfig, env) -> ExperimentConfig:
-    """``cfg`` with the WS_* size overrides of ``env`` applied (see the module docstring)."""
-    ds = {k: int(env[v]) for k, v in (("n_uniform", "WS_N_UNIFORM"), ("min_per_class", "WS_MIN_PER_CLASS"),
-                                        ("resample_per_round", "WS_RESAMPLE")) if env.get(v)}
-    tr = {k: int(env[v]) for k, v in (("epochs", "WS_EPOCHS"), ("batch_size", "WS_BATCH")) if env.get(v)}
-    if env.get("WS_HIDDEN"):
-        tr["hidden"] = tuple(int(x) for x in env["WS_HIDDEN"].split(","))
-    return dataclasses.replace(cfg, dataset=dataclasses.replace(cfg.dataset, **ds),
-                               adam=dataclasses.replace(cfg.adam, **tr), sgd=dataclasses.replace(cfg.sgd, **tr))
+PARTS = ("bench", "planar", "jaco2", "margins", "gains")
+FIGURES = ("maps_q0_pos.png", "maps_q0_neg.png", "confusion_uniform.png", "confusion_test.png", "areas.md",
+           "jaco2_maps_q0_pos.png", "jaco2_maps_q0_neg.png", "margins_calibration.png",
+           "gains_k0_manipulability.png", "gains_k0_joint_limits.png", "gains_gain.png")
 
 
-def main() -> int:
-    smoke = os.environ.get("WS_SMOKE") == "1"
-    out = Path(os.environ.get("OUT") or "runs/gpu_workspace")
-    work = Path(os.environ.get("WS_WORK") or "/tmp/ws_run")
+def gpu_config(epochs: int) -> ExperimentConfig:
+    """Full sizes, the candidates trained ``epochs`` epochs (40 keeps the whole run near 5 minutes)."""
+    cands = tuple(dataclasses.replace(c, epochs=epochs) for c in FULL_CANDIDATES)
+    base = ExperimentConfig()
+    return dataclasses.replace(base, evaluation=dataclasses.replace(base.evaluation, candidates=cands),
+                               extras=ExtrasConfig())
+
+
+def smoke_config() -> ExperimentConfig:
+    tiny = Candidate("segment_adam", "segment", (16, 16, 16), epochs=1, batch_size=256)
+    return ExperimentConfig(
+        evaluation=EvalConfig(train=DatasetConfig(n_uniform=3000, shard_size=3000, min_per_class=100,
+                                                  resample_per_round=600, max_rounds=1),
+                              n_val_uniform=1000, n_test_uniform=1000, n_uniform_test=1000,
+                              candidates=(tiny, dataclasses.replace(tiny, name="raw_adam", encoding="raw"))),
+        map_size=20, extras=ExtrasConfig.smoke())
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", required=True, help="output folder (JSON and figures)")
+    ap.add_argument("--smoke", action="store_true", help="tiny sizes, seconds on a CPU")
+    ap.add_argument("--parts", default=",".join(PARTS), help=f"comma-separated subset of {PARTS}")
+    ap.add_argument("--cpu-extras", action="store_true",
+                    help="the jaco2/margins/gains parts at ExtrasConfig.cpu() sizes (2-core CPU, minutes)")
+    ap.add_argument("--epochs", type=int, default=40, help="epochs of each full-size candidate")
+    ap.add_argument("--work", default="/tmp/ws16_work", help="scratch folder (data sets, checkpoints)")
+    args = ap.parse_args(argv)
+    parts = [p for p in args.parts.split(",") if p]
+    bad = sorted(set(parts) - set(PARTS))
+    if bad:
+        raise SystemExit(f"--parts: unknown {bad}; choose from {PARTS}")
+    out, work = Path(args.out), Path(args.work)
     out.mkdir(parents=True, exist_ok=True)
+    if work.exists():
+        shutil.rmtree(work)  # a fresh run: the datasets' config checks refuse mixed sizes
+    cfg = smoke_config() if args.smoke else gpu_config(args.epochs)
+    ex = ExtrasConfig.cpu() if args.cpu_extras else cfg.extras
+    ex = dataclasses.replace(ex, jaco2_pairs=ex.jaco2_pairs if "jaco2" in parts else 0,
+                             margin_pairs=ex.margin_pairs if "margins" in parts else 0,
+                             gains_map=ex.gains_map if "gains" in parts else 0)
+    cfg = dataclasses.replace(cfg, extras=ex)
     t0 = time.perf_counter()
-    b = None if os.environ.get("WS_SKIP_BENCH") == "1" else bench(
-        2_000 if smoke else 1_000_000, np_pairs=5 if smoke else 30, repeats=3)
-    if b is not None:
-        print(f"[{time.perf_counter() - t0:.0f}s] bench: {b['jax_pairs_per_s']:.4g} pairs/s, 1M pairs in "
-              f"{b['jax_seconds'] * 1e6 / b['config']['pairs']:.2f} s, compile {b['compile_s']:.1f} s, numpy "
-              f"{b['numpy_rollouts_per_s']:.3g} rollouts/s, ratio {b['speedup']:.4g}, agree {b['numpy_agrees_on_subset']}",
-              flush=True)
-        atomic_write_json(out / "metrics.json", {"bench": b})
-    cfg = sized(ExperimentConfig.quick() if smoke else ExperimentConfig(), os.environ)
-    print(f"config {cfg.to_json()}", flush=True)
+    payload: dict = {"parts": parts, "smoke": args.smoke}
 
     def say(stage, done, total):
-        if stage.startswith("train") and done % 10:
+        if stage.startswith("train") and done % 10 and done != total:
             return
         print(f"[{time.perf_counter() - t0:.0f}s] {stage}: {done}/{total}", flush=True)
 
-    m = run(cfg, work, progress=say)
-    m["bench"] = b
-    m["wall_s"] = time.perf_counter() - t0
-    atomic_write_json(out / "metrics.json", m)
-    for name in ("maps.npz", "areas.md", "maps_q0_pos.png", "maps_q0_neg.png", "confusion_adam.png",
-                 "confusion_sgd.png", "training.png"):
-        shutil.copy(work / name, out / name)
-    for k in ("adam", "sgd"):
-        r = m["results"][k]
-        print(f"{k}: test {r['test']['accuracy']:.4f} (balanced {r['test']['balanced_accuracy']:.4f}), uniform test "
-              f"{r['uniform_test']['accuracy']:.4f}, train {r['train_seconds']:.1f} s, to target {r['time_to_target_s']}")
-    print((work / "areas.md").read_text())
-    print(f"timings {m['timings']}, wall {m['wall_s']:.0f} s")
+    def save():
+        payload["wall_s"] = time.perf_counter() - t0
+        write_result(out / "gpu_workspace.json", payload, cfg.to_json())
+
+    if "bench" in parts:
+        payload["bench"] = bench(2_000 if args.smoke else 1_000_000, np_pairs=5 if args.smoke else 30, repeats=3)
+        b = payload["bench"]
+        print(f"[{time.perf_counter() - t0:.0f}s] planar bench: 1M pairs in "
+              f"{b['jax_seconds'] * 1e6 / b['config']['pairs']:.2f} s, agree {b['numpy_agrees_on_subset']}", flush=True)
+        save()
+    if "planar" in parts:
+        m = run(cfg, work, progress=say)
+        payload.update({k: m[k] for k in ("test_accuracy", "uniform_test_accuracy", "uniform_test_accuracy_b",
+                                          "macro_recall", "uniform_macro_recall", "majority_floor_uniform",
+                                          "majority_floor_test", "thesis_protocol_accuracy", "selected_by",
+                                          "selected", "checkpoint", "areas", "map_agreement", "timings")})
+        payload["evaluation"] = m["evaluation"]
+        payload["extras"] = m.get("extras")
+    elif any(p in parts for p in ("jaco2", "margins", "gains")):
+        from jaxclutter.workspace.extras import run_extras
+
+        work.mkdir(parents=True, exist_ok=True)
+        payload["extras"] = run_extras(cfg.extras, work, progress=say)
+    save()
+    for name in FIGURES:
+        if (work / name).exists():
+            shutil.copy(work / name, out / name)
+    summary = {k: payload[k] for k in ("selected", "uniform_test_accuracy", "uniform_test_accuracy_b",
+                                       "test_accuracy", "macro_recall", "thesis_protocol_accuracy") if k in payload}
+    print(f"summary {summary}")
+    j = (payload.get("extras") or {}).get("jaco2")
+    if j:
+        print(f"jaco2: {j['pairs']} pairs labelled in {j['labels_seconds']:.2f} s ({j['pairs_per_s']:.3g} pairs/s; "
+              f"first call {j['first_call_seconds']:.1f} s), uniform test accuracy {j['uniform_test']['accuracy']:.4f}")
+    print(f"wall {payload['wall_s']:.0f} s -> {out / 'gpu_workspace.json'}")
     return 0
 
 
