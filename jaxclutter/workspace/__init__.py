@@ -5,6 +5,12 @@
 * :mod:`~jaxclutter.workspace.dataset`: resumable dataset generation with rare-class resampling.
 * :mod:`~jaxclutter.workspace.model`: the Flax NNX MLP of Eq. (5.2)-(5.5), optax training, orbax checkpoints.
 * :mod:`~jaxclutter.workspace.maps`: workspace maps (Fig. 5.3, 5.6) and the areas of Table 5.2.
+* :mod:`~jaxclutter.workspace.evaluation`: held-out test sets from their own seeds, selection on
+  validation, per-class reports, ``load_predictor``; :mod:`~jaxclutter.workspace.networks`: the MLP
+  over raw / kinematic / segment / Jaco2 encodings.
+* :mod:`~jaxclutter.workspace.jaco2`: the 7-DoF Jaco2 (``label_pairs(..., robot=jaco2())``);
+  :mod:`~jaxclutter.workspace.margins`: signed reachability margins; :mod:`~jaxclutter.workspace.extras`:
+  Jaco2 maps and volumes, the margin network, the gain sweeps.
 * :mod:`~jaxclutter.workspace.experiment`: the whole chapter (``jaxclutter reproduce``);
   :mod:`~jaxclutter.workspace.cli`: ``jaxclutter workspace label|train|map``.
 """
@@ -19,12 +25,14 @@ from jaxclutter.workspace.labels import (
     rollout_ok,
     zeta_from_classes,
 )
+from jaxclutter.workspace.evaluation import load_predictor
 from jaxclutter.workspace.maps import areas, grid_goals, label_map, predict_map
+from jaxclutter.workspace.margins import classes_from_margins, margin_pairs
 from jaxclutter.workspace.model import Classifier, TrainConfig, classification_report, load_classifier, train
 
 __all__ = [
     "CLASS_TABLE", "LabelConfig", "classes_from_zeta", "label_pair", "label_pairs", "rollout_ok",
     "zeta_from_classes", "DatasetConfig", "generate_dataset", "load_dataset", "areas", "grid_goals",
     "label_map", "predict_map", "Classifier", "TrainConfig", "classification_report", "load_classifier",
-    "train",
+    "train", "load_predictor", "margin_pairs", "classes_from_margins",
 ]
