@@ -22,8 +22,9 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     cfg = ExperimentConfig.quick() if args.quick else ExperimentConfig()
     m = run(cfg, Path(args.out), progress=lambda s, d, n: print(f"{s}: {d}/{n}", flush=True))
-    print(f"test accuracy adam {m['test_accuracy_adam']:.4f}, sgd {m['test_accuracy_sgd']:.4f}; "
-          f"areas {m['areas']['q0_pos rollouts']}")
+    print(f"selected {m['selected']} on validation: uniform accuracy {m['uniform_test_accuracy']:.4f}, clean "
+          f"enriched test {m['test_accuracy']:.4f} (macro recall {m['macro_recall']:.4f}), thesis protocol "
+          f"{m['thesis_protocol_accuracy']:.4f}; areas {m['areas']['q0_pos rollouts']}")
     return 0
 
 
