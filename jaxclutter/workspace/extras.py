@@ -203,7 +203,10 @@ def run_gains(cfg: ExtrasConfig, outdir: Path, say: Callable) -> dict[str, Any]:
     """The gain sweeps of :func:`run_extras` (planar3, q0 = [pi/4, pi/3, pi/3])."""
     q0 = MAP_Q0["q0_pos"]
     base = LabelConfig()
-    label_map = lambda q, n, c: sweep_map(q, n, c)  # noqa: E731
+    cell = (6.0 / cfg.gains_map) ** 2
+
+    def sweep_areas(c: LabelConfig) -> dict:  # union_m2 too: a small union (low K) makes shares meaningless
+        return areas(sweep_map(q0, cfg.gains_map, c), cell)
     sweeps = {"k0_manipulability": K0_MANIPULABILITY_RANGE, "k0_joint_limits": K0_JOINT_LIMITS_RANGE,
               "gain": GAIN_RANGE}
     out: dict[str, Any] = {"q0": list(q0), "map_size": cfg.gains_map, "sweeps": {}}
@@ -211,7 +214,7 @@ def run_gains(cfg: ExtrasConfig, outdir: Path, say: Callable) -> dict[str, Any]:
     for field, values in sweeps.items():
         rows = []
         for v in values:
-            a = areas(label_map(q0, cfg.gains_map, dataclasses.replace(base, **{field: v})))
+            a = sweep_areas(dataclasses.replace(base, **{field: v}))
             rows.append({"value": v, **a})
             if best is None or a["union_gain_over_best"] > best["union_gain_over_best"]:
                 best = {"parameter": field, "value": v, **a}
@@ -221,7 +224,7 @@ def run_gains(cfg: ExtrasConfig, outdir: Path, say: Callable) -> dict[str, Any]:
     joint = []
     for k2 in K0_MANIPULABILITY_RANGE[1:]:
         for k3 in K0_JOINT_LIMITS_RANGE[1:]:
-            a = areas(label_map(q0, cfg.gains_map, dataclasses.replace(base, k0_manipulability=k2, k0_joint_limits=k3)))
+            a = sweep_areas(dataclasses.replace(base, k0_manipulability=k2, k0_joint_limits=k3))
             joint.append({"k0_manipulability": k2, "k0_joint_limits": k3, **a})
     say("gains joint", 1, 1)
     best_joint = max(joint, key=lambda r: r["union_gain_over_best"])
