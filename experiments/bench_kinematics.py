@@ -279,7 +279,7 @@ def bench_fk_jacobian(cfg: BenchConfig, robot, log, mesh=None) -> list[dict[str,
     import numpy as np
 
     from jaxclutter.kinematics import position_and_jacobian
-    from jaxclutter.kinematics._chain import jacobian_from_axes, chain_frames, joint_axes
+    from jaxclutter.core.chain import jacobian_from_axes, chain_frames, joint_axes
 
     n = robot.n
     dh = _dh_numpy(robot, np.float32)
