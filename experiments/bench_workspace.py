@@ -1,4 +1,4 @@
-"""Benchmark: rollouts/s of ``label_pairs`` (its batch labeller ``labels.labeler``: lane-wise on the CPU,
+"""Benchmark: rollouts/s of ``label_pairs`` (its batch labeller ``labels.make_jitted_labeller``: lane-wise on the CPU,
 vmap on a GPU; 3 CLIK rollouts per pair) against the plain NumPy loop implementation of the same three
 rollouts (``numpy_reference``), same inputs; ``vmap`` of ``label_pair`` is timed beside it.
 
@@ -21,7 +21,8 @@ import numpy as np
 
 from jaxclutter import robots
 from jaxclutter.workspace.dataset import sample_uniform
-from jaxclutter.workspace.labels import LabelConfig, batched_labeler, labeler
+from jaxclutter.backends import auto_backend
+from jaxclutter.workspace.labels import LabelConfig, jitted_vmap_labeller, make_jitted_labeller
 from jaxclutter.workspace.numpy_reference import label_pairs_np
 from jaxclutter.utils.bench import compile_time, median_time, result_path, throughput, timed, write_result
 
@@ -39,8 +40,8 @@ def bench(pairs: int, np_pairs: int, repeats: int = 3, seed: int = 0, config: La
         return c_s, t, np.asarray(out)
 
     # what label_pairs runs on this backend, and (for the ratio) vmap of label_pair
-    compile_s, jax_s, classes = compiled_and_timed(labeler(config, np.float32))
-    _, vmap_s, vmap_classes = compiled_and_timed(functools.partial(batched_labeler(config), robots.planar3(jnp.float32)))
+    compile_s, jax_s, classes = compiled_and_timed(make_jitted_labeller(config, np.float32))
+    _, vmap_s, vmap_classes = compiled_and_timed(functools.partial(jitted_vmap_labeller(config), robots.planar3(jnp.float32)))
     ref, np_s = timed(label_pairs_np, q0[:np_pairs], goal[:np_pairs], config)  # seconds per call: once
     jax_rate = throughput(3 * pairs, jax_s)
     np_rate = throughput(3 * np_pairs, np_s)
@@ -51,7 +52,7 @@ def bench(pairs: int, np_pairs: int, repeats: int = 3, seed: int = 0, config: La
         "jax_clik_steps_per_s": jax_rate * (config.horizon + 1),
         "numpy_seconds": np_s, "numpy_rollouts_per_s": np_rate, "speedup": jax_rate / np_rate,
         "numpy_agrees_on_subset": bool(np.array_equal(ref, classes[:np_pairs])),
-        "labeler": "lanes" if jax.default_backend() == "cpu" else "vmap",
+        "labeler": auto_backend("labeller"),
         "vmap_pairs_per_s": throughput(pairs, vmap_s),
         "vmap_classes_equal": bool(np.array_equal(vmap_classes, classes)),
         "class_counts": np.bincount(classes, minlength=9)[1:].tolist(),

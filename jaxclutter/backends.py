@@ -4,7 +4,7 @@ Three batched computations come in several implementations of the same maths:
 
 * ``"fk_jacobian"``: :func:`jaxclutter.kinematics.position_and_jacobian_batch`;
 * ``"clik"``: :func:`jaxclutter.ik.clik_rollout_batch`;
-* ``"labeller"``: the chapter-5 batch labeller ``labels.labeler`` of the workspace package.
+* ``"labeller"``: the chapter-5 batch labeller ``labels.make_jitted_labeller`` of the workspace package.
 
 Backends (:data:`BACKENDS`): ``"pallas"`` a hand-written Pallas (Triton) kernel, GPU only (or
 ``interpret=True`` for tests); ``"lanes"`` the same lane-wise code (:mod:`jaxclutter.core.lanes`) as

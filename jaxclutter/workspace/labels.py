@@ -316,9 +316,6 @@ def make_jitted_labeller(config: LabelConfig, dtype: Any, robot: Robot | None = 
     return functools.partial(jitted_vmap_labeller(config), robots.planar3(dtype) if robot is None else robot)
 
 
-# Earlier names of the three host edges, still used by experiments/bench_workspace.py.
-batched_labeler, lanes_labeler, labeler = jitted_vmap_labeller, jitted_lanes_labeller, make_jitted_labeller
-
 
 def label_pairs(q0: Any, goal: Any, config: LabelConfig | None = None, *, robot: Robot | None = None,
                 chunk: int | None = None, progress: Callable[[int], None] | None = None,
