@@ -319,3 +319,41 @@ def test_depth_noise_model_and_quantisation():
     assert abs(d[1000:].std() - expected) < 0.05 * expected
     assert abs(d[1000:].mean() - 1500) < 0.1
     np.testing.assert_array_equal(metres_to_raw(Camera.d455(), np.array([0.1, 0.5004, 7.0])), [0, 500, 0])
+
+
+def _planted(cam, gripper, obj, family="box"):
+    return SceneContext(Scene(objects=(obj,), families=(family,), poses=np.eye(4)[None], static=make_bin()),
+                        cam, gripper)
+
+
+def test_containment_counts_as_collision_both_ways(cam, gripper):
+    T = _top_down([0.0, 0.0, 0.5])  # 0.32 m above the rim: only the planted object is near
+    palm_c = (T @ np.array([0.0, 0.0, -0.085, 1.0]))[:3]  # palm box centre (gripper.py)
+    tiny = trimesh.creation.box((0.01,) * 3, trimesh.transformations.translation_matrix(palm_c))
+    ctx = _planted(cam, gripper, tiny, "torus")
+    assert not ctx.in_collision(T)  # FCL alone sees no crossing surfaces: the old label was "free"
+    lab = ctx.label(T)
+    assert lab["collision"] and lab["contained"] and lab["min_distance"] == 0.0
+    assert lab["parts_mask"] == 1 and not lab["fingertip_only"]  # bit 0 = palm
+    assert lab["hit_objects"] == 1 and lab["hit_unseen"] and not lab["hit_seen"] and not lab["hit_bin"]
+    # the other way round: the whole gripper inside a large box
+    big = trimesh.creation.box((0.4, 0.4, 0.4), trimesh.transformations.translation_matrix([0, 0, 0.6]))
+    ctx = _planted(cam, gripper, big)
+    assert not ctx.in_collision(T)
+    lab = ctx.label(T)
+    assert lab["collision"] and lab["contained"] and lab["parts_mask"] == 0b11111 and lab["hit_seen"]
+    # 1 cm beside the palm (outside it): free, distance to the palm's side face
+    beside = trimesh.creation.box((0.01,) * 3, trimesh.transformations.translation_matrix(
+        palm_c + [0.0, 0.045 / 2 + 0.005 + 0.01, 0.0]))
+    lab = _planted(cam, gripper, beside).label(T)
+    assert not lab["collision"] and not lab["contained"] and lab["hit_objects"] == 0
+    np.testing.assert_allclose(lab["min_distance"], 0.01, atol=DIST_TOL_M)
+
+
+def test_hits_name_the_bin_or_the_object(cam, gripper):
+    top = 0.06
+    ctx = SceneContext(_box_scene([0.0, 0.0, top / 2], (0.12, 0.10, top)), cam, gripper)
+    on_box = ctx.label(_top_down([0.0, 0.0, top - 0.002]))
+    assert on_box["hit_objects"] == 1 and on_box["hit_seen"] and not on_box["hit_bin"] and not on_box["contained"]
+    floor = ctx.label(_top_down([0.2, 0.0, -0.003]))  # fingertips 3 mm into the bin floor, beside the box
+    assert floor["collision"] and floor["hit_bin"] and floor["hit_objects"] == 0

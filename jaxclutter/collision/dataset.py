@@ -144,6 +144,7 @@ def _shard_stats(arrays: dict) -> dict:
     cat = arrays["category"]
     return {"samples": int(len(col)), "colliding": int(col.sum()),
             "fingertip_only": int(arrays["fingertip_only"].sum()),
+            "contained": int(arrays["contained"].sum()), "hit_bin": int(arrays["hit_bin"].sum()),
             "by_category": {c: int((cat == k).sum()) for k, c in enumerate(CATEGORIES)},
             "colliding_by_category": {c: int(col[cat == k].sum()) for k, c in enumerate(CATEGORIES)}}
 
@@ -189,7 +190,9 @@ def _manifest(cfg: GenerationConfig, cam: Camera, shards: dict, complete: bool) 
                             "sampling": "uniform without replacement, padded by repeating uniformly drawn points"},
             "complete": complete, "n_shards": cfg.n_shards, "shards_done": len(entries),
             "counts": {"samples": n, "colliding": col, "free": n - col,
-                       "fingertip_only": sum(e["fingertip_only"] for e in entries)},
+                       "fingertip_only": sum(e["fingertip_only"] for e in entries),
+                       "contained": sum(e.get("contained", 0) for e in entries),
+                       "hit_bin": sum(e.get("hit_bin", 0) for e in entries)},
             "class_balance": {"colliding_fraction": col / n if n else None},
             "shards": entries}
 

@@ -25,7 +25,7 @@ import trimesh
 from jaxclutter.collision.camera import Camera, _xp, depth_to_points, metres_to_raw, pixel_rays, project
 from jaxclutter.collision.gripper import TIP_BITS, Gripper
 from jaxclutter.collision.render import MeshRaycaster, _check_pose
-from jaxclutter.collision.scene import BIN_INNER, Scene
+from jaxclutter.collision.scene import BIN_INNER, UNSEEN_FAMILIES, Scene
 
 CROP = 156
 #: pose categories (Alg. 4.2's balanced sampling with the thesis's hard cases)
@@ -79,6 +79,26 @@ def resample_points(rng: np.random.Generator, pts: np.ndarray, n: int) -> np.nda
     return np.concatenate([pts, pts[rng.integers(0, len(pts), n - len(pts))]])
 
 
+def convex_pieces(gripper: Gripper) -> tuple[tuple[int, np.ndarray, np.ndarray, np.ndarray], ...]:
+    """The gripper as convex pieces for point-in-part tests (gripper frame).
+
+    Returns:
+      tuple of (part index into PART_NAMES, (F, 3) outward face normals, (F,) offsets n.x of the
+      faces, (V, 3) vertices); a point x is inside the piece iff all normals @ x - offsets <= 0.
+
+    Raises:
+      ValueError: if a connected component of a part is not convex (the test would be wrong).
+    """
+    out = []
+    for i, (name, part) in enumerate(gripper.parts):
+        for piece in part.split(only_watertight=False):
+            if not piece.is_convex:
+                raise ValueError(f"gripper part {name!r} has a non-convex piece: containment test needs convex pieces")
+            n = np.asarray(piece.face_normals, np.float64)
+            out.append((i, n, np.einsum("fj,fj->f", n, piece.triangles[:, 0]), np.asarray(piece.vertices)))
+    return tuple(out)
+
+
 def _bvh(mesh: trimesh.Trimesh) -> fcl.BVHModel:
     m = fcl.BVHModel()
     m.beginModel(len(mesh.vertices), len(mesh.faces))
@@ -112,6 +132,15 @@ class SceneContext:
         self.manager.setup()
         self._g_all = fcl.CollisionObject(_bvh(gripper.mesh), fcl.Transform())
         self._g_parts = [fcl.CollisionObject(_bvh(p), fcl.Transform()) for _, p in gripper.parts]
+        # containment (FCL's mesh-mesh test only sees crossing surfaces): per-mesh AABBs, one
+        # vertex per connected surface of every scene mesh, and the gripper as convex pieces
+        self._bounds = np.stack([m.bounds for m in scene.meshes])  # (M, 2, 3)
+        self._reps = [np.stack([c.vertices[0] for c in m.split(only_watertight=False)]) for m in scene.meshes]
+        self._pieces = convex_pieces(gripper)
+        self._n_objects = len(scene.objects)
+        if self._n_objects > 64:
+            raise ValueError(f"scene has {self._n_objects} objects: the hit_objects bit mask holds at most 64")
+        self._unseen = np.array([f in UNSEEN_FAMILIES for f in scene.families], bool)
         # visible surface points inside the bin (world frame): targets for pose sampling
         pts_c = depth_to_points(cam, self.I_s)
         pts_w = pts_c @ self.T_w_c[:3, :3].T + self.T_w_c[:3, 3]
@@ -128,26 +157,77 @@ class SceneContext:
         """Whether the gripper at T_w_g intersects any true scene mesh (FCL, prebuilt BVHs)."""
         return self._collides(self._g_all, _check_pose("T_w_g", T_w_g))
 
+    def _candidates(self, T_w_g) -> np.ndarray:
+        """Indices of scene meshes whose AABB overlaps the gripper's world AABB."""
+        v = self.gripper.mesh.vertices @ T_w_g[:3, :3].T + T_w_g[:3, 3]
+        lo, hi = v.min(axis=0), v.max(axis=0)
+        b = self._bounds
+        return np.flatnonzero(np.all((b[:, 0] <= hi) & (b[:, 1] >= lo), axis=1))
+
+    def _containment(self, T_w_g, cand) -> tuple[int, list[int]]:
+        """Gripper parts and scene meshes nested one inside the other, without crossing surfaces.
+
+        With no crossing surfaces every closed surface lies wholly inside or wholly outside the
+        other, so one vertex per surface decides: a gripper piece's vertex inside a scene mesh
+        (ray parity, trimesh) or a scene surface's vertex inside a convex gripper piece.
+
+        Returns:
+          (parts bit mask, indices of the scene meshes involved).
+        """
+        mask, hits = 0, []
+        T_g_w = np.linalg.inv(T_w_g)
+        g_reps = np.stack([v[0] for _, _, _, v in self._pieces]) @ T_w_g[:3, :3].T + T_w_g[:3, 3]
+        for k in cand:
+            reps_g = self._reps[k] @ T_g_w[:3, :3].T + T_g_w[:3, 3]
+            g_in = self.scene.meshes[k].contains(g_reps)
+            m_in = [bool(np.any(np.all(reps_g @ n.T - d <= 0.0, axis=1))) for _, n, d, _ in self._pieces]
+            bits = [i for (i, _, _, _), a, b in zip(self._pieces, g_in, m_in) if a or b]
+            if bits:
+                hits.append(int(k))
+                for i in bits:
+                    mask |= 1 << i
+        return mask, hits
+
     def label(self, T_w_g) -> dict:
-        """FCL label of the gripper at world pose T_w_g.
+        """Label of the gripper at world pose T_w_g: FCL (prebuilt BVHs) plus containment.
+
+        A collision is crossing surfaces (FCL) or one body wholly inside the other, either way
+        round: a gripper part inside a scene mesh, or a scene mesh inside a gripper part.
 
         Returns:
           dict with collision (bool), parts_mask (int, bit i = gripper PART_NAMES[i] collides),
-          fingertip_only (bool), min_distance (float, >= 0 [m]; 0 when colliding).
+          fingertip_only (bool), min_distance (float, >= 0 [m]; 0 when colliding),
+          contained (bool: colliding by containment only, FCL saw no crossing surfaces),
+          hit_bin (bool: the bin or the table is hit), hit_objects (int, bit k = scene object k
+          is hit), hit_seen / hit_unseen (bool: a hit object's family is a training / unseen one).
         """
         T_w_g = _check_pose("T_w_g", T_w_g)
         hit = self._collides(self._g_all, T_w_g)
-        mask = 0
-        dist = 0.0
+        mask, dist, contained = 0, 0.0, False
+        cand = self._candidates(T_w_g)
         if hit:
             for i, obj in enumerate(self._g_parts):
                 mask |= int(self._collides(obj, T_w_g)) << i
-        else:  # _collides has already placed _g_all at T_w_g
-            ddata = fcl.DistanceData()
-            self.manager.distance(self._g_all, ddata, fcl.defaultDistanceCallback)
-            dist = max(float(ddata.result.min_distance), 0.0)
+            req = fcl.CollisionRequest()
+            hits = [int(k) for k in cand
+                    if fcl.collide(self._g_all, self._scene_objs[k], req, fcl.CollisionResult())]
+            c_mask, c_hits = self._containment(T_w_g, cand)
+            mask |= c_mask
+            hits = sorted(set(hits) | set(c_hits))
+        else:
+            mask, hits = self._containment(T_w_g, cand)
+            contained = hit = bool(hits)
+            if not hit:  # _collides has already placed _g_all at T_w_g
+                ddata = fcl.DistanceData()
+                self.manager.distance(self._g_all, ddata, fcl.defaultDistanceCallback)
+                dist = max(float(ddata.result.min_distance), 0.0)
+        objs = [k for k in hits if k < self._n_objects]
         return {"collision": hit, "parts_mask": mask,
-                "fingertip_only": bool(hit and mask and (mask & ~TIP_BITS) == 0), "min_distance": dist}
+                "fingertip_only": bool(hit and mask and (mask & ~TIP_BITS) == 0), "min_distance": dist,
+                "contained": contained, "hit_bin": any(k >= self._n_objects for k in hits),
+                "hit_objects": sum(1 << k for k in objs),
+                "hit_seen": bool(any(not self._unseen[k] for k in objs)),
+                "hit_unseen": bool(any(self._unseen[k] for k in objs))}
 
     def render_gripper_crop(self, T_c_g, u0: int, v0: int, size: int = CROP) -> np.ndarray:
         """I_g inside the crop window: (size, size) raw depth (no noise: the virtual camera).
@@ -267,4 +347,6 @@ def make_sample(ctx: SceneContext, T_w_g, rng: np.random.Generator, cfg: SampleC
             "crop_uv": np.array([u0, v0], np.int16), "pose": pose_to_vec(T_w_g).astype(np.float32),
             "T_c_g": T_c_g.astype(np.float32), "collision": np.uint8(lab["collision"]),
             "parts_mask": np.uint8(lab["parts_mask"]), "fingertip_only": np.uint8(lab["fingertip_only"]),
-            "min_distance": np.float32(lab["min_distance"])}
+            "min_distance": np.float32(lab["min_distance"]), "contained": np.uint8(lab["contained"]),
+            "hit_bin": np.uint8(lab["hit_bin"]), "hit_objects": np.uint64(lab["hit_objects"]),
+            "hit_seen": np.uint8(lab["hit_seen"]), "hit_unseen": np.uint8(lab["hit_unseen"])}
