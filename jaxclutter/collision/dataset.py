@@ -158,15 +158,20 @@ def _write_shard(args) -> dict:
     return {"index": i, "file": path.name, "sha256": hashlib.sha256(data).hexdigest(), **_shard_stats(arrays)}
 
 
-def read_shard(path: str | Path, cfg: GenerationConfig | None = None) -> dict[str, np.ndarray]:
-    """Loads a shard, refusing a corrupt file or one made with another config (ValueError)."""
+def read_shard(path: str | Path, cfg: GenerationConfig | None = None,
+               keys: tuple[str, ...] | None = None) -> dict[str, np.ndarray]:
+    """Loads a shard (only ``keys`` and its metadata if given), refusing a corrupt file or one made
+    with another config (ValueError)."""
     path = Path(path)
     try:
         with np.load(path, allow_pickle=False) as z:
-            arrays = {k: z[k] for k in z.files}
+            missing = sorted(set(keys or ()) - set(z.files))
+            arrays = {k: z[k] for k in z.files if keys is None or k in keys or k == "meta"}
         meta = json.loads(str(arrays["meta"]))
     except Exception as err:  # zip/npz/json errors all mean the same thing to the user
         raise ValueError(f"shard {path} is corrupt or not a jaxclutter shard ({type(err).__name__}: {err})") from None
+    if missing:
+        raise ValueError(f"shard {path} lacks the arrays {missing} (made by an older generator?)")
     if meta.get("format") != FORMAT:
         raise ValueError(f"shard {path} has format {meta.get('format')!r}, expected {FORMAT!r}")
     if cfg is not None and meta.get("config_hash") != cfg.config_hash():
@@ -266,8 +271,9 @@ def generate(cfg: GenerationConfig, out: str | Path, workers: int = 1,
     return manifest
 
 
-def load_dataset(out: str | Path) -> dict[str, np.ndarray]:
-    """Loads every shard of a complete dataset (verifying checksums) into concatenated arrays."""
+def load_dataset(out: str | Path, keys: tuple[str, ...] | None = None) -> dict[str, np.ndarray]:
+    """Loads every shard of a complete dataset (verifying checksums) into concatenated arrays
+    (only ``keys`` if given: a model needs a few of the arrays)."""
     out = Path(out)
     mpath = out / "manifest.json"
     if not mpath.exists():
@@ -279,6 +285,6 @@ def load_dataset(out: str | Path) -> dict[str, np.ndarray]:
         p = out / e["file"]
         if _sha256(p) != e["sha256"]:
             raise ValueError(f"shard {p} does not match its sha256 in {mpath}")
-        parts.append(read_shard(p, cfg))
+        parts.append(read_shard(p, cfg, keys))
     keys = [k for k in parts[0] if parts[0][k].ndim >= 1 and k != "n_objects"]
     return {k: np.concatenate([p[k] for p in parts]) for k in keys}

@@ -37,6 +37,9 @@ from flax import nnx
 #: raw depth units per metre of the dataset camera (Camera.d455, d_s of Eq. 4.1)
 DEPTH_SCALE = 1000.0
 IMAGE_SIZE = 156
+#: batch-norm running-average momentum: 0.9 (not Flax's 0.99) so that short quick runs of a few
+#: hundred steps leave usable running statistics for eval mode
+BN_MOMENTUM = 0.9
 
 
 def _depth_m(batch: dict, key: str, size: int, depth_scale: float) -> jax.Array:
@@ -68,7 +71,7 @@ class ConvBN(nnx.Module):
     def __init__(self, cin: int, cout: int, kernel: int, rngs: nnx.Rngs, stride: int = 1, relu: bool = True):
         self.conv = nnx.Conv(cin, cout, (kernel, kernel), strides=(stride, stride), padding="SAME",
                              use_bias=False, rngs=rngs)
-        self.bn = nnx.BatchNorm(cout, rngs=rngs)
+        self.bn = nnx.BatchNorm(cout, momentum=BN_MOMENTUM, rngs=rngs)
         self.relu = relu
 
     def __call__(self, x):
@@ -164,7 +167,7 @@ class SharedMLP(nnx.Module):
 
     def __init__(self, sizes: list[int], rngs: nnx.Rngs):
         self.lin = nnx.List([nnx.Linear(a, b, rngs=rngs) for a, b in zip(sizes[:-1], sizes[1:])])
-        self.bn = nnx.List([nnx.BatchNorm(b, rngs=rngs) for b in sizes[1:]])
+        self.bn = nnx.List([nnx.BatchNorm(b, momentum=BN_MOMENTUM, rngs=rngs) for b in sizes[1:]])
 
     def __call__(self, x):
         for lin, bn in zip(self.lin, self.bn):

@@ -1,0 +1,132 @@
+"""Tests of the learned collision checkers (thesis ch. 4.4-4.5): shapes, point-order invariance,
+bad inputs, learning on a separable set through jaxclutter.learn, splits, metrics, load_checker."""
+
+from __future__ import annotations
+
+import json
+
+import jax
+import numpy as np
+import pytest
+from flax import nnx
+
+from jaxclutter.collision.checkers import (
+    CheckerConfig,
+    evaluate_scores,
+    inputs_of,
+    load_checker,
+    safe_threshold,
+    scene_split,
+    train_checker,
+)
+from jaxclutter.collision.models import MODELS, make_model
+
+B = 2
+# float32 max pooling is exactly order-independent; the sums inside batch norm (eval mode: none)
+# and the centroid reorder additions, so outputs agree to float32 rounding
+ORDER_TOL = 1e-5
+
+
+def _batch(rng, b=B, n=64, ng=32):
+    img = lambda: rng.integers(600, 1000, (b, 156, 156)).astype(np.uint16)  # noqa: E731
+    pc = np.concatenate([rng.normal(0, 0.05, (b, n, 3)) + [0, 0, 0.9], rng.integers(0, 2, (b, n, 1))], -1)
+    return {"I_c": img(), "I_s": img(), "I_g": img(), "pc": pc.astype(np.float32),
+            "pc_gripper": (rng.normal(0, 0.05, (b, ng, 3)) + [0, 0, 0.85]).astype(np.float32)}
+
+
+def _apply(model, batch):
+    model.eval()
+    return np.asarray(nnx.jit(lambda m, x: m(x))(model, batch))
+
+
+@pytest.mark.parametrize("name", sorted(MODELS))
+def test_forward_shapes_and_bad_inputs(name):
+    rng = np.random.default_rng(0)
+    model = make_model(name, nnx.Rngs(0), width=0.125)
+    batch = _batch(rng)
+    y = _apply(model, batch)
+    assert y.shape == (B,) and np.all(np.isfinite(y))
+    for key in MODELS[name].inputs:
+        bad = dict(batch)
+        if key.startswith("I_"):
+            bad[key] = batch[key][:, :150, :150]
+            msg = r"\(B, 156, 156\)"
+        else:
+            w = 4 if key == "pc" else 3
+            bad[key] = batch[key][..., :w - 1] if w == 4 else np.concatenate([batch[key], batch[key][..., :1]], -1)
+            msg = rf"{key} must have shape \(B, N, {w}\)"
+        with pytest.raises(ValueError, match=msg):
+            model(bad)
+        missing = {k: v for k, v in batch.items() if k != key}
+        with pytest.raises(ValueError, match=f"must contain '{key}'"):
+            model(missing)
+
+
+@pytest.mark.parametrize("name", ["pointnet", "fast_pointnet", "mixnet"])
+def test_point_networks_ignore_point_order(name):
+    rng = np.random.default_rng(1)
+    model = make_model(name, nnx.Rngs(1), width=0.125)
+    batch = _batch(rng)
+    key = "pc_gripper" if name == "mixnet" else "pc"
+    perm = dict(batch)
+    perm[key] = batch[key][:, rng.permutation(batch[key].shape[1])]
+    np.testing.assert_allclose(_apply(model, perm), _apply(model, batch), atol=ORDER_TOL, rtol=ORDER_TOL)
+
+
+def _separable(n=64, seed=0):
+    """Point clouds whose label is whether the gripper points sit below the scene points' top."""
+    rng = np.random.default_rng(seed)
+    y = np.arange(n) % 2
+    scene = rng.normal(0, 0.02, (n, 48, 3)) + [0, 0, 0.9]
+    grip = rng.normal(0, 0.02, (n, 16, 3)) + np.where(y[:, None, None], 0.95, 0.8) * np.array([0, 0, 1.0])
+    pc = np.concatenate([np.c_[scene.reshape(-1, 3), np.zeros(n * 48)].reshape(n, 48, 4),
+                         np.c_[grip.reshape(-1, 3), np.ones(n * 16)].reshape(n, 16, 4)], 1)
+    return {"pc": pc.astype(np.float32), "collision": y.astype(np.uint8),
+            "category": (2 * y).astype(np.uint8), "scene_index": np.arange(n) // 4}
+
+
+def test_training_reduces_loss_and_load_checker_round_trip(tmp_path):
+    arrays = _separable()
+    split = scene_split(arrays["scene_index"], (0.75, 0.25, 0.0))
+    cfg = CheckerConfig(model="fast_pointnet", width=0.125, epochs=8, batch_size=16, learning_rate=3e-3,
+                        patience=None)
+    res = train_checker(cfg, arrays, split, tmp_path / "ck")
+    losses = [e.loss for e in res.history]
+    assert losses[-1] < 0.7 * losses[0]
+    fn = load_checker(tmp_path / "ck")
+    p = fn(arrays)
+    assert p.shape == (64,) and np.all((p >= 0) & (p <= 1)) and fn.model == "fast_pointnet"
+    assert evaluate_scores(arrays["collision"], p)["accuracy"] >= 0.9  # separable by construction
+
+
+def test_scene_split_never_straddles():
+    scenes = np.repeat(np.arange(37), np.random.default_rng(0).integers(1, 9, 37))
+    sp = scene_split(scenes, (0.8, 0.1, 0.1), seed=3)
+    allidx = np.concatenate(list(sp.values()))
+    assert np.array_equal(np.sort(allidx), np.arange(len(scenes)))
+    sets = {k: set(scenes[v]) for k, v in sp.items()}
+    assert not (sets["train"] & sets["val"]) and not (sets["train"] & sets["test"]) and not (sets["val"] & sets["test"])
+    assert all(len(v) for v in sp.values())
+    with pytest.raises(ValueError, match="fractions"):
+        scene_split(scenes, (0.5, 0.5, 0.5))
+
+
+def test_metrics_match_hand_computed_confusion():
+    y = np.array([1, 1, 1, 0, 0, 0, 0, 1])
+    p = np.array([0.9, 0.6, 0.2, 0.1, 0.7, 0.3, 0.4, 0.8])
+    cat = np.array([2, 3, 3, 0, 1, 0, 1, 2])
+    m = evaluate_scores(y, p, cat)
+    # TP = 3 (0.9, 0.6, 0.8), FN = 1 (0.2), FP = 1 (0.7), TN = 3
+    assert m["confusion"] == [[3, 1], [1, 3]]
+    assert m["accuracy"] == 6 / 8 and m["precision"] == 3 / 4 and m["recall"] == 3 / 4 and m["f1"] == 3 / 4
+    assert m["accuracy_by_category"] == {"free_far": 1.0, "just_clear": 0.5, "colliding": 1.0, "graze": 0.5}
+    t = safe_threshold(y, p, 0.99)
+    assert t == 0.2 and evaluate_scores(y, p, threshold=t)["recall"] == 1.0
+
+
+def test_inputs_subset_keeps_gripper_points_and_names_missing_keys():
+    arrays = _separable(8)
+    sub = inputs_of(arrays, "fast_pointnet", points=16)["pc"]
+    assert sub.shape == (8, 16, 4) and 0 < sub[..., 3].mean() < 1
+    with pytest.raises(ValueError, match="needs dataset keys"):
+        inputs_of({"pc": arrays["pc"]}, "mixnet")
