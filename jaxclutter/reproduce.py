@@ -38,6 +38,7 @@ CHAPTERS: list[tuple[str, str]] = [
     ("kinematics", "jaxclutter.ik.demo:reproduce"),
     ("dynamics", "jaxclutter.dynamics.demo:reproduce"),
     ("collision_data", "jaxclutter.collision.experiment:reproduce"),
+    ("collision_models", "jaxclutter.collision.experiment:reproduce_models"),
     ("workspace", "jaxclutter.workspace.experiment:reproduce"),
 ]
 

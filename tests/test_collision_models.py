@@ -130,3 +130,21 @@ def test_inputs_subset_keeps_gripper_points_and_names_missing_keys():
     assert sub.shape == (8, 16, 4) and 0 < sub[..., 3].mean() < 1
     with pytest.raises(ValueError, match="needs dataset keys"):
         inputs_of({"pc": arrays["pc"]}, "mixnet")
+
+
+@pytest.mark.skipif(not __import__("jaxclutter.collision.baseline", fromlist=["x"]).open3d_available(),
+                    reason="Open3D (extra collision-baseline) not installed")
+def test_mesh_baseline_on_a_flat_surface():
+    from jaxclutter.collision import Camera, make_gripper
+    from jaxclutter.collision.baseline import check
+
+    cam, g = Camera.d455(), make_gripper()
+    u0, v0 = 290, 210  # a 60 x 60 window at the image centre: a 0.14 m square of a plane 0.9 m away
+    I_s = np.full((60, 60), 900, np.uint16)
+    T = np.eye(4)  # approach axis z_g = the camera's viewing axis
+    T[:3, 3] = [0.0, 0.0, 0.85]
+    free = check(cam, g, I_s, (u0, v0), T)
+    assert not free["collision"] and free["faces"] > 0
+    np.testing.assert_allclose(free["min_distance"], 0.05, atol=2e-3)  # the plane is 5 cm past the TCP
+    T[2, 3] = 0.91
+    assert check(cam, g, I_s, (u0, v0), T)["collision"]

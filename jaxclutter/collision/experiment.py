@@ -9,6 +9,7 @@ coloured by source, with the FCL label in each title.
 from __future__ import annotations
 
 import dataclasses
+import os
 import time
 from pathlib import Path
 from typing import Callable
@@ -124,3 +125,30 @@ def reproduce(outdir: Path, quick: bool, progress=None):
     summary = [f"{k}: {v['samples']} samples at {v['samples_per_s']:.1f}/s, colliding {v['colliding_fraction']:.3f}"
                for k, v in m["splits"].items()]
     return ChapterResult(title="Collision datasets (thesis ch. 4.1-4.3)", markdown=md, summary=summary, metrics=m)
+
+
+def reproduce_models(outdir: Path, quick: bool, progress=None):
+    """Chapter ``collision_models`` (thesis Tables 4.1-4.2): the two best checkers of the thesis
+    (Fast-PointNet, MixNet) trained on a fresh dataset; quick = small models on a small set (CPU)."""
+    from jaxclutter.collision.study import StudyConfig, run as run_study, summary
+    from jaxclutter.reproduce import ChapterResult
+
+    outdir = Path(outdir)
+    cfg = StudyConfig(train_samples=1000, unseen_samples=400, samples_per_scene=20, quick=True,
+                      batches=(1, 256), timing_queries=32) if quick else StudyConfig(workers=os.cpu_count() or 2)
+    res = run_study(cfg, outdir, progress=progress)
+    m = summary(res)
+    atomic_write_json(outdir / "metrics.json", m)
+    rows = "\n".join(
+        f"| {k} | {v['test_accuracy']:.3f} | {v['test_unseen_accuracy']:.3f} | {v['precision']:.3f} | "
+        f"{v['recall']:.3f} | {v['f1']:.3f} | {v['threshold_safe']:.3f} | {v['recall_safe']:.3f} | "
+        f"{v['precision_safe']:.3f} | {res['models'][k]['timing']['us_per_query_best']:.1f} |"
+        for k, v in m["models"].items())
+    md = (f"Learned collision checkers ({'quick: width 0.25, 256-point clouds, ' if quick else ''}"
+          f"{cfg.train_samples} train samples, scene-grouped 80/10/10 split, test_unseen {cfg.unseen_samples} "
+          f"samples of held-out families). FCL on prebuilt BVHs: {res['fcl_us_per_query']:.1f} us/query.\n\n"
+          "| model | test acc | unseen acc | precision | recall | F1 | safe thr | safe recall | safe precision "
+          "| us/query |\n|---|---|---|---|---|---|---|---|---|---|\n" + rows + "\n")
+    summ = [f"{k}: test {v['test_accuracy']:.3f}, unseen {v['test_unseen_accuracy']:.3f}" for k, v in m["models"].items()]
+    return ChapterResult(title="Learned collision checkers (thesis Tables 4.1-4.2)", markdown=md, summary=summ,
+                         metrics=m)

@@ -1,0 +1,65 @@
+"""Learned collision checkers at full size (thesis Tables 4.1-4.2): all six models on one GPU.
+
+Generates the 60k train set and the 10k test_unseen set (host cores), trains each model within a
+wall-time budget (early stopping on the scene-grouped validation split), evaluates train / val /
+test / test_unseen, the conservative threshold (recall >= 0.99 on validation) and times every model
+per query at batch 1 and larger batches (compile apart) beside python-fcl on prebuilt BVHs for the
+same fresh queries. Writes ``--out/collision_models.json`` (utils.bench.write_result) and the
+checkpoints under ``--out/run``.
+
+  python experiments/collision_models.py --smoke --out runs/cm_smoke          # seconds-minutes, CPU
+  python experiments/collision_models.py --out $OUT/cm --workers 16 --budget 45  # one H100, < 9 min
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from pathlib import Path
+
+from jaxclutter.collision.models import MODELS
+from jaxclutter.collision.study import StudyConfig, run
+from jaxclutter.utils.bench import write_result
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--smoke", action="store_true", help="tiny sizes: checks the pipeline in a CPU run")
+    ap.add_argument("--models", default=",".join(MODELS), help="comma-separated names")
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--budget", type=float, default=45.0, help="training wall time per model [s]")
+    ap.add_argument("--train-samples", type=int, default=60_000)
+    ap.add_argument("--unseen-samples", type=int, default=10_000)
+    ap.add_argument("--data", default=None, help="folder holding train/ and test_unseen/ (default: generate)")
+    args = ap.parse_args(argv)
+    models = tuple(m for m in args.models.split(",") if m)
+    if args.smoke:
+        cfg = StudyConfig(models=models, train_samples=120, unseen_samples=40, samples_per_scene=20, quick=True,
+                          epochs=1, width=0.125, points=128, batches=(1, 8), timing_queries=8,
+                          workers=min(args.workers, 2))
+    else:
+        cfg = StudyConfig(models=models, train_samples=args.train_samples, unseen_samples=args.unseen_samples,
+                          samples_per_scene=200, workers=args.workers, budget_s=args.budget, epochs=30,
+                          batches=(1, 64, 1024, 8192), timing_queries=256)
+    out = Path(args.out)
+    data = None if args.data is None else {"train": Path(args.data) / "train",
+                                           "test_unseen": Path(args.data) / "test_unseen"}
+    t0 = time.perf_counter()
+    res = run(cfg, out / "run", data=data, progress=lambda s: print(s, flush=True))
+    res["total_s"] = time.perf_counter() - t0
+    path = write_result(out / "collision_models.json", res, config=cfg)
+    for name, m in res["models"].items():
+        s, t = m["splits"], m["timing"]
+        print(f"{name:14s} train {s['train']['accuracy']:.4f} val {s['val']['accuracy']:.4f} "
+              f"test {s['test']['accuracy']:.4f} unseen {s['test_unseen']['accuracy']:.4f} "
+              f"safe thr {m['safe']['threshold']:.3f} recall {m['safe']['test']['recall']:.4f} "
+              f"prec {m['safe']['test']['precision']:.4f} | {t['us_per_query_batch1']:.1f} us @1, "
+              f"{t['us_per_query_best']:.2f} us @{t['best_batch']} (FCL {res['fcl_us_per_query']:.1f} us)")
+    print(f"wrote {path} in {res['total_s']:.1f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
