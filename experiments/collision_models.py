@@ -8,7 +8,7 @@ same fresh queries. Writes ``--out/collision_models.json`` (utils.bench.write_re
 checkpoints under ``--out/run``.
 
   python experiments/collision_models.py --smoke --out runs/cm_smoke          # seconds-minutes, CPU
-  python experiments/collision_models.py --out $OUT/cm --workers 16 --budget 45  # one H100, < 9 min
+  python experiments/collision_models.py --out $OUT/cm --workers 16  # one H100, about 7.5 min
 """
 
 from __future__ import annotations
@@ -29,10 +29,12 @@ def main(argv=None) -> int:
     ap.add_argument("--smoke", action="store_true", help="tiny sizes: checks the pipeline in a CPU run")
     ap.add_argument("--models", default=",".join(MODELS), help="comma-separated names")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
-    ap.add_argument("--budget", type=float, default=45.0, help="training wall time per model [s]")
+    ap.add_argument("--budget", type=float, default=35.0, help="training wall time per model [s]")
     ap.add_argument("--train-samples", type=int, default=60_000)
     ap.add_argument("--unseen-samples", type=int, default=10_000)
     ap.add_argument("--data", default=None, help="folder holding train/ and test_unseen/ (default: generate)")
+    ap.add_argument("--baseline", type=int, default=0,
+                    help="also run the Alg. 4.1 mesh baseline on this many test_unseen samples (needs Open3D)")
     args = ap.parse_args(argv)
     models = tuple(m for m in args.models.split(",") if m)
     if args.smoke:
@@ -48,6 +50,12 @@ def main(argv=None) -> int:
                                            "test_unseen": Path(args.data) / "test_unseen"}
     t0 = time.perf_counter()
     res = run(cfg, out / "run", data=data, progress=lambda s: print(s, flush=True))
+    if args.baseline:
+        from jaxclutter.collision.baseline import evaluate_baseline, open3d_available
+
+        res["baseline"] = (evaluate_baseline(Path(res["datasets"]["test_unseen"]), n=args.baseline)
+                           if open3d_available() else "not run: Open3D not installed")
+        print(f"mesh baseline (Alg. 4.1): {res['baseline']}")
     res["total_s"] = time.perf_counter() - t0
     path = write_result(out / "collision_models.json", res, config=cfg)
     for name, m in res["models"].items():

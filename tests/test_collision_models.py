@@ -148,3 +148,26 @@ def test_mesh_baseline_on_a_flat_surface():
     np.testing.assert_allclose(free["min_distance"], 0.05, atol=2e-3)  # the plane is 5 cm past the TCP
     T[2, 3] = 0.91
     assert check(cam, g, I_s, (u0, v0), T)["collision"]
+
+
+@pytest.mark.slow
+def test_cli_train_and_evaluate_on_a_generated_dataset(tmp_path):
+    from jaxclutter.cli import main
+    from jaxclutter.collision import GenerationConfig, generate
+
+    generate(GenerationConfig(samples=24, samples_per_scene=4, scenes_per_shard=3, max_objects=4, settle_time=0.5),
+             tmp_path / "d")
+    assert main(["collision", "train", "--model", "fast_pointnet", "--data", str(tmp_path / "d"), "--quick",
+                 "--epochs", "2", "--out", str(tmp_path / "ck")]) == 0
+    assert main(["collision", "evaluate", "--model", "fast_pointnet", "--checkpoint", str(tmp_path / "ck"),
+                 "--data", str(tmp_path / "d"), "--out", str(tmp_path / "ev")]) == 0
+    m = json.loads((tmp_path / "ev" / "metrics.json").read_text())
+    assert m["n"] == 24 and all(isinstance(m[k], (int, float)) for k in ("accuracy", "n"))
+    assert main(["collision", "evaluate", "--model", "mixnet", "--checkpoint", str(tmp_path / "ck"),
+                 "--data", str(tmp_path / "d"), "--out", str(tmp_path / "ev")]) == 2  # wrong model: one line
+
+
+def test_scene_split_fills_every_split_with_few_scenes():
+    for n in (3, 4, 6, 7):
+        sp = scene_split(np.repeat(np.arange(n), 5), (0.8, 0.1, 0.1))
+        assert all(len(v) for v in sp.values()), (n, {k: len(v) for k, v in sp.items()})

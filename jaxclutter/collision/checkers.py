@@ -47,13 +47,14 @@ def scene_split(scene_index: np.ndarray, fractions=(0.8, 0.1, 0.1), seed: int = 
     scenes = np.random.default_rng(seed).permutation(np.unique(scene_index))
     if np.count_nonzero(f) > len(scenes):
         raise ValueError(f"{len(scenes)} scenes cannot fill {np.count_nonzero(f)} splits")
-    cuts = np.round(np.cumsum(f)[:2] * len(scenes)).astype(int)
-    for k in (0, 1):  # every split with a positive share gets at least one scene
-        lo = cuts[k - 1] if k else 0
-        if f[k] > 0 and cuts[k] <= lo:
-            cuts[k] = lo + 1
-    if f[2] > 0:
-        cuts = np.minimum(cuts, len(scenes) - 1)
+    n_s = len(scenes)
+    cuts = np.round(np.cumsum(f)[:2] * n_s).astype(int)
+    sizes = np.diff(np.r_[0, cuts, n_s])
+    for k in range(3):  # a split with a positive share but no scene takes one from the largest
+        if f[k] > 0 and sizes[k] == 0:
+            sizes[np.argmax(sizes)] -= 1
+            sizes[k] = 1
+    cuts = np.cumsum(sizes)[:2]
     parts = np.split(scenes, cuts)
     return {name: np.flatnonzero(np.isin(scene_index, p)) for name, p in zip(("train", "val", "test"), parts)}
 

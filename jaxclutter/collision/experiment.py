@@ -128,14 +128,19 @@ def reproduce(outdir: Path, quick: bool, progress=None):
 
 
 def reproduce_models(outdir: Path, quick: bool, progress=None):
-    """Chapter ``collision_models`` (thesis Tables 4.1-4.2): the two best checkers of the thesis
-    (Fast-PointNet, MixNet) trained on a fresh dataset; quick = small models on a small set (CPU)."""
+    """Chapter ``collision_models`` (thesis Tables 4.1-4.2): two checkers trained on a fresh dataset.
+
+    Full: the thesis's two best (Fast-PointNet, MixNet). Quick (2-core CPU budget): the two
+    point-cloud models (Fast-PointNet, PointNet; the point-cloud methods lead Table 4.1) at width
+    0.25 on 256-point clouds: MixNet's 156 x 156 convolution trunk took minutes per epoch on the
+    2-core CPU even at width 0.25."""
     from jaxclutter.collision.study import StudyConfig, run as run_study, summary
     from jaxclutter.reproduce import ChapterResult
 
     outdir = Path(outdir)
-    cfg = StudyConfig(train_samples=1000, unseen_samples=400, samples_per_scene=20, quick=True,
-                      batches=(1, 256), timing_queries=32) if quick else StudyConfig(workers=os.cpu_count() or 2)
+    cfg = StudyConfig(models=("fast_pointnet", "pointnet"), train_samples=1000, unseen_samples=400,
+                      samples_per_scene=40, quick=True, batches=(1, 256), timing_queries=32) if quick else \
+        StudyConfig(workers=os.cpu_count() or 2)
     res = run_study(cfg, outdir, progress=progress)
     m = summary(res)
     atomic_write_json(outdir / "metrics.json", m)
