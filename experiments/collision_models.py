@@ -44,7 +44,7 @@ def main(argv=None) -> int:
     else:
         cfg = StudyConfig(models=models, train_samples=args.train_samples, unseen_samples=args.unseen_samples,
                           samples_per_scene=200, workers=args.workers, budget_s=args.budget, epochs=30,
-                          batches=(1, 64, 1024, 8192), timing_queries=256)
+                          batches=(1, 64, 256, 1024), timing_queries=256)
     out = Path(args.out)
     data = None if args.data is None else {"train": Path(args.data) / "train",
                                            "test_unseen": Path(args.data) / "test_unseen"}

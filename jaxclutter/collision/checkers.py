@@ -148,7 +148,7 @@ def train_checker(cfg: CheckerConfig, arrays: dict, split: dict, ckpt_dir: str |
     return fit(cfg.builder(), train, val, cfg.train_config(), ckpt_dir=ckpt_dir, progress=progress, meta=meta)
 
 
-def probabilities(model, batch: dict, batch_size: int = 4096) -> np.ndarray:
+def probabilities(model, batch: dict, batch_size: int = 1024) -> np.ndarray:
     """(B,) sigmoid collision probabilities of a trained module (eval mode, chunked)."""
     from jaxclutter.learn import predict
 
@@ -213,7 +213,7 @@ def load_trained(checkpoint: str | Path, model: str | None = None):
     return load_model(checkpoint, cfg.builder()), cfg
 
 
-def load_checker(checkpoint: str | Path, batch_size: int = 4096) -> Callable[[dict], np.ndarray]:
+def load_checker(checkpoint: str | Path, batch_size: int = 1024) -> Callable[[dict], np.ndarray]:
     """A planner's collision checker: ``fn(batch) -> (B,) collision probabilities``.
 
     Args:
