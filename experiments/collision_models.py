@@ -29,7 +29,7 @@ def main(argv=None) -> int:
     ap.add_argument("--smoke", action="store_true", help="tiny sizes: checks the pipeline in a CPU run")
     ap.add_argument("--models", default=",".join(MODELS), help="comma-separated names")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
-    ap.add_argument("--budget", type=float, default=35.0, help="training wall time per model [s]")
+    ap.add_argument("--budget", type=float, default=30.0, help="training wall time per model [s]")
     ap.add_argument("--train-samples", type=int, default=60_000)
     ap.add_argument("--unseen-samples", type=int, default=10_000)
     ap.add_argument("--data", default=None, help="folder holding train/ and test_unseen/ (default: generate)")
@@ -44,7 +44,7 @@ def main(argv=None) -> int:
     else:
         cfg = StudyConfig(models=models, train_samples=args.train_samples, unseen_samples=args.unseen_samples,
                           samples_per_scene=200, workers=args.workers, budget_s=args.budget, epochs=30,
-                          batches=(1, 64, 256, 1024), timing_queries=256)
+                          batches=(1, 256, 1024), timing_queries=256)
     out = Path(args.out)
     data = None if args.data is None else {"train": Path(args.data) / "train",
                                            "test_unseen": Path(args.data) / "test_unseen"}
