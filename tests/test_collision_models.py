@@ -85,6 +85,7 @@ def _separable(n=64, seed=0):
             "category": (2 * y).astype(np.uint8), "scene_index": np.arange(n) // 4}
 
 
+@pytest.mark.slow
 def test_training_reduces_loss_and_load_checker_round_trip(tmp_path):
     arrays = _separable()
     split = scene_split(arrays["scene_index"], (0.75, 0.25, 0.0))
