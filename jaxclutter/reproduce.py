@@ -38,6 +38,7 @@ CHAPTERS: list[tuple[str, str]] = [
     ("kinematics", "jaxclutter.ik.experiment:reproduce"),
     ("dynamics", "jaxclutter.dynamics.experiment:reproduce"),
     ("collision_data", "jaxclutter.collision.experiment:reproduce"),
+    ("collision_models", "jaxclutter.collision.experiment:reproduce_models"),
     ("workspace", "jaxclutter.workspace.experiment:reproduce"),
     ("planning", "jaxclutter.planning.experiment:reproduce"),
     ("identification", "jaxclutter.identification.experiment:reproduce"),

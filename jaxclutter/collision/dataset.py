@@ -143,6 +143,7 @@ def _shard_stats(arrays: dict) -> dict:
     cat = arrays["category"]
     return {"samples": int(len(col)), "colliding": int(col.sum()), "free": int((~col).sum()),
             "fingertip_only": int(arrays["fingertip_only"].sum()),
+            "contained": int(arrays["contained"].sum()), "hit_bin": int(arrays["hit_bin"].sum()),
             "by_category": {c: int((cat == k).sum()) for k, c in enumerate(CATEGORIES)},
             "colliding_by_category": {c: int(col[cat == k].sum()) for k, c in enumerate(CATEGORIES)}}
 
@@ -196,6 +197,7 @@ def generate(cfg: GenerationConfig, out: str | Path, workers: int = 1,
     return shards.fill(writer, functools.partial(shard_content, cfg), workers=workers, progress=say)
 
 
-def load_dataset(out: str | Path) -> dict[str, np.ndarray]:
-    """Loads every shard of a complete dataset (verifying checksums) into concatenated arrays."""
-    return shards.ShardReader(out, kind=FORMAT).load()
+def load_dataset(out: str | Path, keys: tuple[str, ...] | None = None) -> dict[str, np.ndarray]:
+    """Loads every shard of a complete dataset (verifying checksums) into concatenated arrays
+    (only ``keys`` if given: a model reads a few of them)."""
+    return shards.ShardReader(out, kind=FORMAT).load(keys)
