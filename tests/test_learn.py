@@ -191,6 +191,20 @@ def test_fit_learns_blobs_and_returns_a_typed_result():
     assert learn.predict(r.model, xv[:0]).shape == (0, 2)
 
 
+def test_warmup_cosine_schedule_for_a_single_step_run():
+    """One epoch of one batch: the schedule still has a warm-up and a decay step (optax refuses a
+    zero-length cosine phase), starts at 0 and ends at the final fraction of the peak rate."""
+    cfg = learn.TrainConfig(epochs=1, batch_size=64, learning_rate=1e-2)
+    tx = learn.make_optimizer(cfg, steps_per_epoch=1)
+    params = {"w": jnp.ones(3)}
+    state = tx.init(params)
+    updates, _ = tx.update({"w": jnp.ones(3)}, state, params)
+    assert np.all(np.isfinite(np.asarray(updates["w"])))
+    x, y = _blobs(32)
+    r = learn.fit(_MLP, learn.ArrayData(x, y), None, cfg)
+    assert r.epochs_run == 1 and np.isfinite(r.history[0].loss)
+
+
 def test_fit_binary_logits_with_balanced_accuracy_monitor():
     x, y = _blobs(256)
     cfg = learn.TrainConfig(epochs=3, batch_size=32, learning_rate=2e-2, loss="sigmoid_bce",

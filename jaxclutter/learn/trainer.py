@@ -189,8 +189,12 @@ def make_optimizer(config: TrainConfig, steps_per_epoch: int) -> optax.GradientT
     """optax optimiser of ``config`` for a run of ``config.epochs * steps_per_epoch`` steps."""
     total = max(config.epochs * steps_per_epoch, 1)
     if config.schedule == "warmup_cosine":
+        # At least one warm-up and one decay step: optax refuses a zero-length cosine phase, which a
+        # run of a single step (one epoch of one batch) would otherwise ask for.
+        total = max(total, 2)
+        warmup = min(max(int(total * config.warmup_fraction), 1), total - 1)
         lr = optax.warmup_cosine_decay_schedule(
-            0.0, config.learning_rate, max(int(total * config.warmup_fraction), 1), total,
+            0.0, config.learning_rate, warmup, total,
             end_value=config.learning_rate * config.final_lr_fraction)
     else:
         lr = config.learning_rate
