@@ -1,0 +1,434 @@
+"""Q-Tree: the RL task planner of thesis ch. 3.1.1-3.1.2 (Algorithm 3.1), host-side Python.
+
+The planner learns which obstacles to relocate, and in which order, before the target can be
+relocated. It asks a feasibility oracle ``oracle(relocated: frozenset[int], obj: int) -> bool``
+(the motion planner of Fig. 3.2); obstacles are ``0 .. n_obstacles - 1`` and the target is
+``n_obstacles``.
+
+The state representation is a dynamically grown rooted tree: a node is the *sequence* of objects
+relocated so far (``key="sequence"``, the thesis) or, as an ablation, the relocated *set*
+(``key="set"``: a transposition table, so the tree becomes a DAG). Nodes are created only when first
+visited; each edge holds a Q value updated by Q-learning, Eq. (2.67)::
+
+    Q(s, a) <- Q(s, a) + alpha (r + gamma max_a' Q(s', a') - Q(s, a))
+
+with the max over the actions of s' not known to be unfeasible (an untried action counts as
+``q_init = 0``). A feasible target edge and an unfeasible edge are terminal (no bootstrap term).
+Actions found unfeasible at a node are not chosen there again.
+
+Policies (thesis 3.1.2): ``"LRND"`` (uniform among the actions not known unfeasible),
+``"H-LRND"`` (the target first; if it is unfeasible there, uniform among the others) and
+``"H-eps-G"`` (the target first; else eps-greedy on the edge values with
+eps(h) = eps0 (eps_min / eps0)^((h-1)/(E_max-1)), Eq. (3.5)). Search (Fig. 3.4): ``"breadth"`` ends
+the episode at the first unfeasible action, ``"depth"`` keeps choosing at the same node.
+
+Rewards: r1 (Eq. 3.16: 0 / -1 / 100 for an obstacle / unfeasible / target action) when
+``weights`` is None, r2 (Eq. 3.18: -phi_i / -10 / 100) otherwise. Training stops at ``max_episodes``
+or at the steady state |Qbar_h - Qbar_{h-1}| <= beta (Eq. 3.6-3.7), here required on ``patience``
+consecutive episodes. The sequence is read off greedily from the root, Eq. (3.15).
+
+Objectives and the discount. Under r1 with gamma < 1 the root value of a sequence of m relocations is
+gamma^m 100, so the greedy read-off returns a shortest sequence. Under r2 the undiscounted return of a
+sequence is 100 - Phi (Eq. 3.17), but with gamma < 1 the discount makes one more relocation cost about
+100 (1 - gamma) (10 at gamma = 0.9), much more than any weight (<= 1 kg): the read-off then prefers
+the *shortest* sequence, not the lightest. ``gamma=None`` (the default) therefore picks gamma = 0.9
+for r1 and gamma = 1 for r2; gamma = 1 is well defined because every episode ends within
+n_obstacles + 1 relocations (the tree is finite) and it makes the root value exactly 100 - Phi.
+
+Feasibility is cached inside :func:`train` by (relocated set, object), which is exact under the
+thesis's Assumption 2; ``mp_queries.raw`` counts the queries the thesis counts (MP_q = the number of
+explored tree branches, one query per new edge), ``mp_queries.unique`` the distinct (set, object)
+pairs actually sent to the oracle.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import random
+from typing import Callable, Sequence
+
+POLICIES = ("LRND", "H-LRND", "H-eps-G")
+SEARCHES = ("breadth", "depth")
+KEYS = ("sequence", "set")
+
+# Eq. (3.16) and (3.18): (obstacle, unfeasible, target) rewards; r1's obstacle reward is 0.
+R1 = (0.0, -1.0, 100.0)
+R2_UNFEASIBLE = -10.0
+R_TARGET = 100.0
+
+DEFAULT_BETA = 1e-3
+DEFAULT_PATIENCE = 20
+DEFAULT_MAX_EPISODES = 5000
+# Two returns closer than this are the same objective value (weights are typed with 2 decimals).
+COST_TOL = 1e-9
+
+
+@dataclasses.dataclass(frozen=True)
+class MPQueries:
+    """Motion-planner (oracle) queries of one training.
+
+    Attributes:
+      raw: queries as the thesis counts them (MP_q): one per explored tree edge (node, action).
+      unique: distinct (relocated set, object) pairs, i.e. the oracle calls actually made.
+    """
+
+    raw: int
+    unique: int
+
+
+@dataclasses.dataclass(frozen=True)
+class QTreeResult:
+    """What :func:`train` returns.
+
+    Attributes:
+      sequence: obstacle indices in relocation order, then the target (index n_obstacles), read off by
+        Eq. (3.15); without the target when the read-off does not reach it (``solved`` False).
+      cost: Eq. (3.17) total weight of the relocated obstacles [kg], or their count when unweighted;
+        ``math.inf`` when not solved.
+      solved: whether the read-off sequence ends with the target.
+      episodes_to_converge: E_ss, episodes run (steady state or max_episodes).
+      converged: whether the steady state (Eq. 3.7) stopped the training before max_episodes.
+      mp_queries: MP_q, raw and unique (:class:`MPQueries`).
+      first_optimal_episode: E_1st, the first episode whose trajectory reached the target with cost
+        ``optimal_cost`` (None if never, or if ``optimal_cost`` was not given).
+      tree_nodes: allocated nodes (root included, terminal target leaves not).
+      tree_edges: edges (feasible and unfeasible) holding a Q value.
+      qbar: Qbar_h (Eq. 3.6) at the end of each episode h = 1..E_ss.
+      gamma: the discount used (after resolving ``gamma=None``).
+    """
+
+    sequence: tuple[int, ...]
+    cost: float
+    solved: bool
+    episodes_to_converge: int
+    converged: bool
+    mp_queries: MPQueries
+    first_optimal_episode: int | None
+    tree_nodes: int
+    tree_edges: int
+    qbar: tuple[float, ...]
+    gamma: float
+
+
+def eps_schedule(h: int, eps0: float, eps_min: float, max_episodes: int) -> float:
+    """Eq. (3.5): eps(h) = eps0 (eps_min / eps0)^((h - 1) / (E_max - 1)) for episode h = 1..E_max."""
+    if max_episodes <= 1:
+        return eps0
+    return eps0 * (eps_min / eps0) ** ((h - 1) / (max_episodes - 1))
+
+
+def q_update(q: float, r: float, q_next_max: float, alpha: float, gamma: float) -> float:
+    """Eq. (2.67) for one edge: q + alpha (r + gamma q_next_max - q) (q_next_max = 0 if terminal)."""
+    return q + alpha * (r + gamma * q_next_max - q)
+
+
+def check_weights(weights: Sequence[float] | None, n_obstacles: int) -> tuple[float, ...] | None:
+    """Validated weights phi_i [kg], one per obstacle, each finite and > 0 (None stays None)."""
+    if weights is None:
+        return None
+    try:
+        w = tuple(float(x) for x in weights)
+    except TypeError as err:
+        raise ValueError(f"weights must be a sequence of {n_obstacles} numbers, got {weights!r}") from err
+    if len(w) != n_obstacles:
+        raise ValueError(f"weights must have one entry per obstacle ({n_obstacles}), got {len(w)}")
+    bad = [x for x in w if not (math.isfinite(x) and x > 0)]
+    if bad:
+        raise ValueError(f"weights must be finite and > 0 [kg], got {bad[0]!r}")
+    return w
+
+
+def check_n_obstacles(n_obstacles: int) -> int:
+    """n_obstacles as an int >= 0 (ValueError otherwise); at most 62 (sets are bit masks)."""
+    if isinstance(n_obstacles, bool) or not isinstance(n_obstacles, int) or not 0 <= n_obstacles <= 62:
+        raise ValueError(f"n_obstacles must be an int in [0, 62], got {n_obstacles!r}")
+    return n_obstacles
+
+
+def sequence_cost(sequence: Sequence[int], n_obstacles: int, weights: Sequence[float] | None) -> float:
+    """Eq. (3.17) of the obstacles in ``sequence`` (the target, if present, costs nothing)."""
+    obs = [a for a in sequence if a != n_obstacles]
+    return float(len(obs)) if weights is None else float(sum(weights[a] for a in obs))
+
+
+def initial_q(q_init: str | float, r_obs: Sequence[float], gamma: float) -> list[float]:
+    """Value of an untried edge per action (obstacles, then the target).
+
+    "optimistic": the target edge R_T = 100, an obstacle edge r_i + gamma R_T (relocating it frees the
+    target at once): an upper bound of Q*(s, a) for every state, since every return is at most R_T
+    after the first reward. Q-learning updates are convex combinations of upper bounds, so the values
+    stay optimistic and the greedy policy tries each edge that could still beat the best known
+    sequence (as in learning real-time A*); "zero": 0 for every edge; a number: that value.
+    """
+    if q_init == "optimistic":
+        return [r + gamma * R_TARGET for r in r_obs] + [R_TARGET]
+    if q_init == "zero":
+        return [0.0] * (len(r_obs) + 1)
+    if isinstance(q_init, (int, float)) and not isinstance(q_init, bool) and math.isfinite(q_init):
+        return [float(q_init)] * (len(r_obs) + 1)
+    raise ValueError(f"q_init must be 'optimistic', 'zero' or a finite number, got {q_init!r}")
+
+
+def _resolve_gamma(gamma: float | None, weighted: bool) -> float:
+    if gamma is None:
+        return 1.0 if weighted else 0.9
+    g = float(gamma)
+    if not 0.0 < g <= 1.0:
+        raise ValueError(f"gamma must be in (0, 1] (or None for the objective's default), got {gamma!r}")
+    return g
+
+
+class _Tree:
+    """The Q-Tree's storage: per node, its relocated-set mask, Q of its edges and its unfeasible actions."""
+
+    __slots__ = ("mask", "q", "child", "bad", "index", "qbar", "n_edges", "cost")
+
+    def __init__(self) -> None:
+        self.mask: list[int] = [0]
+        self.q: list[dict[int, float]] = [{}]  # feasible edges (obstacles and target)
+        self.child: list[dict[int, int]] = [{}]  # obstacle edge -> child node
+        self.bad: list[dict[int, float]] = [{}]  # unfeasible edges -> Q
+        self.index: dict[int, int] = {0: 0}  # set key -> node (key="set" only)
+        self.cost: list[float] = [0.0]  # cost of the path that allocated the node
+        self.qbar = 0.0  # Eq. (3.6), maintained incrementally
+        self.n_edges = 0
+
+    def new_node(self, mask: int, cost: float) -> int:
+        self.cost.append(cost)
+        self.mask.append(mask)
+        self.q.append({})
+        self.child.append({})
+        self.bad.append({})
+        return len(self.mask) - 1
+
+    def set_q(self, table: dict[int, float], a: int, value: float) -> None:
+        old = table.get(a)
+        if old is None:
+            self.n_edges += 1
+            old = 0.0
+        self.qbar += abs(value) - abs(old)
+        table[a] = value
+
+    def kill(self, parent: int, a: int) -> None:
+        """Moves edge (parent, a) to the parent's excluded edges (it keeps its Q in Qbar)."""
+        self.bad[parent][a] = self.q[parent].pop(a)
+
+    def max_q(self, node: int, init: list[float]) -> float:
+        """max over the actions of ``node`` not known unfeasible; an untried action a counts as init[a]; 0 if none."""
+        qs = self.q[node]
+        bad = self.bad[node]
+        mask = self.mask[node]
+        best = max(qs.values()) if qs else -math.inf
+        for a, v in enumerate(init):
+            if v > best and not mask >> a & 1 and a not in qs and a not in bad:
+                best = v
+        return best if best > -math.inf else 0.0  # a dead end bootstraps like a terminal state
+
+
+def _check_args(policy: str, search: str, key: str, alpha: float, eps0: float, eps_min: float,
+                beta: float, max_episodes: int, patience: int) -> None:
+    if policy not in POLICIES:
+        raise ValueError(f"policy must be one of {POLICIES}, got {policy!r}")
+    if search not in SEARCHES:
+        raise ValueError(f"search must be one of {SEARCHES}, got {search!r}")
+    if key not in KEYS:
+        raise ValueError(f"key must be one of {KEYS}, got {key!r}")
+    if not (isinstance(alpha, (int, float)) and 0.0 < alpha <= 1.0):
+        raise ValueError(f"alpha must be in (0, 1], got {alpha!r}")
+    if not (isinstance(eps0, (int, float)) and 0.0 < eps0 <= 1.0):
+        raise ValueError(f"eps0 must be in (0, 1], got {eps0!r}")
+    if not (isinstance(eps_min, (int, float)) and 0.0 < eps_min <= eps0):
+        raise ValueError(f"eps_min must be in (0, eps0={eps0}], got {eps_min!r}")
+    if not (isinstance(beta, (int, float)) and beta > 0 and math.isfinite(beta)):
+        raise ValueError(f"beta must be a finite number > 0, got {beta!r}")
+    for name, v in (("max_episodes", max_episodes), ("patience", patience)):
+        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            raise ValueError(f"{name} must be an int >= 1, got {v!r}")
+
+
+def train(oracle: Callable[[frozenset, int], bool], n_obstacles: int, *, policy: str = "H-eps-G",
+          search: str = "depth", weights: Sequence[float] | None = None, alpha: float = 0.5,
+          gamma: float | None = None, eps0: float = 1.0, eps_min: float = 1e-4,
+          beta: float = DEFAULT_BETA, patience: int = DEFAULT_PATIENCE,
+          max_episodes: int = DEFAULT_MAX_EPISODES, max_steps: int | None = None, key: str = "sequence",
+          q_init: str | float = "optimistic", prune: bool = True,
+          optimal_cost: float | None = None, seed: int = 0,
+          progress: Callable[[int, float], None] | None = None) -> QTreeResult:
+    """Trains a Q-Tree from scratch (Algorithm 3.1) and reads off its sequence (Eq. 3.15).
+
+    Args:
+      oracle: feasibility, ``oracle(relocated: frozenset[int], obj: int) -> bool`` (obstacles
+        0..n_obstacles-1, target n_obstacles); any callable (counts are kept here, not by the oracle).
+      n_obstacles: N_o.
+      policy: "LRND", "H-LRND" or "H-eps-G" (thesis 3.1.2).
+      search: "breadth" (an unfeasible action ends the episode) or "depth" (keep choosing).
+      weights: phi_i [kg] per obstacle (reward r2, Eq. 3.18, cost Eq. 3.17); None: reward r1 (Eq. 3.16),
+        cost = number of relocations.
+      alpha: learning rate in (0, 1] (Eq. 2.67).
+      gamma: discount in (0, 1]; None: 0.9 for r1, 1.0 for r2 (see the module docstring).
+      eps0, eps_min: Eq. (3.5) end points (H-eps-G only), 0 < eps_min <= eps0 <= 1.
+      beta: steady-state threshold of Eq. (3.7) on Qbar (Eq. 3.6).
+      patience: consecutive episodes that must satisfy Eq. (3.7) (1 = the thesis's single test).
+      max_episodes: E_max.
+      max_steps: I_max, actions per episode (default 2 (n_obstacles + 1): enough for depth search to
+        relocate everything).
+      key: "sequence" (the thesis's tree) or "set" (ablation: nodes keyed by the relocated set).
+      q_init: value of an edge not tried yet: "optimistic" (an upper bound of its optimal Q, see
+        :func:`initial_q`), "zero" (the thesis's Q-matrix convention) or a number.
+      prune: branch and bound on the tree (not in the thesis): an edge into a node where the target is
+        unfeasible and whose path cost plus the cheapest relocation exceeds the best sequence found so
+        far, or into a dead end, is excluded like an unfeasible action and the episode ends. Exact:
+        such a node is on no sequence better than the incumbent. (key="set": dead ends only.)
+      optimal_cost: the known optimum of the objective, to record E_1st (None: not recorded).
+      seed: seed of the policy's random choices (same seed, same result for a deterministic oracle).
+      progress: called as progress(h, qbar_h) after each episode.
+
+    Returns:
+      :class:`QTreeResult`.
+    """
+    n = check_n_obstacles(n_obstacles)
+    w = check_weights(weights, n)
+    if not callable(oracle):
+        raise ValueError(f"oracle must be callable (relocated, obj) -> bool, got {type(oracle).__name__}")
+    _check_args(policy, search, key, alpha, eps0, eps_min, beta, max_episodes, patience)
+    g = _resolve_gamma(gamma, w is not None)
+    if max_steps is None:
+        max_steps = 2 * (n + 1)
+    elif isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 1:
+        raise ValueError(f"max_steps must be an int >= 1, got {max_steps!r}")
+
+    target = n
+    n_objects = n + 1
+    r_obs = [0.0] * n if w is None else [-x for x in w]
+    r_bad = R1[1] if w is None else R2_UNFEASIBLE
+    init = initial_q(q_init, r_obs, g)
+    step_cost = [1.0] * n if w is None else list(w)
+    min_step = min(step_cost, default=1.0)
+    best_cost = math.inf
+    bound = prune and key == "sequence"
+    rng = random.Random(seed)
+    tree = _Tree()
+    by_set = key == "set"
+    memo: dict[tuple[int, int], bool] = {}
+    raw = 0
+    heuristic = policy != "LRND"
+    greedy = policy == "H-eps-G"
+    breadth = search == "breadth"
+    first_opt: int | None = None
+    qbar_hist: list[float] = []
+    calm = 0
+    converged = False
+
+    def feasible(mask: int, obj: int) -> bool:
+        k = (mask, obj)
+        ans = memo.get(k)
+        if ans is None:
+            ans = bool(oracle(frozenset(i for i in range(n) if mask >> i & 1), obj))
+            memo[k] = ans
+        return ans
+
+    h = 0
+    for h in range(1, max_episodes + 1):
+        eps = eps_schedule(h, eps0, eps_min, max_episodes) if greedy else 1.0
+        node = 0
+        ep_cost = 0.0
+        reached = False
+        path: list[tuple[int, int]] = []
+        for _ in range(max_steps):
+            mask = tree.mask[node]
+            qs = tree.q[node]
+            bad = tree.bad[node]
+            if bound and path and target in bad and ep_cost + min_step > best_cost + COST_TOL:
+                tree.kill(*path[-1])  # cannot beat the best sequence found so far
+                break
+            if heuristic and target not in bad:
+                a = target
+            else:
+                avail = [i for i in range(n_objects) if not (mask >> i & 1) and i not in bad]
+                if not avail:
+                    if prune and path:
+                        tree.kill(*path[-1])  # dead end: no way on from here
+                    break
+                if greedy and rng.random() >= eps:
+                    best = -math.inf
+                    ties: list[int] = []
+                    for i in avail:
+                        v = qs.get(i, init[i])
+                        if v > best:
+                            best, ties = v, [i]
+                        elif v == best:
+                            ties.append(i)
+                    a = ties[0] if len(ties) == 1 else rng.choice(ties)
+                else:
+                    a = rng.choice(avail)
+            known = a in qs
+            if not known:
+                raw += 1
+                ok = feasible(mask, a)
+            else:
+                ok = True
+            if not ok:
+                tree.set_q(bad, a, q_update(bad.get(a, 0.0), r_bad, 0.0, alpha, g))
+                if breadth:
+                    break
+                continue
+            if a == target:
+                tree.set_q(qs, a, q_update(qs.get(a, init[a]), R_TARGET, 0.0, alpha, g))
+                reached = True
+                break
+            child = tree.child[node].get(a)
+            if child is None:
+                cmask = mask | (1 << a)
+                if by_set:
+                    child = tree.index.get(cmask)
+                    if child is None:
+                        child = tree.new_node(cmask, ep_cost + step_cost[a])
+                        tree.index[cmask] = child
+                else:
+                    child = tree.new_node(cmask, ep_cost + step_cost[a])
+                tree.child[node][a] = child
+            tree.set_q(qs, a, q_update(qs.get(a, init[a]), r_obs[a], tree.max_q(child, init), alpha, g))
+            ep_cost += step_cost[a]
+            path.append((node, a))
+            node = child
+        if reached:
+            best_cost = min(best_cost, ep_cost)
+        if reached and first_opt is None and optimal_cost is not None and ep_cost <= optimal_cost + COST_TOL:
+            first_opt = h
+        qbar_hist.append(tree.qbar)
+        if progress is not None:
+            progress(h, tree.qbar)
+        if h >= 2 and abs(qbar_hist[-1] - qbar_hist[-2]) <= beta:
+            calm += 1
+            if calm >= patience:
+                converged = True
+                break
+        else:
+            calm = 0
+
+    seq, solved = _read_off(tree, n)
+    cost = sequence_cost(seq, n, w) if solved else math.inf
+    return QTreeResult(sequence=seq, cost=cost, solved=solved, episodes_to_converge=h, converged=converged,
+                       mp_queries=MPQueries(raw=raw, unique=len(memo)), first_optimal_episode=first_opt,
+                       tree_nodes=len(tree.mask), tree_edges=tree.n_edges, qbar=tuple(qbar_hist), gamma=g)
+
+
+def _read_off(tree: _Tree, n_obstacles: int) -> tuple[tuple[int, ...], bool]:
+    """Eq. (3.15): from the root follow the feasible edge of largest Q (lowest index on ties).
+
+    Returns:
+      (sequence, solved): the actions taken and whether the last one is the target.
+    """
+    node = 0
+    seq: list[int] = []
+    for _ in range(n_obstacles + 1):
+        qs = tree.q[node]
+        if not qs:
+            return tuple(seq), False
+        a = max(sorted(qs), key=lambda i: qs[i])
+        seq.append(a)
+        if a == n_obstacles:
+            return tuple(seq), True
+        node = tree.child[node][a]
+    return tuple(seq), False
