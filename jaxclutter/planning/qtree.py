@@ -248,8 +248,8 @@ def _check_args(policy: str, search: str, key: str, alpha: float, eps0: float, e
 
 
 def train(oracle: Callable[[frozenset, int], bool], n_obstacles: int, *, policy: str = "H-eps-G",
-          search: str = "depth", weights: Sequence[float] | None = None, alpha: float = 0.5,
-          gamma: float | None = None, eps0: float = 1.0, eps_min: float = 1e-4,
+          search: str = "depth", weights: Sequence[float] | None = None, alpha: float = 1.0,
+          gamma: float | None = None, eps0: float = 1e-4, eps_min: float = 1e-4,
           beta: float = DEFAULT_BETA, patience: int = DEFAULT_PATIENCE,
           max_episodes: int = DEFAULT_MAX_EPISODES, max_steps: int | None = None, key: str = "sequence",
           q_init: str | float = "optimistic", prune: bool = True,
@@ -265,14 +265,17 @@ def train(oracle: Callable[[frozenset, int], bool], n_obstacles: int, *, policy:
       search: "breadth" (an unfeasible action ends the episode) or "depth" (keep choosing).
       weights: phi_i [kg] per obstacle (reward r2, Eq. 3.18, cost Eq. 3.17); None: reward r1 (Eq. 3.16),
         cost = number of relocations.
-      alpha: learning rate in (0, 1] (Eq. 2.67).
+      alpha: learning rate in (0, 1] (Eq. 2.67); 1 (the thesis used 0.5) is exact for a deterministic
+        oracle: an edge holds its backed-up value after one visit.
       gamma: discount in (0, 1]; None: 0.9 for r1, 1.0 for r2 (see the module docstring).
-      eps0, eps_min: Eq. (3.5) end points (H-eps-G only), 0 < eps_min <= eps0 <= 1.
+      eps0, eps_min: Eq. (3.5) end points (H-eps-G only), 0 < eps_min <= eps0 <= 1. The default
+        1e-4 (the thesis: eps0 = 1) leaves exploration to the optimistic edge values, which measured
+        fewer queries for the same optimality on the synthetic scenes.
       beta: steady-state threshold of Eq. (3.7) on Qbar (Eq. 3.6).
       patience: consecutive episodes that must satisfy Eq. (3.7) (1 = the thesis's single test).
       max_episodes: E_max.
-      max_steps: I_max, actions per episode (default 2 (n_obstacles + 1): enough for depth search to
-        relocate everything).
+      max_steps: I_max, actions per episode (default (N_o + 1)(N_o + 2) / 2: depth search can try every
+        object left at every level).
       key: "sequence" (the thesis's tree) or "set" (ablation: nodes keyed by the relocated set).
       q_init: value of an edge not tried yet: "optimistic" (an upper bound of its optimal Q, see
         :func:`initial_q`), "zero" (the thesis's Q-matrix convention) or a number.
@@ -294,7 +297,7 @@ def train(oracle: Callable[[frozenset, int], bool], n_obstacles: int, *, policy:
     _check_args(policy, search, key, alpha, eps0, eps_min, beta, max_episodes, patience)
     g = _resolve_gamma(gamma, w is not None)
     if max_steps is None:
-        max_steps = 2 * (n + 1)
+        max_steps = (n + 1) * (n + 2) // 2
     elif isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 1:
         raise ValueError(f"max_steps must be an int >= 1, got {max_steps!r}")
 
