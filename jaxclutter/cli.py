@@ -16,6 +16,7 @@ COMMANDS: list[str] = [
     "jaxclutter.collision.cli:register",
     "jaxclutter.priority.cli:register",
     "jaxclutter.dynamics.cli:register",
+    "jaxclutter.planning.cli:register",
 ]
 
 

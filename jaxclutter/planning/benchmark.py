@@ -56,6 +56,49 @@ def synthetic_problem(scene: synthetic.SyntheticScene) -> Problem:
     return Problem(scene.name, synthetic.SyntheticOracle(scene), scene.n_obstacles, tuple(scene.weights))
 
 
+def real_problem(name: str, *, backend: str = "mujoco", seed: int = 0) -> Problem:
+    """A :class:`Problem` on the motion-planner oracle of a shipped scenario (``data/scenarios/<name>.json``).
+
+    One cached ``planning.feasibility_oracle`` per problem: trainings that share it pay each (set, object)
+    query once in wall time, while :func:`qtree.train` still counts MP_q per training.
+    """
+    from jaxclutter import planning
+
+    scene = planning.load_scenario(name)
+    return Problem(name, planning.feasibility_oracle(scene, backend=backend, seed=seed), scene.n_obstacles,
+                   tuple(float(x) for x in scene.weights))
+
+
+def file_problem(path: str, *, oracle: str = "mujoco", seed: int = 0) -> Problem:
+    """A :class:`Problem` from a scenario file or name: "synthetic-5/10/15", a shipped scenario name, or a path.
+
+    Args:
+      path: the scene.
+      oracle: "mujoco" (the motion planner; CPU MuJoCo) or "synthetic" (the geometric stand-in of
+        :mod:`synthetic` on the file's bottle positions).
+    """
+    sc = synthetic.thesis_like_scenes()
+    if path in sc:
+        return synthetic_problem(sc[path])
+    if oracle not in ("mujoco", "synthetic"):
+        raise ValueError(f"oracle must be 'mujoco' or 'synthetic', got {oracle!r}")
+    from jaxclutter import planning
+
+    p = Path(path)
+    if p.suffix == ".json" or p.exists():
+        scene = planning.Scene.load(p)
+        name = p.stem
+    else:
+        scene = planning.load_scenario(path)
+        name = path
+    if oracle == "synthetic":
+        xy = [tuple(map(float, o)) for o in scene.obstacles] + [tuple(map(float, scene.target))]
+        return synthetic_problem(synthetic.make_scene(xy, scene.weights, name=f"{name} (synthetic oracle)",
+                                                      radius=float(scene.radius)))
+    return Problem(name, planning.feasibility_oracle(scene, seed=seed), scene.n_obstacles,
+                   tuple(float(x) for x in scene.weights))
+
+
 def objective_weights(problem: Problem, objective: str) -> tuple[float, ...] | None:
     """The ``weights`` argument for an objective: None for "count" (r1), the problem's for "weight" (r2)."""
     if objective not in OBJECTIVES:
