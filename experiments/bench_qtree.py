@@ -66,7 +66,8 @@ def main() -> None:
         for prob in probs:
             for obj in b.OBJECTIVES:
                 opt = opts[prob.name, obj]
-                for label, m in (("thesis method", b.THESIS_METHOD), ("default (fixed)", b.FIXED_METHOD)):
+                for label, m in (("thesis method", b.THESIS_METHOD), ("default (fixed)", b.FIXED_METHOD),
+                                 ("set-keyed ablation", {"key": "set"})):
                     say(f"default {prob.name} {obj} {label}")
                     r = b.summarise(prob, obj, opt.cost, runs=runs_for(prob), keep_qbar=True, **m)
                     rows.append({"scene": prob.name, "objective": obj, "method": label,
@@ -100,8 +101,11 @@ def main() -> None:
             for obj in b.OBJECTIVES:
                 say(f"baselines {prob.name} {obj}")
                 opt = opts[prob.name, obj]
-                rows = b.baseline_rows(prob, obj, opt, runs=a.runs, dqn_budget=max(50, 2 * opt.mp_queries.unique),
-                                       dqn_runs=1 if a.smoke else 3)
+                # DQN gets the default Q-Tree's mean unique queries when that section ran, else 2x exact's
+                qt = [r for r in payload["sections"].get("default", [])
+                      if r["scene"] == prob.name and r["objective"] == obj and r["method"] == "default (fixed)"]
+                budget = int(round(qt[0]["MP_q_unique"])) if qt else max(50, 2 * opt.mp_queries.unique)
+                rows = b.baseline_rows(prob, obj, opt, runs=a.runs, dqn_budget=budget, dqn_runs=1 if a.smoke else 3)
                 payload["sections"][f"baselines/{prob.name}/{obj}"] = rows
                 md.append(f"### Baselines, {prob.name}, {obj}\n\n" + b.markdown_table(rows, b.BASELINE_COLUMNS))
                 save()

@@ -191,7 +191,7 @@ def baseline_rows(problem: Problem, objective: str, opt: baselines.PlanResult, *
                 "MP_q_raw": _mean([r.mp_queries.raw for r in results]),
                 "MP_q_unique": _mean([r.mp_queries.unique for r in results]), "wall_s": t / len(results)}
 
-    out = [row("exact (lazy Dijkstra)", [opt], 0.0)]
+    out = [row("exact (lazy Dijkstra)", [opt], math.nan)]  # opt was computed by the caller: wall not timed here
     t0 = time.perf_counter()
     eager = baselines.exact(problem.oracle, n, weights=w, lazy=False)
     out.append(row("exact (batched frontier)", [eager], time.perf_counter() - t0))
@@ -310,12 +310,25 @@ def plot_bars(rows: Sequence[dict[str, Any]], path: Path, title: str) -> Path:
     return path
 
 
+def default_quick_problems(real: bool = True) -> list[Problem]:
+    """The quick benchmark's problems: synthetic-5, synthetic-10 and, where the motion-planner oracle
+    imports (``planning.feasibility_oracle``), the 5-obstacle scenario ``thesis_5`` on CPU MuJoCo."""
+    sc = synthetic.thesis_like_scenes()
+    probs = [synthetic_problem(sc["synthetic-5"]), synthetic_problem(sc["synthetic-10"])]
+    if real:
+        try:
+            probs.append(real_problem("thesis_5"))
+        except (ImportError, AttributeError, FileNotFoundError, ValueError):
+            pass  # no real oracle in this checkout: synthetic only
+    return probs
+
+
 def quick_section(outdir: Path, problems: Sequence[Problem] | None = None, *, runs: int = 10,
                   progress: Callable[[str], None] | None = None) -> tuple[str, dict[str, Any]]:
-    """The reproduction chapter's quick planning benchmark (about 10 s on 2 cores for the default).
+    """The reproduction chapter's quick planning benchmark (about 15 s on 2 idle cores for the default).
 
-    For each problem (default: the synthetic 5- and 10-obstacle thesis-like scenes; the chapter adds
-    the 5-obstacle scenario file on the real oracle) and both objectives: the exact optimum, the
+    For each problem (default :func:`default_quick_problems`: synthetic 5 and 10 obstacles, plus the
+    5-obstacle scenario on the real oracle when present) and both objectives: the exact optimum, the
     thesis-faithful H-eps-G_d (zero-initialised edges, gamma 0.9) and this project's default Q-Tree,
     ``runs`` trainings each, plus greedy and RND_b. Writes ``outdir/planning_convergence.png``.
 
@@ -324,8 +337,7 @@ def quick_section(outdir: Path, problems: Sequence[Problem] | None = None, *, ru
     """
     outdir = Path(outdir)
     if problems is None:
-        sc = synthetic.thesis_like_scenes()
-        problems = [synthetic_problem(sc["synthetic-5"]), synthetic_problem(sc["synthetic-10"])]
+        problems = default_quick_problems()
     say = progress or (lambda s: None)
     metrics: dict[str, Any] = {"runs": runs, "problems": {}}
     rows = []
@@ -337,13 +349,15 @@ def quick_section(outdir: Path, problems: Sequence[Problem] | None = None, *, ru
             opt = optimum(prob, objective)
             thesis = summarise(prob, objective, opt.cost, runs=runs, keep_qbar=True, **THESIS_METHOD)
             fixed = summarise(prob, objective, opt.cost, runs=runs, keep_qbar=True)
+            by_set = summarise(prob, objective, opt.cost, runs=runs, key="set")
             base = baseline_rows(prob, objective, opt, runs=runs)
             histories[f"{prob.name} {objective} default"] = fixed.pop("qbar")
             thesis.pop("qbar")
             pm[objective] = {"optimum": opt.cost, "optimal_sequence": list(opt.sequence),
                              "exact_queries": opt.mp_queries.unique, "thesis_method": thesis, "default": fixed,
-                             "baselines": base}
-            for label, r in (("Q-Tree thesis (q0=0, gamma 0.9)", thesis), ("Q-Tree default", fixed)):
+                             "set_keyed": by_set, "baselines": base}
+            for label, r in (("Q-Tree thesis (q0=0, gamma 0.9)", thesis), ("Q-Tree default", fixed),
+                             ("Q-Tree set-keyed ablation", by_set)):
                 rows.append({"problem": prob.name, "objective": objective, "method": label, **r})
             for b in base:
                 rows.append({"problem": prob.name, "objective": objective, **b, "E_ss": math.nan, "E_1st": math.nan})
