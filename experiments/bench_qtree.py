@@ -29,6 +29,9 @@ def main() -> None:
     p.add_argument("--random-scenes", type=int, default=100)
     p.add_argument("--random-sizes", default="5,10,15")
     p.add_argument("--sweep-scenes", default="synthetic-5")
+    p.add_argument("--random-runs", type=int, default=3, help="trainings per random scene")
+    p.add_argument("--methods", default="thesis method,default (fixed),set-keyed ablation",
+                   help="rows of the default section")
     p.add_argument("--real", action="store_true",
                    help="scenes = data/scenarios names (e.g. thesis_5,thesis_10) on the CPU MuJoCo oracle, one cached "
                         "oracle shared by all trainings of a scene (MP_q still counted per training)")
@@ -68,6 +71,8 @@ def main() -> None:
                 opt = opts[prob.name, obj]
                 for label, m in (("thesis method", b.THESIS_METHOD), ("default (fixed)", b.FIXED_METHOD),
                                  ("set-keyed ablation", {"key": "set"})):
+                    if label not in a.methods.split(","):
+                        continue
                     say(f"default {prob.name} {obj} {label}")
                     r = b.summarise(prob, obj, opt.cost, runs=runs_for(prob), keep_qbar=True, **m)
                     rows.append({"scene": prob.name, "objective": obj, "method": label,
@@ -111,8 +116,8 @@ def main() -> None:
                 save()
     if "random" in sections:
         for obj in b.OBJECTIVES:
-            rows = b.random_scenes([int(x) for x in a.random_sizes.split(",")], a.random_scenes, runs=1 if a.smoke else 3,
-                                   objective=obj, progress=say)
+            rows = b.random_scenes([int(x) for x in a.random_sizes.split(",")], a.random_scenes,
+                                   runs=1 if a.smoke else a.random_runs, objective=obj, progress=say)
             payload["sections"][f"random/{obj}"] = rows
             md.append(f"### Random scenes ({a.random_scenes} per size), {obj}, default Q-Tree\n\n" + b.markdown_table(
                 rows, [("n_obstacles", "N_o"), ("optimal_relocations", "optimal relocations"), ("scenes", "scenes"),

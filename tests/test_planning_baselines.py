@@ -85,3 +85,12 @@ def test_quick_section_runs(tmp_path):
     md, metrics = benchmark.quick_section(tmp_path, [benchmark.synthetic_problem(sc)], runs=2)
     assert "exact" in md and (tmp_path / "planning_convergence.png").exists()
     assert metrics["problems"][sc.name]["count"]["default"]["optimal_fraction"] == 1.0
+
+
+def test_plan_cli(capsys):
+    from jaxclutter.cli import main
+
+    assert main(["plan", "train", "--scenario", "synthetic-5", "--objective", "weight"]) == 0
+    out = capsys.readouterr().out
+    assert "exact optimum" in out and "MP_q raw" in out
+    assert main(["plan", "train", "--scenario", "no_such_file.json"]) == 2

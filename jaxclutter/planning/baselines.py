@@ -260,16 +260,17 @@ def dqn(oracle: Callable[[frozenset, int], bool], n_obstacles: int, *, weights: 
       config: :class:`DQNConfig`.
       seed: PRNG seed (network init, exploration, minibatches).
     """
+    n = check_n_obstacles(n_obstacles)
+    w = check_weights(weights, n)
+    if isinstance(query_budget, bool) or not isinstance(query_budget, int) or query_budget < 1:
+        raise ValueError(f"query_budget must be an int >= 1, got {query_budget!r}")
+
     import jax
     import jax.numpy as jnp
     import numpy as np
     import optax
     from flax import nnx
 
-    n = check_n_obstacles(n_obstacles)
-    w = check_weights(weights, n)
-    if isinstance(query_budget, bool) or not isinstance(query_budget, int) or query_budget < 1:
-        raise ValueError(f"query_budget must be an int >= 1, got {query_budget!r}")
     gamma = config.gamma if config.gamma is not None else (0.9 if w is None else 1.0)
     r_obs = [0.0] * n if w is None else [-x for x in w]
     r_bad = R1[1] if w is None else R2_UNFEASIBLE
