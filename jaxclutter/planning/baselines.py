@@ -200,21 +200,38 @@ def rnd_b(oracle: Callable[[frozenset, int], bool], n_obstacles: int, *, weights
     w = check_weights(weights, n)
     q = _Counted(oracle, n)
     rng = random.Random(seed)
-    mask, seq, steps, bad = 0, [], 0, set()
-    while True:
+    seq, solved, steps = _walk(q, n, lambda mask, avail: rng.choice(avail))
+    return _result(seq, solved, n, w, q, steps)
+
+
+def _walk(q: _Counted, n: int, choose: Callable[[int, list[int]], int],
+          max_steps: int | None = None) -> tuple[tuple[int, ...], bool, int]:
+    """One walk from the empty set: ``choose(mask, avail)`` picks among the objects left that were not
+    found unfeasible at this state; a feasible obstacle is relocated, the target ends the walk.
+
+    Returns:
+      (sequence, solved, steps).
+    """
+    mask, seq, bad, steps = 0, [], set(), 0
+    while max_steps is None or steps < max_steps:
         avail = [o for o in range(n + 1) if not mask >> o & 1 and o not in bad]
         if not avail:
-            return PlanResult(tuple(seq), math.inf, False, q.queries(), steps)
-        a = rng.choice(avail)
+            break
+        a = choose(mask, avail)
         steps += 1
         if not q(mask, a):
             bad.add(a)
             continue
         seq.append(a)
         if a == n:
-            return PlanResult(tuple(seq), sequence_cost(seq, n, w), True, q.queries(), steps)
-        mask |= 1 << a
-        bad = set()
+            return tuple(seq), True, steps
+        mask, bad = mask | 1 << a, set()
+    return tuple(seq), False, steps
+
+
+def _result(seq: tuple[int, ...], solved: bool, n: int, w, q: _Counted, expanded: int) -> PlanResult:
+    cost = sequence_cost(seq, n, w) if solved else math.inf
+    return PlanResult(seq, cost, solved, q.queries(), expanded)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -361,19 +378,9 @@ def dqn(oracle: Callable[[frozenset, int], bool], n_obstacles: int, *, weights: 
                 mask, bad = mask2, set()
             if len(q.memo) >= query_budget:
                 break
-    # greedy read-off
-    mask, seq, bad = 0, [], set()
-    for _ in range(2 * m):
-        av = avail_mask(mask, bad)
-        if not av.any():
-            break
+    def greedy_choice(mask: int, avail: list[int]) -> int:
         qv = np.asarray(qvalues(model, jnp.asarray(bits(mask))[None]))[0]
-        a = int(np.flatnonzero(av)[np.argmax(qv[av])])
-        if not q(mask, a):
-            bad.add(a)
-            continue
-        seq.append(a)
-        if a == n:
-            return PlanResult(tuple(seq), sequence_cost(seq, n, w), True, q.queries(), episodes)
-        mask, bad = mask | 1 << a, set()
-    return PlanResult(tuple(seq), math.inf, False, q.queries(), episodes)
+        return avail[int(np.argmax(qv[avail]))]
+
+    seq, solved, _ = _walk(q, n, greedy_choice, max_steps=2 * m * m)  # read-off: its queries count too
+    return _result(seq, solved, n, w, q, episodes)
