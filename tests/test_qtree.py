@@ -29,11 +29,10 @@ def test_one_episode_edge_values():
     # n = 1: the target is blocked by obstacle 0. Depth, H-LRND, zero init, alpha 0.5, gamma 0.9.
     # Episode 1: target unfeasible (Q = 0.5 * -1), obstacle 0 (Q = 0 + 0.5 (0 + 0.9 * 0 - 0) = 0),
     # then target at the child (Q = 50). Episode 2: obstacle edge -> 0.5 * 0.9 * 50 = 22.5.
-    r1 = qtree.train(_chain_oracle(1), 1, policy="H-LRND", search="depth", q_init="zero", gamma=0.9, alpha=0.5,
-                     max_episodes=1, prune=False)
+    thesis = dict(policy="H-LRND", search="depth", q_init="zero", gamma=0.9, alpha=0.5, replay=False, prune=False)
+    r1 = qtree.train(_chain_oracle(1), 1, max_episodes=1, **thesis)
     assert r1.qbar == pytest.approx((0.5 + 0.0 + 50.0,))
-    r2 = qtree.train(_chain_oracle(1), 1, policy="H-LRND", search="depth", q_init="zero", gamma=0.9, alpha=0.5,
-                     max_episodes=2, prune=False)
+    r2 = qtree.train(_chain_oracle(1), 1, max_episodes=2, **thesis)
     assert r2.qbar[1] == pytest.approx(0.5 + 22.5 + 75.0)
     assert r2.sequence == (0, 1) and r2.cost == 1.0
 
@@ -94,7 +93,8 @@ def test_discount_below_one_misses_the_least_weight_sequence():
     opt = baselines.exact(o, 5, weights=sc.weights)
     shortest = baselines.exact(o, 5)
     assert len(opt.sequence) > len(shortest.sequence)
-    r = qtree.train(o, 5, weights=sc.weights, gamma=0.9, q_init="zero", prune=False, alpha=0.5, eps0=1.0, seed=0)
+    r = qtree.train(o, 5, weights=sc.weights, gamma=0.9, q_init="zero", prune=False, replay=False, alpha=0.5,
+                    eps0=1.0, seed=0)
     assert r.solved and r.cost > opt.cost + 1e-6
     fixed = qtree.train(o, 5, weights=sc.weights, seed=0)
     assert fixed.cost == pytest.approx(opt.cost) and fixed.gamma == 1.0

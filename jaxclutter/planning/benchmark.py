@@ -28,8 +28,8 @@ VARIANTS = tuple((p, s) for s in ("breadth", "depth") for p in qtree.POLICIES)
 ALPHAS = (0.3, 0.5, 1.0)
 GAMMAS = (0.9, 0.5, 0.1)
 OBJECTIVES = ("count", "weight")
-# Thesis-faithful method: edges start at 0, gamma = 0.9 for both rewards (thesis 3.2), no pruning.
-THESIS_METHOD = {"q_init": "zero", "gamma": 0.9, "prune": False, "alpha": 0.5, "eps0": 1.0}
+# Thesis-faithful method: edges start at 0, alpha 0.5, gamma 0.9 for both rewards, eps0 = 1 (thesis 3.2), no pruning or replay.
+THESIS_METHOD = {"q_init": "zero", "gamma": 0.9, "prune": False, "replay": False, "alpha": 0.5, "eps0": 1.0}
 # This project's fixed method = qtree.train's defaults (optimistic edges, gamma 0.9 / 1.0 for r1 / r2).
 FIXED_METHOD: dict[str, Any] = {}
 

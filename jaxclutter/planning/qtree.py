@@ -24,8 +24,9 @@ the episode at the first unfeasible action, ``"depth"`` keeps choosing at the sa
 
 Rewards: r1 (Eq. 3.16: 0 / -1 / 100 for an obstacle / unfeasible / target action) when
 ``weights`` is None, r2 (Eq. 3.18: -phi_i / -10 / 100) otherwise. Training stops at ``max_episodes``
-or at the steady state |Qbar_h - Qbar_{h-1}| <= beta (Eq. 3.6-3.7), here required on ``patience``
-consecutive episodes. The sequence is read off greedily from the root, Eq. (3.15).
+or at the steady state |Qbar_h - Qbar_{h-1}| <= beta (Eq. 3.6-3.7) in an episode that added no edge
+(the thesis: "not significantly updated anymore ... both in terms of new nodes allocation and edge
+values"), here required on ``patience`` consecutive episodes. The sequence is read off greedily from the root, Eq. (3.15).
 
 Objectives and the discount. Under r1 with gamma < 1 the root value of a sequence of m relocations is
 gamma^m 100, so the greedy read-off returns a shortest sequence. Under r2 the undiscounted return of a
@@ -60,6 +61,8 @@ R_TARGET = 100.0
 DEFAULT_BETA = 1e-3
 DEFAULT_PATIENCE = 20
 DEFAULT_MAX_EPISODES = 5000
+# Relative Q difference under which two edges tie in the read-off (float rounding of equal returns).
+READ_OFF_TIE = 1e-9
 # Two returns closer than this are the same objective value (weights are typed with 2 decimals).
 COST_TOL = 1e-9
 
@@ -182,7 +185,7 @@ def _resolve_gamma(gamma: float | None, weighted: bool) -> float:
 class _Tree:
     """The Q-Tree's storage: per node, its relocated-set mask, Q of its edges and its unfeasible actions."""
 
-    __slots__ = ("mask", "q", "child", "bad", "index", "qbar", "n_edges", "cost")
+    __slots__ = ("mask", "q", "child", "bad", "index", "qbar", "n_edges", "cost", "n_kills")
 
     def __init__(self) -> None:
         self.mask: list[int] = [0]
@@ -193,6 +196,7 @@ class _Tree:
         self.cost: list[float] = [0.0]  # cost of the path that allocated the node
         self.qbar = 0.0  # Eq. (3.6), maintained incrementally
         self.n_edges = 0
+        self.n_kills = 0
 
     def new_node(self, mask: int, cost: float) -> int:
         self.cost.append(cost)
@@ -213,6 +217,7 @@ class _Tree:
     def kill(self, parent: int, a: int) -> None:
         """Moves edge (parent, a) to the parent's excluded edges (it keeps its Q in Qbar)."""
         self.bad[parent][a] = self.q[parent].pop(a)
+        self.n_kills += 1
 
     def max_q(self, node: int, init: list[float]) -> float:
         """max over the actions of ``node`` not known unfeasible; an untried action a counts as init[a]; 0 if none."""
@@ -252,7 +257,7 @@ def train(oracle: Callable[[frozenset, int], bool], n_obstacles: int, *, policy:
           gamma: float | None = None, eps0: float = 1e-4, eps_min: float = 1e-4,
           beta: float = DEFAULT_BETA, patience: int = DEFAULT_PATIENCE,
           max_episodes: int = DEFAULT_MAX_EPISODES, max_steps: int | None = None, key: str = "sequence",
-          q_init: str | float = "optimistic", prune: bool = True,
+          q_init: str | float = "optimistic", prune: bool = True, replay: bool = True,
           optimal_cost: float | None = None, seed: int = 0,
           progress: Callable[[int, float], None] | None = None) -> QTreeResult:
     """Trains a Q-Tree from scratch (Algorithm 3.1) and reads off its sequence (Eq. 3.15).
@@ -271,7 +276,8 @@ def train(oracle: Callable[[frozenset, int], bool], n_obstacles: int, *, policy:
       eps0, eps_min: Eq. (3.5) end points (H-eps-G only), 0 < eps_min <= eps0 <= 1. The default
         1e-4 (the thesis: eps0 = 1) leaves exploration to the optimistic edge values, which measured
         fewer queries for the same optimality on the synthetic scenes.
-      beta: steady-state threshold of Eq. (3.7) on Qbar (Eq. 3.6).
+      beta: steady-state threshold of Eq. (3.7) on Qbar (Eq. 3.6); an episode that adds or prunes an
+        edge never counts as steady.
       patience: consecutive episodes that must satisfy Eq. (3.7) (1 = the thesis's single test).
       max_episodes: E_max.
       max_steps: I_max, actions per episode (default (N_o + 1)(N_o + 2) / 2: depth search can try every
@@ -283,6 +289,10 @@ def train(oracle: Callable[[frozenset, int], bool], n_obstacles: int, *, policy:
         unfeasible and whose path cost plus the cheapest relocation exceeds the best sequence found so
         far, or into a dead end, is excluded like an unfeasible action and the episode ends. Exact:
         such a node is on no sequence better than the incumbent. (key="set": dead ends only.)
+      replay: not in the thesis: at the end of each episode, apply Eq. (2.67) again to the episode's
+        edges from the last to the first (backward replay), so a value that fell deep in the tree (an
+        unfeasible target, a pruned branch) reaches the root in the same episode instead of staying
+        stale above it.
       optimal_cost: the known optimum of the objective, to record E_1st (None: not recorded).
       seed: seed of the policy's random choices (same seed, same result for a deterministic oracle).
       progress: called as progress(h, qbar_h) after each episode.
@@ -334,6 +344,7 @@ def train(oracle: Callable[[frozenset, int], bool], n_obstacles: int, *, policy:
     h = 0
     for h in range(1, max_episodes + 1):
         eps = eps_schedule(h, eps0, eps_min, max_episodes) if greedy else 1.0
+        shape = (tree.n_edges, tree.n_kills)
         node = 0
         ep_cost = 0.0
         reached = False
@@ -395,6 +406,11 @@ def train(oracle: Callable[[frozenset, int], bool], n_obstacles: int, *, policy:
             ep_cost += step_cost[a]
             path.append((node, a))
             node = child
+        if replay:
+            for pnode, pa in reversed(path):  # back up the episode's edges with their children's new values
+                pq = tree.q[pnode]
+                if pa in pq:
+                    tree.set_q(pq, pa, q_update(pq[pa], r_obs[pa], tree.max_q(tree.child[pnode][pa], init), alpha, g))
         if reached:
             best_cost = min(best_cost, ep_cost)
         if reached and first_opt is None and optimal_cost is not None and ep_cost <= optimal_cost + COST_TOL:
@@ -402,7 +418,7 @@ def train(oracle: Callable[[frozenset, int], bool], n_obstacles: int, *, policy:
         qbar_hist.append(tree.qbar)
         if progress is not None:
             progress(h, tree.qbar)
-        if h >= 2 and abs(qbar_hist[-1] - qbar_hist[-2]) <= beta:
+        if h >= 2 and abs(qbar_hist[-1] - qbar_hist[-2]) <= beta and shape == (tree.n_edges, tree.n_kills):
             calm += 1
             if calm >= patience:
                 converged = True
@@ -410,28 +426,37 @@ def train(oracle: Callable[[frozenset, int], bool], n_obstacles: int, *, policy:
         else:
             calm = 0
 
-    seq, solved = _read_off(tree, n)
+    seq, solved = _read_off(tree, n, step_cost)
     cost = sequence_cost(seq, n, w) if solved else math.inf
     return QTreeResult(sequence=seq, cost=cost, solved=solved, episodes_to_converge=h, converged=converged,
                        mp_queries=MPQueries(raw=raw, unique=len(memo)), first_optimal_episode=first_opt,
                        tree_nodes=len(tree.mask), tree_edges=tree.n_edges, qbar=tuple(qbar_hist), gamma=g)
 
 
-def _read_off(tree: _Tree, n_obstacles: int) -> tuple[tuple[int, ...], bool]:
-    """Eq. (3.15): from the root follow the feasible edge of largest Q (lowest index on ties).
+def _read_off(tree: _Tree, n_obstacles: int, step_cost: Sequence[float]) -> tuple[tuple[int, ...], bool]:
+    """Eq. (3.15): from the root follow the feasible edge of largest Q.
+
+    Ties (equal Q within ``READ_OFF_TIE``, e.g. equally short sequences under r1) go to the branch whose
+    own read-off reaches the target at the least cost, then to the lowest index.
 
     Returns:
       (sequence, solved): the actions taken and whether the last one is the target.
     """
-    node = 0
-    seq: list[int] = []
-    for _ in range(n_obstacles + 1):
+
+    def walk(node: int, depth: int) -> tuple[list[int], bool, float]:
         qs = tree.q[node]
-        if not qs:
-            return tuple(seq), False
-        a = max(sorted(qs), key=lambda i: qs[i])
-        seq.append(a)
-        if a == n_obstacles:
-            return tuple(seq), True
-        node = tree.child[node][a]
-    return tuple(seq), False
+        if not qs or depth > n_obstacles:
+            return [], False, math.inf
+        top = max(qs.values())
+        best: tuple[list[int], bool, float] | None = None
+        for a in sorted(i for i, v in qs.items() if v >= top - READ_OFF_TIE * max(1.0, abs(top))):
+            if a == n_obstacles:
+                return [a], True, 0.0
+            rest, ok, c = walk(tree.child[node][a], depth + 1)
+            cand = ([a] + rest, ok, c + step_cost[a])
+            if best is None or (ok and (not best[1] or cand[2] < best[2] - COST_TOL)):
+                best = cand
+        return best if best is not None else ([], False, math.inf)
+
+    seq, solved, _ = walk(0, 0)
+    return tuple(seq), solved
