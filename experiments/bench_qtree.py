@@ -69,10 +69,10 @@ def main() -> None:
         for prob in probs:
             for obj in b.OBJECTIVES:
                 opt = opts[prob.name, obj]
-                for label, m in (("thesis method", b.THESIS_METHOD), ("default (fixed)", b.FIXED_METHOD),
-                                 ("set-keyed ablation", {"key": "set"})):
-                    if label not in a.methods.split(","):
-                        continue
+                known = {"thesis method": b.THESIS_METHOD, "default (fixed)": b.FIXED_METHOD,
+                         "set-keyed ablation": {"key": "set"}}
+                for label in a.methods.split(","):
+                    m = known[label]
                     say(f"default {prob.name} {obj} {label}")
                     r = b.summarise(prob, obj, opt.cost, runs=runs_for(prob), keep_qbar=True, **m)
                     rows.append({"scene": prob.name, "objective": obj, "method": label,
