@@ -62,9 +62,11 @@ def test_tree_never_allocates_a_node_twice():
         # every node but the root was allocated by exactly one feasible edge: nodes - 1 <= edges,
         # and with sequence keys the tree has exactly one parent edge per non-root node
         assert r.tree_nodes - 1 <= r.tree_edges
-    seq = qtree.train(o, 6, policy="LRND", search="depth", max_episodes=300, key="sequence", seed=1)
-    st = qtree.train(o, 6, policy="LRND", search="depth", max_episodes=300, key="set", seed=1)
+    seq = qtree.train(o, 6, policy="LRND", search="depth", max_episodes=300, key="sequence", seed=1, prune=False)
+    st = qtree.train(o, 6, policy="LRND", search="depth", max_episodes=300, key="set", seed=1, prune=False)
     assert st.tree_nodes <= 2 ** 6 < seq.tree_nodes  # sets are shared, sequences are not
+    pruned = qtree.train(o, 6, policy="LRND", search="depth", max_episodes=300, key="sequence", seed=1)
+    assert pruned.mp_queries.raw == pruned.mp_queries.unique  # transposition pruning: one node per set
 
 
 def test_unfeasible_action_not_queried_twice_at_a_node():

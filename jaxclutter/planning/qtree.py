@@ -287,8 +287,10 @@ def train(oracle: Callable[[frozenset, int], bool], n_obstacles: int, *, policy:
         :func:`initial_q`), "zero" (the thesis's Q-matrix convention) or a number.
       prune: branch and bound on the tree (not in the thesis): an edge into a node where the target is
         unfeasible and whose path cost plus the cheapest relocation exceeds the best sequence found so
-        far, or into a dead end, is excluded like an unfeasible action and the episode ends. Exact:
-        such a node is on no sequence better than the incumbent. (key="set": dead ends only.)
+        far, or into a dead end, or whose relocated set another node already reached at no higher cost
+        (transposition), is excluded like an unfeasible action and the episode ends. Exact under
+        Assumption 2: such a node is on no sequence better than the incumbent or than the other
+        node's. (key="set": dead ends only.)
       replay: not in the thesis: at the end of each episode, apply Eq. (2.67) again to the episode's
         edges from the last to the first (backward replay), so a value that fell deep in the tree (an
         unfeasible target, a pruned branch) reaches the root in the same episode instead of staying
@@ -320,6 +322,7 @@ def train(oracle: Callable[[frozenset, int], bool], n_obstacles: int, *, policy:
     min_step = min(step_cost, default=1.0)
     best_cost = math.inf
     bound = prune and key == "sequence"
+    first_at: dict[int, int] = {}  # relocated set -> its representative node (transposition pruning)
     rng = random.Random(seed)
     tree = _Tree()
     by_set = key == "set"
@@ -356,6 +359,13 @@ def train(oracle: Callable[[frozenset, int], bool], n_obstacles: int, *, policy:
             if bound and path and target in bad and ep_cost + min_step > best_cost + COST_TOL:
                 tree.kill(*path[-1])  # cannot beat the best sequence found so far
                 break
+            if bound and path:
+                rep = first_at.setdefault(mask, node)  # the first node that reached this relocated set
+                if rep != node and tree.cost[rep] <= ep_cost + COST_TOL and tree.mask[rep] == mask:
+                    tree.kill(*path[-1])  # a permutation of a sequence already in the tree, no cheaper
+                    break
+                if rep != node:
+                    first_at[mask] = node  # cheaper than the old representative, which is pruned on its next visit
             if heuristic and target not in bad:
                 a = target
             else:
