@@ -86,7 +86,7 @@ def main() -> None:
                    ("exact_unique", "exact queries"), ("wall_s", "wall [s]")]))
         figdir = out.parent / "figures"
         b.plot_convergence({f"{r['scene']} {r['objective']} {r['method']}": r["qbar"] for r in rows
-                            if r["objective"] == "count"}, figdir / "qtree_convergence.png", "Qbar_h / Qbar_inf (seed 0)")
+                            if r["objective"] == "count"}, figdir / f"{out.stem}_convergence.png", "Qbar_h / Qbar_inf (seed 0)")
         save()
     if "variants" in sections:
         for prob in probs:
