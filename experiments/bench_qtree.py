@@ -1,7 +1,7 @@
 """Chapter-3 planning benchmark: Q-Tree variants, the fixed method, baselines, random scenes (thesis Tables 3.1-3.6).
 
-    python experiments/bench_qtree.py --out results/qtree_synthetic.json [--sections variants,baselines,random,sweep]
-        [--runs 50] [--runs15 10] [--random-scenes 100] [--smoke]
+    python experiments/bench_qtree.py --out results/qtree_synthetic.json [--sections default,variants,baselines,
+        random,sweep] [--scenes synthetic-5,...] [--real --scenes thesis_5,...] [--runs 50] [--smoke]
 
 Writes one JSON per call with ``jaxclutter.utils.bench.write_result`` (re-written after every section,
 so a cut-off run keeps what it finished) and the Markdown tables beside it (``.md``).
@@ -86,7 +86,8 @@ def main() -> None:
                    ("exact_unique", "exact queries"), ("wall_s", "wall [s]")]))
         figdir = out.parent / "figures"
         b.plot_convergence({f"{r['scene']} {r['objective']} {r['method']}": r["qbar"] for r in rows
-                            if r["objective"] == "count"}, figdir / f"{out.stem}_convergence.png", "Qbar_h / Qbar_inf (seed 0)")
+                            if r["objective"] == "count"}, figdir / f"{out.stem}_convergence.png",
+                           "Qbar_h / Qbar_inf (seed 0)")
         save()
     if "variants" in sections:
         for prob in probs:

@@ -28,7 +28,8 @@ VARIANTS = tuple((p, s) for s in ("breadth", "depth") for p in qtree.POLICIES)
 ALPHAS = (0.3, 0.5, 1.0)
 GAMMAS = (0.9, 0.5, 0.1)
 OBJECTIVES = ("count", "weight")
-# Thesis-faithful method: edges start at 0, alpha 0.5, gamma 0.9 for both rewards, eps0 = 1 (thesis 3.2), no pruning or replay.
+# Thesis-faithful method: edges start at 0, alpha 0.5, gamma 0.9 for both rewards, eps0 = 1 (thesis 3.2),
+# no pruning or replay.
 THESIS_METHOD = {"q_init": "zero", "gamma": 0.9, "prune": False, "replay": False, "alpha": 0.5, "eps0": 1.0}
 # This project's fixed method = qtree.train's defaults (optimistic edges, gamma 0.9 / 1.0 for r1 / r2).
 FIXED_METHOD: dict[str, Any] = {}
@@ -202,7 +203,8 @@ def baseline_rows(problem: Problem, objective: str, opt: baselines.PlanResult, *
     out.append(row("RND_b", rnd, time.perf_counter() - t0))
     if dqn_budget is not None and dqn_runs > 0:
         t0 = time.perf_counter()
-        dq = [baselines.dqn(problem.oracle, n, weights=w, query_budget=int(dqn_budget), seed=s) for s in range(dqn_runs)]
+        dq = [baselines.dqn(problem.oracle, n, weights=w, query_budget=int(dqn_budget), seed=s)
+              for s in range(dqn_runs)]
         out.append(row(f"DQN (budget {int(dqn_budget)} unique queries)", dq, time.perf_counter() - t0))
     return out
 

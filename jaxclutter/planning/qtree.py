@@ -26,7 +26,8 @@ Rewards: r1 (Eq. 3.16: 0 / -1 / 100 for an obstacle / unfeasible / target action
 ``weights`` is None, r2 (Eq. 3.18: -phi_i / -10 / 100) otherwise. Training stops at ``max_episodes``
 or at the steady state |Qbar_h - Qbar_{h-1}| <= beta (Eq. 3.6-3.7) in an episode that added no edge
 (the thesis: "not significantly updated anymore ... both in terms of new nodes allocation and edge
-values"), here required on ``patience`` consecutive episodes. The sequence is read off greedily from the root, Eq. (3.15).
+values"), here required on ``patience`` consecutive episodes. The sequence is read off greedily from
+the root, Eq. (3.15).
 
 Objectives and the discount. Under r1 with gamma < 1 the root value of a sequence of m relocations is
 gamma^m 100, so the greedy read-off returns a shortest sequence. Under r2 the undiscounted return of a
@@ -35,6 +36,13 @@ sequence is 100 - Phi (Eq. 3.17), but with gamma < 1 the discount makes one more
 the *shortest* sequence, not the lightest. ``gamma=None`` (the default) therefore picks gamma = 0.9
 for r1 and gamma = 1 for r2; gamma = 1 is well defined because every episode ends within
 n_obstacles + 1 relocations (the tree is finite) and it makes the root value exactly 100 - Phi.
+
+Beyond the thesis (the defaults; ``q_init="zero", alpha=0.5, gamma=0.9, eps0=1, prune=False,
+replay=False`` is the thesis's method): untried edges start optimistic (an upper bound of Q*), alpha = 1
+(exact for a deterministic oracle), eps0 = 1e-4 (optimism explores), exact branch-and-bound and
+transposition pruning of the tree, and a backward replay of each episode's edges. On the benchmark
+(``planning.benchmark``, RESULTS.md) these reach the exact optimum in every run where the thesis's
+method misses it, with several times fewer motion-planner queries.
 
 Feasibility is cached inside :func:`train` by (relocated set, object), which is exact under the
 thesis's Assumption 2; ``mp_queries.raw`` counts the queries the thesis counts (MP_q = the number of

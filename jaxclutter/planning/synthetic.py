@@ -137,7 +137,8 @@ def random_scene(n_obstacles: int, seed: int, *, cluster: float = 0.6, name: str
             if rng.random() < cluster:
                 p = tgt + np.array([rng.normal(0, 0.09), -abs(rng.normal(0.06, 0.08))])
             else:
-                p = np.array([rng.uniform(-SHELF_HALF_WIDTH + r, SHELF_HALF_WIDTH - r), rng.uniform(r, SHELF_DEPTH - r)])
+                p = np.array([rng.uniform(-SHELF_HALF_WIDTH + r, SHELF_HALF_WIDTH - r),
+                              rng.uniform(r, SHELF_DEPTH - r)])
             if not (-SHELF_HALF_WIDTH + r <= p[0] <= SHELF_HALF_WIDTH - r and r <= p[1] <= SHELF_DEPTH - r):
                 continue
             if min(np.hypot(*(p - q)) for q in pts) < min_d:
