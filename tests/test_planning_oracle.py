@@ -5,6 +5,7 @@ import pytest
 
 import jaxclutter as jc
 from jaxclutter.planning import G_O, G_T, G_U, Scene, feasibility_oracle, load_scenario, random_scene
+from jaxclutter.planning.scene import wall_scene
 
 POSE_TOL = 0.005
 """[m] the plan's last configuration puts the TCP on the object (STPIK's final tolerance is 4 mm)."""
@@ -28,8 +29,7 @@ def test_unobstructed_target_is_feasible():
 
 def test_target_behind_a_wall():
     """A row of bottles across the shelf blocks a target behind it until the row is relocated."""
-    wall = [[x, 0.12] for x in np.arange(-0.325, 0.33, 0.13)]  # gaps too narrow for the palm
-    sc = _scene(wall, [0.0, 0.27])
+    sc = wall_scene()  # gaps too narrow for the palm
     orc = feasibility_oracle(sc)
     t = sc.n_obstacles
     assert not orc(frozenset(), t) and orc.label(frozenset(), t) == G_U
@@ -84,12 +84,10 @@ def test_bad_queries():
 def test_mjx_agrees_with_cpu():
     """The MJX backend (one vmapped kinematics + collision call) gives the CPU backend's answers,
     for raw configurations (capsule-capsule, capsule-box and self pairs) and for oracle queries."""
-    from jaxclutter.planning.backends import MjxChecker, MujocoChecker
-
     sc = load_scenario("thesis_5")
     robot = jc.robots.jaco2()
-    cpu, mjx = MujocoChecker(sc, robot), MjxChecker(sc, robot)
-    orc = feasibility_oracle(sc)
+    orc, omjx = feasibility_oracle(sc), feasibility_oracle(sc, backend="mjx")
+    cpu, mjx = orc.planner.checker, omjx.planner.checker  # one MJX compilation for the whole test
     plan = next(p for p in (orc.plan(frozenset(), o) for o in range(sc.n_objects)) if p is not None)
     rng = np.random.default_rng(0)
     lo = np.where(np.isfinite(robot.lower), robot.lower, -np.pi)
@@ -101,6 +99,37 @@ def test_mjx_agrees_with_cpu():
     got = mjx.collides(q, present)
     assert ref.any() and not ref.all()
     np.testing.assert_array_equal(got, ref)
+    other = random_scene(5, 1)  # many scenes in one call: same shelf and object count, other bottles
+    ocpu = feasibility_oracle(other).planner.checker
+    got2 = mjx.collides_scenes([(sc, q[:20], present), (other, q[20:], present)])
+    np.testing.assert_array_equal(got2[0], ref[:20])
+    np.testing.assert_array_equal(got2[1], [ocpu.collides(qq[None], present)[0] for qq in q[20:]])
     queries = [(frozenset(), o) for o in range(sc.n_objects)] + [(frozenset({0, 1}), sc.n_obstacles)]
-    omjx = feasibility_oracle(sc, backend="mjx")
     np.testing.assert_array_equal(omjx.many(queries), orc.many(queries))
+
+
+@pytest.mark.slow
+def test_planning_chapter_writes_metrics_and_figures(tmp_path):
+    import json
+
+    from jaxclutter.planning.experiment import SCENARIOS, reproduce
+
+    res = reproduce(tmp_path / "planning", quick=True)
+    metrics = json.loads((tmp_path / "planning" / "metrics.json").read_text())
+    for name in SCENARIOS:
+        assert (tmp_path / "planning" / f"{name}.png").stat().st_size > 10_000
+        m = metrics["scenarios"][name]
+        assert m["greedy_order"] and m["unique_queries"] > 0  # blocked at first, solved greedily
+    assert "thesis_10" in res.markdown
+
+
+def test_monotone_repair_reuses_a_subset_plan(monkeypatch):
+    """When planning fails but a subset's plan is cached, that plan (still valid) is returned."""
+    sc = load_scenario("thesis_5")
+    for monotone, expected in ((True, True), (False, False)):
+        orc = feasibility_oracle(sc, monotone=monotone)
+        obj = next(o for o in range(sc.n_objects) if orc(frozenset(), o))
+        other = next(o for o in range(sc.n_objects) if o != obj)
+        monkeypatch.setattr(orc.planner, "plan", lambda rel, o: None)  # the planner now always fails
+        assert orc(frozenset({other}), obj) is expected
+        assert orc.stats["reused_plans"] == int(expected)

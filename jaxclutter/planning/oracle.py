@@ -13,15 +13,15 @@ the clutter? One query runs:
 4. the backend's collision check of the whole arm at every waypoint (CPU MuJoCo, or MJX in batches).
 
 The first attempt that passes is the plan. Each attempt draws from its own generator seeded by
-(seed, obj, sorted relocated set, attempt), so answers do not depend on the order of queries, and the
-MJX backend (which runs all attempts of many queries and checks them in one call) gives the same
-answers as the CPU backend. Answers are cached by (obj, relocated set).
+(seed, obj, attempt), so the planner's answers do not depend on the order of queries, and the MJX
+backend (which runs all attempts of many queries and checks them in one call) gives the same answers
+as the CPU backend. Answers are cached by (obj, relocated set); a failed query reuses a cached plan of
+a subset (monotonicity repair, :class:`FeasibilityOracle`).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import functools
 import time
 from typing import Iterable
 
@@ -85,6 +85,7 @@ class Planner:
         self.bounds = mo.state_bounds(scene)
         self.z = s.grasp_z
         self.q_home = self._home()
+        self._grasp_ok: dict[int, np.ndarray] = {}
 
     def _home(self) -> np.ndarray:
         """Staging configuration: STPIK from HOME_SEED to the staging pose in the empty shelf."""
@@ -106,7 +107,9 @@ class Planner:
         return p
 
     def _rng(self, relocated: frozenset, obj: int, attempt: int) -> np.random.Generator:
-        return np.random.default_rng([self.seed, self.scene.n_objects, obj, attempt, *sorted(relocated)])
+        """Per-attempt generator of (seed, obj, attempt): the same samples whatever was relocated, so
+        removing obstacles rarely changes the path found (monotonicity, Assumption 2)."""
+        return np.random.default_rng([self.seed, self.scene.n_objects, obj, attempt])
 
     def candidates(self, relocated: frozenset, obj: int) -> list[mo.Grasp]:
         """Grasps whose pre-grasp and grasp poses are free and whose palm can get there (early rejection)."""
@@ -144,36 +147,42 @@ class Planner:
         tr = stpik_track(self.robot, self.geo, present, q0, pos, R, self.stpik_cfg)
         return tr, [len(p) for p in paths]
 
+    def reachable_grasps(self, obj: int) -> np.ndarray:
+        """(G,) bool, cached per object: the grasp is kinematically reachable (STPIK along the straight
+        staging -> pre-grasp -> grasp path in the empty shelf; independent of the relocated set)."""
+        if obj not in self._grasp_ok:
+            gr = mo.grasp_candidates(self.scene, obj, self.cfg)
+            paths = [mo.densify(np.stack([self.start, g.pregrasp, g.grasp]), self.cfg.waypoint_step) for g in gr]
+            rel = frozenset(range(self.scene.n_objects)) - {obj}
+            tr, _ = self.stpik([(rel, obj)] * len(paths), paths)
+            self._grasp_ok[obj] = tr.ok
+        return self._grasp_ok[obj]
+
     def plan(self, relocated: frozenset, obj: int) -> Plan | None:
-        """Sequential planning (CPU backend): attempts until one passes or the budget is spent."""
-        grasps = self.candidates(relocated, obj)
-        if not grasps:
-            return None
-        present = self.present(relocated, obj)
-        for attempt in range(self.budget):
-            path = self.cartesian_path(relocated, obj, attempt, grasps)
-            if path is None:
-                continue
-            tr, _ = self.stpik([(relocated, obj)], [path])
-            if not tr.ok[0]:
-                continue
-            q = tr.q[0]
-            if self.checker.collides(q, present).any():
-                continue
-            return Plan(obj, relocated, float(path[-1, 2]), path, q, attempt)
-        return None
+        """One query (see the module docstring)."""
+        return self.plan_many([(relocated, obj)])[0]
 
     def plan_many(self, queries: list[tuple[frozenset, int]]) -> list[Plan | None]:
-        """All attempts of many queries, one STPIK call and one batched collision call (MJX backend)."""
+        """Many queries: every attempt's Cartesian path, ONE vectorised STPIK call over all of them,
+        then the collision check of the paths that pass (MJX: one batched call; CPU MuJoCo: in attempt
+        order, stopping at each query's first collision-free path). The first attempt (in order) that
+        passes both is a query's plan, whatever the backend."""
         jobs = []  # (query index, attempt, path)
         for qi, (rel, obj) in enumerate(queries):
             grasps = self.candidates(rel, obj)
+            if grasps:
+                ok = self.reachable_grasps(obj)
+                yaws = {round(g.yaw, 9): k for k, g in enumerate(mo.grasp_candidates(self.scene, obj, self.cfg))}
+                grasps = [g for g in grasps if ok[yaws[round(g.yaw, 9)]]]
             if not grasps:
                 continue
+            seen = []
             for attempt in range(self.budget):
                 path = self.cartesian_path(rel, obj, attempt, grasps)
-                if path is not None:
-                    jobs.append((qi, attempt, path))
+                if path is None or any(len(path) == len(p) and np.array_equal(path, p) for p in seen):
+                    continue  # an identical path (e.g. the same straight line) is checked once
+                seen.append(path)
+                jobs.append((qi, attempt, path))
         out: list[Plan | None] = [None] * len(queries)
         if not jobs:
             return out
@@ -181,20 +190,29 @@ class Planner:
         keep = [k for k in range(len(jobs)) if tr.ok[k]]
         if not keep:
             return out
-        qs = np.concatenate([tr.q[k, :lens[k]] for k in keep])
-        mocap = np.concatenate([np.broadcast_to(mocap_positions(self.scene, self.present(*queries[jobs[k][0]])),
-                                                (lens[k], self.scene.n_objects, 3)) for k in keep])
         if isinstance(self.checker, MjxChecker):
+            qs = np.concatenate([np.vstack([tr.q[k, :lens[k] - 1], tr.q[k, -1:]]) for k in keep])
+            mocap = np.concatenate([np.broadcast_to(mocap_positions(self.scene, self.present(*queries[jobs[k][0]])),
+                                                    (lens[k], self.scene.n_objects, 3)) for k in keep])
             hit = self.checker.collides_batch(qs, mocap)
+            ends = np.cumsum([lens[k] for k in keep])
+            free = {k: not hit[e - lens[k]:e].any() for k, e in zip(keep, ends)}
         else:
-            hit = np.concatenate([self.checker.collides(tr.q[k, :lens[k]], self.present(*queries[jobs[k][0]]),
-                                                        stop_early=False) for k in keep])
-        ends = np.cumsum([lens[k] for k in keep])
-        for k, e, l in zip(keep, ends, [lens[k] for k in keep]):
+            free = {}
+            for k in keep:
+                if out[jobs[k][0]] is None:
+                    qk = np.vstack([tr.q[k, :lens[k] - 1], tr.q[k, -1:]])
+                    free[k] = not self.checker.collides(qk, self.present(*queries[jobs[k][0]])).any()
+                    if free[k]:
+                        out[jobs[k][0]] = True  # mark found; the Plan is built below
+            out = [None] * len(queries)
+        for k in keep:
             qi, attempt, path = jobs[k]
-            if out[qi] is None and not hit[e - l:e].any():
+            if out[qi] is None and free.get(k, False):
                 rel, obj = queries[qi]
-                out[qi] = Plan(obj, rel, float(path[-1, 2]), path, tr.q[k, :l], attempt)
+                q = tr.q[k, :lens[k]].copy()
+                q[-1] = tr.q[k, -1]  # the configuration reached at the end (padding waypoints converge)
+                out[qi] = Plan(obj, rel, float(path[-1, 2]), path, q, attempt)
         return out
 
 
@@ -204,14 +222,22 @@ class FeasibilityOracle:
     Attributes:
       stats: dict with ``raw_queries`` (calls, cached or not), ``unique_queries`` (planned),
         ``feasible`` (unique feasible ones), ``time_s`` (seconds spent planning) and ``query_times``
-        (list of per-unique-query seconds; batched queries share their batch's time equally).
+        (list of per-unique-query seconds; batched queries share their batch's time equally) and
+        ``reused_plans`` (answers saved by the monotonicity repair, see ``_reuse``).
+
+    With ``monotone`` (default) a failed query whose object has a cached plan for a subset of the
+    relocated set returns that plan: answers are then monotone, but in the rare cases where the
+    planner alone is not (``reused_plans > 0``) they depend on which queries came first.
     """
 
-    def __init__(self, planner: Planner):
+    def __init__(self, planner: Planner, monotone: bool = True):
         self.planner = planner
+        self.monotone = monotone
         self.scene = planner.scene
         self._cache: dict[tuple[int, frozenset], Plan | None] = {}
-        self.stats = {"raw_queries": 0, "unique_queries": 0, "feasible": 0, "time_s": 0.0, "query_times": []}
+        self._feasible: dict[int, list[tuple[frozenset, Plan]]] = {}  # obj -> feasible (relocated, plan)
+        self.stats = {"raw_queries": 0, "unique_queries": 0, "feasible": 0, "time_s": 0.0, "query_times": [],
+                      "reused_plans": 0}
 
     def _key(self, relocated: Iterable[int], obj: int) -> tuple[int, frozenset]:
         n = self.scene.n_objects
@@ -227,10 +253,25 @@ class FeasibilityOracle:
 
     def _record(self, key, plan: Plan | None, dt: float) -> None:
         self._cache[key] = plan
+        if plan is not None:
+            self._feasible.setdefault(key[0], []).append((key[1], plan))
         self.stats["unique_queries"] += 1
         self.stats["feasible"] += plan is not None
         self.stats["time_s"] += dt
         self.stats["query_times"].append(dt)
+
+    def _reuse(self, key, plan: Plan | None) -> Plan | None:
+        """Monotonicity repair (Assumption 2): if planning failed but a plan for the same object with a
+        subset of this relocated set is cached, that plan stays collision-free here (only obstacles
+        were removed), so it is returned. Counted in ``stats["reused_plans"]``."""
+        if plan is not None or not self.monotone:
+            return plan
+        obj, rel = key
+        for r, p in self._feasible.get(obj, ()):
+            if r < rel:
+                self.stats["reused_plans"] += 1
+                return dataclasses.replace(p, relocated=rel)
+        return None
 
     def plan(self, relocated: Iterable[int], obj: int) -> Plan | None:
         """The plan reaching ``obj`` after ``relocated`` (None if unfeasible); cached."""
@@ -238,10 +279,7 @@ class FeasibilityOracle:
         self.stats["raw_queries"] += 1
         if key not in self._cache:
             t0 = time.perf_counter()
-            if self.planner.backend == "mujoco":
-                plan = self.planner.plan(key[1], key[0])
-            else:
-                plan = self.planner.plan_many([(key[1], key[0])])[0]
+            plan = self._reuse(key, self.planner.plan(key[1], key[0]))
             self._record(key, plan, time.perf_counter() - t0)
         return self._cache[key]
 
@@ -264,28 +302,31 @@ class FeasibilityOracle:
         if todo:
             t0 = time.perf_counter()
             if self.planner.backend == "mujoco":
-                for k in todo:
+                for k in sorted(todo, key=lambda k: len(k[1])):  # small sets first: their plans can be reused
                     t1 = time.perf_counter()
-                    self._record(k, self.planner.plan(k[1], k[0]), time.perf_counter() - t1)
+                    self._record(k, self._reuse(k, self.planner.plan(k[1], k[0])), time.perf_counter() - t1)
             else:
+                todo = sorted(todo, key=lambda k: len(k[1]))
                 plans = self.planner.plan_many([(k[1], k[0]) for k in todo])
                 dt = (time.perf_counter() - t0) / len(todo)
                 for k, p in zip(todo, plans):
-                    self._record(k, p, dt)
+                    self._record(k, self._reuse(k, p), dt)
         return np.array([self._cache[k] is not None for k in keys], bool)
 
 
 def feasibility_oracle(scene: Scene, *, backend: str = "mujoco", seed: int = 0, budget: int = 6,
                        cfg: mo.PlannerConfig = mo.PlannerConfig(),
-                       stpik: STPIKConfig = STPIKConfig()) -> FeasibilityOracle:
+                       stpik: STPIKConfig = STPIKConfig(), monotone: bool = True) -> FeasibilityOracle:
     """The motion planner of ``scene`` as a cached feasibility oracle (see the module docstring).
 
     Args:
       scene: the shelf scene. backend: "mujoco" (CPU, default) or "mjx" (batched MuJoCo MJX).
       seed: planner seed (answers are deterministic per seed). budget: attempts per query.
-      cfg: Cartesian planner settings. stpik: STPIK settings.
+      cfg: Cartesian planner settings. stpik: STPIK settings. monotone: reuse cached plans of subsets
+        when planning fails (see :class:`FeasibilityOracle`).
     """
-    return FeasibilityOracle(Planner(scene, backend=backend, seed=seed, budget=budget, cfg=cfg, stpik=stpik))
+    return FeasibilityOracle(Planner(scene, backend=backend, seed=seed, budget=budget, cfg=cfg, stpik=stpik),
+                             monotone=monotone)
 
 
 def solvable(oracle, scene: Scene) -> bool:
