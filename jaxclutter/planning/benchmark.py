@@ -335,7 +335,8 @@ def quick_section(outdir: Path, problems: Sequence[Problem] | None = None, *, ru
     ``runs`` trainings each, plus greedy and RND_b. Writes ``outdir/planning_convergence.png``.
 
     Returns:
-      (markdown, metrics): a Markdown section body and a JSON-able metrics dict.
+      (markdown, metrics): a Markdown section body (its figure linked as ``<outdir.name>/...``, i.e.
+      relative to the report folder, as chapters do) and a JSON-able metrics dict.
     """
     outdir = Path(outdir)
     if problems is None:
@@ -373,5 +374,5 @@ def quick_section(outdir: Path, problems: Sequence[Problem] | None = None, *, ru
           "exact optimum of the objective (count: fewest relocations, reward r1; weight: least total weight "
           "Eq. 3.17, reward r2). MP_q raw = explored tree edges (the thesis's count), unique = distinct "
           "(relocated set, object) oracle calls.\n\n" + markdown_table(rows, cols) +
-          "\n\n![convergence](planning_convergence.png)\n")
+          f"\n\n![convergence]({outdir.name}/planning_convergence.png)\n")
     return md, metrics
