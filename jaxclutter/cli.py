@@ -19,6 +19,7 @@ COMMANDS: list[str] = [
     "jaxclutter.workspace.cli:register",
     "jaxclutter.dynamics.cli:register",
     "jaxclutter.identification.cli:register",
+    "jaxclutter.planning.cli:register",
 ]
 
 

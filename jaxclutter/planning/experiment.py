@@ -114,7 +114,12 @@ def reproduce(outdir: Path, quick: bool = True, progress=None):
                    title=f"{name}: planned reach of {object_name(sc, first.obj)}" if first else name)
         say(f"{name}: {len(start)} feasible at start, greedy {seq}, {st['unique_queries']} queries, {dt:.1f} s")
     lines += ["", *[f"![{n}]({outdir.name}/{n}.png)" for n in SCENARIOS], ""]
-    # --- qtree quick benchmark: the lead adds the Q-Tree helper's section here at merge ---
+    summary = [l for l in lines[4:7]]
+    from jaxclutter.planning.benchmark import quick_section
+
+    md, qm = quick_section(outdir, progress=say)
+    lines += ["", "### Q-Tree task planner (quick benchmark)", "", md]
+    metrics["qtree"] = qm
     atomic_write_json(outdir / "metrics.json", metrics)
-    return ChapterResult(title="Shelf clutter and the motion-planner oracle (thesis ch. 3.1, Fig. 3.2)",
-                         markdown="\n".join(lines), summary=[l for l in lines[4:7]], metrics=metrics)
+    return ChapterResult(title="Clutter planning: shelf scenes, feasibility oracle and Q-Tree (thesis ch. 3)",
+                         markdown="\n".join(lines), summary=summary, metrics=metrics)
