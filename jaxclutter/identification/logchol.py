@@ -14,6 +14,7 @@ a fixed number of steps in one ``lax.scan``. Pure functions; :func:`fit_logchol`
 
 from __future__ import annotations
 
+import functools
 import time
 
 import jax
@@ -98,7 +99,10 @@ def _run(theta0, args, steps: int):
     return th, values
 
 
-_run_jit = jax.jit(_run, static_argnames="steps")
+@functools.lru_cache(maxsize=1)
+def jitted_run():
+    """Host edge: ``jax.jit`` of :func:`_run` (compiled on first use, not at import)."""
+    return jax.jit(_run, static_argnames="steps")
 
 
 def fit_logchol(ls: LSData, pi_cad: np.ndarray, com_regions, link_regions, gamma_r: float = 1e-5,
@@ -122,9 +126,9 @@ def fit_logchol(ls: LSData, pi_cad: np.ndarray, com_regions, link_regions, gamma
                 jnp.asarray(np.stack([e.homogeneous() for e in link_regions])))
         theta0 = jnp.asarray(params_to_theta(pi_cad))
         t0 = time.perf_counter()
-        th, values = jax.block_until_ready(_run_jit(theta0, args, steps=steps))
+        th, values = jax.block_until_ready(jitted_run()(theta0, args, steps=steps))
         t1 = time.perf_counter()
-        th, values = jax.block_until_ready(_run_jit(theta0, args, steps=steps))
+        th, values = jax.block_until_ready(jitted_run()(theta0, args, steps=steps))
         t2 = time.perf_counter()
         P = np.asarray(pseudo_to_params(theta_to_pseudo(th)))
     values = np.asarray(values)
