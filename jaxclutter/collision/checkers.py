@@ -117,7 +117,10 @@ class CheckerConfig:
 
     @staticmethod
     def quick(model: str, **kw) -> "CheckerConfig":
-        base = dict(model=model, width=0.25, epochs=6, batch_size=32, learning_rate=3e-3, patience=None, points=256)
+        # A fifth of the scenes for test: at quick sizes a 10 % split is a few scenes, too few for an estimate
+        # that holds on a dataset of another seed.
+        base = dict(model=model, width=0.25, epochs=6, batch_size=32, learning_rate=3e-3, patience=None, points=256,
+                    fractions=(0.7, 0.1, 0.2))
         base.update(kw)
         return CheckerConfig(**base)
 

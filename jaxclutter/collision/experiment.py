@@ -136,8 +136,8 @@ def reproduce_models(outdir: Path, quick: bool, progress=None):
     from jaxclutter.reproduce import ChapterResult
 
     outdir = Path(outdir)
-    cfg = StudyConfig(models=("fast_pointnet", "pointnet"), train_samples=1000, unseen_samples=400,
-                      samples_per_scene=40, quick=True, batches=(1, 256), timing_queries=32) if quick else \
+    cfg = StudyConfig(models=("fast_pointnet", "pointnet"), train_samples=3000, unseen_samples=1000,
+                      samples_per_scene=25, quick=True, batches=(1, 256), timing_queries=32) if quick else \
         StudyConfig(workers=os.cpu_count() or 2)
     res = run_study(cfg, outdir, progress=progress)
     m = summary(res)
