@@ -240,6 +240,20 @@ def jitted_vmap_labeller(config: LabelConfig) -> Callable[[Robot, Array, Array],
     return jax.jit(jax.vmap(lambda r, q, g: label_pair(r, q, g, config), in_axes=(None, 0, 0)))
 
 
+def lane_rollout_setup(robot: Robot, q0: Array, goal: Array, cfgs: tuple[CLIKConfig, ...], caller: str):
+    """What every lane-wise rollout of k algorithms side by side starts from (labels and margins).
+
+    Returns:
+      (horizon, DH constants, finfo of q0's dtype, concrete gains per config, goal lanes (m lists of (B,)),
+      a (B,) array to broadcast constants like). ValueError when the configs' horizons differ.
+    """
+    horizon = cfgs[0].horizon
+    if any(c.horizon != horizon for c in cfgs):
+        raise ValueError(f"{caller}: all CLIK configs must share one horizon")
+    return (horizon, ln.dh_constants(robot), jnp.finfo(q0.dtype), [concrete_gains(c) for c in cfgs],
+            [goal[:, i] for i in range(goal.shape[1])], q0[:, 0])
+
+
 def rollout_ok_lanes(robot: Robot, q0: Array, goal: Array, cfgs: tuple[CLIKConfig, ...], w_min: float) -> Array:
     """:func:`rollout_ok` for a batch, written lane-wise (:func:`jaxclutter.ik.batched.lane_step`).
 
@@ -255,14 +269,7 @@ def rollout_ok_lanes(robot: Robot, q0: Array, goal: Array, cfgs: tuple[CLIKConfi
     Returns:
       zeta: (B, k) bool.
     """
-    horizon = cfgs[0].horizon
-    if any(c.horizon != horizon for c in cfgs):
-        raise ValueError("rollout_ok_lanes: all CLIK configs must share one horizon")
-    dh = ln.dh_constants(robot)
-    fi = jnp.finfo(q0.dtype)
-    gains = [concrete_gains(c) for c in cfgs]
-    gl = [goal[:, i] for i in range(goal.shape[1])]
-    like = q0[:, 0]
+    horizon, dh, fi, gains, gl, like = lane_rollout_setup(robot, q0, goal, cfgs, "rollout_ok_lanes")
     lim = [(lo, hi) for lo, hi in zip(dh.lower, dh.upper)]
 
     def body(carry, _):

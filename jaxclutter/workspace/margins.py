@@ -36,12 +36,14 @@ import numpy as np
 from jax import lax
 
 from jaxclutter import robots
-from jaxclutter.ik.batched import concrete_gains, lane_step
+from jaxclutter.ik.batched import lane_step
 from jaxclutter.ik.clik import CLIKConfig
 from jaxclutter.core import lanes as ln
 from jaxclutter.parallel import map_batched
 from jaxclutter.robot import Array, Robot
-from jaxclutter.workspace.labels import LabelConfig, check_pairs, classes_from_zeta, goal_width, task_of
+from jaxclutter.workspace.labels import (
+    LabelConfig, check_pairs, classes_from_zeta, goal_width, lane_rollout_setup, task_of,
+)
 
 
 def rollout_margins_lanes(robot: Robot, q0: Array, goal: Array, cfgs: tuple[CLIKConfig, ...],
@@ -52,14 +54,7 @@ def rollout_margins_lanes(robot: Robot, q0: Array, goal: Array, cfgs: tuple[CLIK
       robot: the concrete chain. q0: (B, n) starts [rad]. goal: (B, m) goals [m] (task of ``cfgs``).
       cfgs: k CLIK settings with one horizon. w_min: manipulability threshold.
     """
-    horizon = cfgs[0].horizon
-    if any(c.horizon != horizon for c in cfgs):
-        raise ValueError("rollout_margins_lanes: all CLIK configs must share one horizon")
-    dh = ln.dh_constants(robot)
-    fi = jnp.finfo(q0.dtype)
-    gains = [concrete_gains(c) for c in cfgs]
-    gl = [goal[:, i] for i in range(goal.shape[1])]
-    like = q0[:, 0]
+    horizon, dh, fi, gains, gl, like = lane_rollout_setup(robot, q0, goal, cfgs, "rollout_margins_lanes")
     lim = [(j, lo, hi) for j, (lo, hi) in enumerate(zip(dh.lower, dh.upper)) if math.isfinite(lo) and math.isfinite(hi)]
     w_scale = w_min if w_min > 0 else 1.0
 
