@@ -32,6 +32,10 @@ def main(argv=None) -> int:
     ap.add_argument("--budget", type=float, default=30.0, help="training wall time per model [s]")
     ap.add_argument("--train-samples", type=int, default=60_000)
     ap.add_argument("--unseen-samples", type=int, default=10_000)
+    ap.add_argument("--width", type=float, default=None, help="channel multiplier of every model (default 1.0)")
+    ap.add_argument("--points", type=int, default=None, help="rows of PC_c used (default all 2048)")
+    ap.add_argument("--epochs", type=int, default=30, help="maximum epochs per model (the budget may stop it earlier)")
+    ap.add_argument("--batches", default="1,256,1024", help="comma-separated batch sizes timed per query")
     ap.add_argument("--data", default=None, help="folder holding train/ and test_unseen/ (default: generate)")
     ap.add_argument("--baseline", type=int, default=0,
                     help="also run the Alg. 4.1 mesh baseline on this many test_unseen samples (needs Open3D)")
@@ -43,8 +47,9 @@ def main(argv=None) -> int:
                           workers=min(args.workers, 2))
     else:
         cfg = StudyConfig(models=models, train_samples=args.train_samples, unseen_samples=args.unseen_samples,
-                          samples_per_scene=200, workers=args.workers, budget_s=args.budget, epochs=30,
-                          batches=(1, 256, 1024), timing_queries=256)
+                          samples_per_scene=200, workers=args.workers, budget_s=args.budget, epochs=args.epochs,
+                          batches=tuple(int(b) for b in args.batches.split(",")), timing_queries=256,
+                          width=args.width, points=args.points)
     out = Path(args.out)
     data = None if args.data is None else {"train": Path(args.data) / "train",
                                            "test_unseen": Path(args.data) / "test_unseen"}
