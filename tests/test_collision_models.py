@@ -19,7 +19,7 @@ from jaxclutter.collision.checkers import (
     scene_split,
     train_checker,
 )
-from jaxclutter.collision.models import MODELS, make_model
+from jaxclutter.collision.models import MODELS, THESIS_MODELS, make_model
 
 B = 2
 # float32 max pooling is exactly order-independent; the sums inside batch norm (eval mode: none)
@@ -39,7 +39,7 @@ def _apply(model, batch):
     return np.asarray(nnx.jit(lambda m, x: m(x))(model, batch))
 
 
-@pytest.mark.parametrize("name", sorted(MODELS))
+@pytest.mark.parametrize("name", THESIS_MODELS)  # residual_pointnet: tests/test_collision_residuals.py
 def test_forward_shapes_and_bad_inputs(name):
     rng = np.random.default_rng(0)
     model = make_model(name, nnx.Rngs(0), width=0.125)

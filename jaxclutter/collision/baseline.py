@@ -1,4 +1,6 @@
-"""Geometric baseline, thesis Alg. 4.1: scene point cloud -> ball-pivoting mesh -> FCL collision.
+"""Geometric baselines: thesis Alg. 4.1 (scene point cloud -> ball-pivoting mesh -> FCL collision) and
+the height-field check of :mod:`jaxclutter.collision.residuals` (the whole gripper surface against the
+scene depth, no reconstruction; :func:`heightfield_study`).
 
 PC_s is the back-projection (Eq. 4.1) of the I_s* crop of a sample; Open3D (the optional extra
 ``jaxclutter[collision-baseline]``; it needs the Debian package ``libusb-1.0-0``) estimates normals
@@ -11,6 +13,9 @@ from __future__ import annotations
 import time
 
 import numpy as np
+
+#: gripper surface points of the height-field checker (more points: finer fingertip coverage)
+HEIGHTFIELD_POINTS = 8192
 
 
 def open3d_available() -> bool:
@@ -94,3 +99,90 @@ def evaluate_baseline(data_dir, n: int = 50, seed: int = 0) -> dict:
              check_s_median=float(np.median([r["check_s"] for r in rows])),
              faces_median=float(np.median([r["faces"] for r in rows])))
     return m
+
+
+def heightfield_scorer(n_surface: int = HEIGHTFIELD_POINTS, intrinsics: tuple | None = None,
+                       depth_scale: float = 1000.0, chunk: int = 1024):
+    """``fn(arrays) -> (B,) height-field scores [m]`` (jitted, chunked) and the jitted batch function.
+
+    Args:
+      n_surface: gripper surface points. intrinsics: (fx, fy, cx, cy) (default: Camera.d455()).
+      depth_scale: raw units per metre. chunk: samples per device call.
+    """
+    import jax
+
+    from jaxclutter.collision.residuals import gripper_surface_points, heightfield_scores
+
+    if intrinsics is None:
+        from jaxclutter.collision.camera import Camera
+
+        cam = Camera.d455()
+        intrinsics = (cam.fx, cam.fy, cam.cx, cam.cy)
+    pts = gripper_surface_points(n_surface)
+    batch_fn = jax.jit(lambda I_s, T, uv: heightfield_scores(I_s, T, uv, pts, tuple(intrinsics), depth_scale))
+
+    def scores(arrays: dict, idx: np.ndarray | None = None) -> np.ndarray:
+        n = len(arrays["I_s"]) if idx is None else len(idx)
+        out = []
+        for a in range(0, n, chunk):
+            sel = slice(a, a + chunk) if idx is None else idx[a:a + chunk]
+            out.append(np.asarray(batch_fn(arrays["I_s"][sel], arrays["T_c_g"][sel], arrays["crop_uv"][sel])))
+        return np.concatenate(out) if out else np.zeros(0, np.float32)
+
+    return scores, batch_fn
+
+
+def heightfield_study(arrays: dict, split: dict, unseen: dict, queries: dict | None = None,
+                      batches: tuple = (1, 256, 1024), n_surface: int = HEIGHTFIELD_POINTS) -> dict:
+    """The height-field checker evaluated like the learned ones (tolerances chosen on validation only).
+
+    Args:
+      arrays: train-dataset arrays with I_s, T_c_g, crop_uv, collision, category. split: scene-grouped
+        train / val / test indices. unseen: the test_unseen arrays. queries: fresh timing queries (the
+        study's, answered by FCL in the same run) or None. batches: batch sizes timed. n_surface: points.
+
+    Returns:
+      dict: tolerance (max validation accuracy) and safe tolerance (validation recall >= 0.99) [m],
+      metrics per split at each (checkers.evaluate_scores), timing per batch size.
+    """
+    import jax
+
+    from jaxclutter.collision.checkers import evaluate_scores
+    from jaxclutter.utils.bench import compile_time, jax_time
+
+    for k in ("I_s", "T_c_g", "crop_uv", "collision"):
+        if k not in arrays or k not in unseen:
+            raise ValueError(f"the height-field study needs dataset key {k!r} in both datasets")
+    t0 = time.perf_counter()
+    scores, batch_fn = heightfield_scorer(n_surface)
+    sc = {s: scores(arrays, split[s]) for s in ("train", "val", "test")}
+    sc["test_unseen"] = scores(unseen)
+    score_s = time.perf_counter() - t0
+    y = {s: np.asarray(arrays["collision"])[split[s]] for s in ("train", "val", "test")}
+    y["test_unseen"] = np.asarray(unseen["collision"])
+    cat = {s: np.asarray(arrays["category"])[split[s]] for s in ("train", "val", "test")}
+    cat["test_unseen"] = np.asarray(unseen["category"])
+    grid = np.arange(-0.005, 0.005 + 1e-9, 0.00025)
+    acc = [np.mean((sc["val"] > t) == y["val"]) for t in grid]
+    tol = float(grid[int(np.argmax(acc))])
+    pos = np.sort(sc["val"][y["val"] == 1])
+    safe = float(pos[int(np.floor(0.01 * len(pos)))] - 1e-9) if len(pos) else tol  # >= 99 % of colliding above
+    # the checkers' metrics take "probabilities" >= threshold: scores shifted so that threshold 0.5 = tolerance
+    out = {"n_surface": int(n_surface), "tolerance_m": tol, "safe_tolerance_m": safe, "score_seconds": score_s,
+           "splits": {s: evaluate_scores(y[s], (sc[s] > tol).astype(float), cat[s]) for s in sc},
+           "safe": {s: evaluate_scores(y[s], (sc[s] > safe).astype(float)) for s in sc}}
+    if queries is not None:
+        timing = {}
+        n0 = len(queries["I_s"])
+        for b in batches:
+            reps = -(-b // n0)
+            xb = [jax.device_put(np.concatenate([queries[k]] * reps)[:b]) for k in ("I_s", "T_c_g", "crop_uv")]
+            compiled, tc = compile_time(batch_fn, *xb)
+            t = jax_time(compiled, *xb, repeats=5)
+            timing[str(b)] = {"s_per_batch": t, "us_per_query": 1e6 * t / b, "compile_s": tc}
+        best = min(timing, key=lambda k: timing[k]["us_per_query"])
+        q = np.asarray(batch_fn(queries["I_s"], queries["T_c_g"], queries["crop_uv"]))
+        out["timing"] = {"by_batch": timing, "best_batch": int(best), "us_per_query_best": timing[best]["us_per_query"],
+                         "us_per_query_batch1": timing["1"]["us_per_query"] if "1" in timing else None}
+        out["timing_queries"] = evaluate_scores(queries["collision"], (q > tol).astype(float), queries.get("category"))
+    return out

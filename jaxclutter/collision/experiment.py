@@ -126,19 +126,19 @@ def reproduce(outdir: Path, quick: bool, progress=None):
 
 
 def reproduce_models(outdir: Path, quick: bool, progress=None):
-    """Chapter ``collision_models`` (thesis Tables 4.1-4.2): two checkers trained on a fresh dataset.
+    """Chapter ``collision_models`` (thesis Tables 4.1-4.2): two checkers trained on a fresh dataset,
+    beside the geometric height-field checker (tolerance chosen on validation).
 
-    Full: the thesis's two best (Fast-PointNet, MixNet). Quick (2-core CPU budget): the two
-    point-cloud models (Fast-PointNet, PointNet; the point-cloud methods lead Table 4.1) at width
-    0.25 on 256-point clouds: MixNet's 156 x 156 convolution trunk took minutes per epoch on the
-    2-core CPU even at width 0.25."""
+    The two best of our measurements: ``residual_pointnet`` (ours) and the thesis's best, Fast-PointNet;
+    quick (2-core CPU budget) at width 0.25 and Fast-PointNet on 256-point clouds (MixNet's 156 x 156
+    convolution trunk took minutes per epoch on the 2-core CPU even at width 0.25)."""
     from jaxclutter.collision.study import StudyConfig, run as run_study, summary
     from jaxclutter.reproduce import ChapterResult
 
     outdir = Path(outdir)
-    cfg = StudyConfig(models=("fast_pointnet", "pointnet"), train_samples=3000, unseen_samples=1000,
+    cfg = StudyConfig(models=("residual_pointnet", "fast_pointnet"), train_samples=3000, unseen_samples=1000,
                       samples_per_scene=25, quick=True, batches=(1, 256), timing_queries=32) if quick else \
-        StudyConfig(workers=os.cpu_count() or 2)
+        StudyConfig(models=("residual_pointnet", "fast_pointnet"), workers=os.cpu_count() or 2)
     res = run_study(cfg, outdir, progress=progress)
     m = summary(res)
     atomic_write_json(outdir / "metrics.json", m)
@@ -147,6 +147,12 @@ def reproduce_models(outdir: Path, quick: bool, progress=None):
         f"{v['recall']:.3f} | {v['f1']:.3f} | {v['threshold_safe']:.3f} | {v['recall_safe']:.3f} | "
         f"{v['precision_safe']:.3f} | {res['models'][k]['timing']['us_per_query_best']:.1f} |"
         for k, v in m["models"].items())
+    if "heightfield" in m.get("baselines", {}):
+        h = m["baselines"]["heightfield"]
+        rows += (f"\n| height-field check (geometric, tolerance {1e3 * h['tolerance_m']:.2f} mm) | {h['test_accuracy']:.3f} | "
+                 f"{h['test_unseen_accuracy']:.3f} | {h['precision']:.3f} | {h['recall']:.3f} | {h['f1']:.3f} | "
+                 f"{1e3 * h['safe_tolerance_m']:.2f} mm | {h['recall_safe']:.3f} | {h['precision_safe']:.3f} | "
+                 f"{h['us_per_query']:.1f} |")
     md = (f"Learned collision checkers ({'quick: width 0.25, 256-point clouds, ' if quick else ''}"
           f"{cfg.train_samples} train samples, scene-grouped 80/10/10 split, test_unseen {cfg.unseen_samples} "
           f"samples of held-out families). FCL on prebuilt BVHs: {res['fcl_us_per_query']:.1f} us/query.\n\n"

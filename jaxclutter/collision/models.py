@@ -15,6 +15,9 @@ Every model maps a batch dict of dataset arrays (leading batch axis B) to (B,) c
 * ``fast_pointnet`` (thesis 4.4.3): the same without both T-Nets (the camera is fixed).
 * ``mixnet`` (Fig. 4.12, Alg. 4.2 ``MixNet(I_s, PC_g)``): convolutional features of the scene depth
   I_s* concatenated with Fast-PointNet features of the gripper cloud PC_g (N_g x 3), MLP, one logit.
+* ``residual_pointnet`` (ours, beyond the thesis): a Fast-PointNet over fixed sample points of the
+  whole gripper surface (not only the part the camera sees), each with its scene-depth residuals in a
+  3 x 3 pixel neighbourhood (:mod:`jaxclutter.collision.residuals`); reads I_s*, T_c_g and crop_uv.
 
 Inputs are the dataset's own arrays: depth crops as raw uint16 (``z = d / depth_scale`` metres,
 Eq. 4.1, 0 = no return), scaled to metres inside the model; point clouds in the camera frame [m],
@@ -265,6 +268,60 @@ class MixNet(nnx.Module):
         return self.head(jnp.concatenate([img, self.points(xyz).max(axis=1)], axis=-1))[:, 0]
 
 
+def _pose_inputs(batch: dict, image_size: int):
+    """Checked (I_s, T_c_g, crop_uv) of a batch for the residual model."""
+    for k in ("I_s", "T_c_g", "crop_uv"):
+        if k not in batch:
+            raise ValueError(f"batch must contain I_s, T_c_g and crop_uv, got keys {sorted(batch)}")
+    I_s, T, uv = batch["I_s"], batch["T_c_g"], batch["crop_uv"]
+    if I_s.ndim != 3 or tuple(I_s.shape[1:]) != (image_size, image_size):
+        raise ValueError(f"I_s must have shape (B, {image_size}, {image_size}), got {tuple(I_s.shape)}")
+    if tuple(T.shape) != (I_s.shape[0], 4, 4) or tuple(uv.shape) != (I_s.shape[0], 2):
+        raise ValueError(f"T_c_g must be (B, 4, 4) and crop_uv (B, 2) with B = {I_s.shape[0]}, got "
+                         f"{tuple(T.shape)} and {tuple(uv.shape)}")
+    return I_s, T, uv
+
+
+class ResidualPointNet(nnx.Module):
+    """Fast-PointNet over the gripper's own surface points with their scene-depth residuals.
+
+    Per point (``n_surface`` fixed points of the gripper surface, :func:`residuals.gripper_surface_points`):
+    its gripper-frame position / point_unit, the residuals z(p) - I_s of the K = 9 pixels around its
+    projection clipped to +-clip and divided by res_unit, and their valid flags: 3 + 2 K features; shared
+    MLP to 64-128-256 features (x width), max pool, MLP head, one logit.
+
+    Args:
+      rngs: random streams. width: channel multiplier. dropout: rate before the output layer.
+      n_surface: gripper surface points. intrinsics: (fx, fy, cx, cy) of the dataset camera (default:
+        Camera.d455()). point_unit, res_unit, clip: feature scales [m].
+    """
+
+    def __init__(self, rngs: nnx.Rngs, width: float = 1.0, dropout: float = 0.3, n_surface: int = 2048,
+                 intrinsics: tuple | None = None, point_unit: float = 0.1, res_unit: float = 0.005,
+                 clip: float = 0.05, image_size: int = IMAGE_SIZE, depth_scale: float = DEPTH_SCALE):
+        if intrinsics is None:
+            from jaxclutter.collision.camera import Camera
+
+            cam = Camera.d455()
+            intrinsics = (cam.fx, cam.fy, cam.cx, cam.cy)
+        self.intrinsics = tuple(float(v) for v in intrinsics)
+        self.n_surface, self.image_size, self.depth_scale = int(n_surface), image_size, depth_scale
+        self.point_unit, self.res_unit, self.clip = point_unit, res_unit, clip
+        c = [_ch(k, width) for k in (64, 128, 256)]
+        self.mlp = SharedMLP([3 + 2 * 9] + c, rngs)
+        self.head = MLPHead([c[-1], _ch(128, width)], 1, dropout, rngs)
+
+    def __call__(self, batch: dict) -> jax.Array:
+        from jaxclutter.collision.residuals import depth_residuals, gripper_surface_points
+
+        I_s, T, uv = _pose_inputs(batch, self.image_size)
+        pts = gripper_surface_points(self.n_surface)
+        r, valid, _ = depth_residuals(I_s, T, uv, pts, self.intrinsics, self.depth_scale, patch=1)
+        xyz = jnp.broadcast_to(jnp.asarray(pts) / self.point_unit, r.shape[:2] + (3,))
+        f = jnp.concatenate([xyz, jnp.clip(r, -self.clip, self.clip) / self.res_unit, valid], axis=-1)
+        return self.head(self.mlp(f).max(axis=1))[:, 0]
+
+
 @dataclasses.dataclass(frozen=True)
 class ModelSpec:
     """A registered checker: its constructor ``build(rngs, **kw)`` and the batch keys it reads."""
@@ -285,8 +342,14 @@ MODELS: dict[str, ModelSpec] = {
     "fast_pointnet": ModelSpec("fast_pointnet", ("pc",), lambda rngs, **kw: PointNet(rngs, tnet=False, **kw),
                                "Fast-PointNet, 4.4.3"),
     "mixnet": ModelSpec("mixnet", ("I_s", "pc_gripper"), lambda rngs, **kw: MixNet(rngs, **kw), "MixNet, Fig. 4.12"),
+    "residual_pointnet": ModelSpec("residual_pointnet", ("I_s", "T_c_g", "crop_uv"),
+                                   lambda rngs, **kw: ResidualPointNet(rngs, **kw),
+                                   "ours: whole-gripper surface points with scene-depth residuals"),
 }
-"""The six checkers by name."""
+"""The checkers by name: the thesis's six and ``residual_pointnet``."""
+
+#: the thesis's six models (Table 4.1)
+THESIS_MODELS = ("fcnn1d", "fcnn2d", "resnet18", "pointnet", "fast_pointnet", "mixnet")
 
 
 def model_spec(name: str) -> ModelSpec:

@@ -43,6 +43,8 @@ class StudyConfig:
       budget_s: wall-time budget per model's training [s] (stops after the epoch that passes it).
       batches: batch sizes timed per query. timing_queries: fresh queries timed against FCL.
       width, points: override the checkers' width and point count (None: the config's).
+      heightfield: also evaluate and time the geometric height-field checker (baseline.heightfield_study)
+        on heightfield_points gripper surface points.
     """
 
     models: tuple = ("fast_pointnet", "mixnet")
@@ -58,6 +60,8 @@ class StudyConfig:
     timing_queries: int = 64
     width: float | None = None
     points: int | None = None
+    heightfield: bool = True
+    heightfield_points: int = 8192
 
     def checker(self, name: str) -> CheckerConfig:
         cfg = CheckerConfig.quick(name, seed=self.seed) if self.quick else CheckerConfig(model=name, seed=self.seed)
@@ -191,11 +195,26 @@ def run(cfg: StudyConfig, outdir: Path, data: dict[str, Path] | None = None,
     stages["timing_queries_s"] = time.perf_counter() - t0
     result = {"config": dataclasses.asdict(cfg), "backend": jax.default_backend(),
               "fcl_us_per_query": 1e6 * fcl_s, "models": {}, "checkpoints": {}, "datasets": {k: str(v) for k, v in data.items()}}
-    keys = tuple(dict.fromkeys(k for name in cfg.models for k in model_spec(name).inputs))
+    hf_keys = ("I_s", "T_c_g", "crop_uv") if cfg.heightfield else ()
+    keys = tuple(dict.fromkeys([k for name in cfg.models for k in model_spec(name).inputs] + list(hf_keys)))
     t0 = time.perf_counter()
     arrays = load_arrays(data["train"], keys)  # once for all models
     unseen = load_arrays(data["test_unseen"], keys)
     stages["load_s"] = time.perf_counter() - t0
+    if cfg.heightfield:
+        from jaxclutter.collision.baseline import heightfield_study
+
+        t0 = time.perf_counter()
+        split = scene_split(arrays["scene_index"], cfg.checker(cfg.models[0] if cfg.models else "fast_pointnet").fractions,
+                            cfg.seed)
+        result["heightfield"] = heightfield_study(arrays, split, unseen, qbatch, cfg.batches,
+                                                  cfg.heightfield_points)
+        result["heightfield"]["fcl_us_per_query"] = 1e6 * fcl_s
+        stages["heightfield_s"] = time.perf_counter() - t0
+        h = result["heightfield"]
+        say(f"collision_models: height-field checker test acc {h['splits']['test']['accuracy']:.4f} unseen "
+            f"{h['splits']['test_unseen']['accuracy']:.4f} (tolerance {1e3 * h['tolerance_m']:.2f} mm)")
+        write_metrics(outdir / "study.json", result)
     for name in cfg.models:
         t0 = time.perf_counter()
         ck = cfg.checker(name)
@@ -240,4 +259,14 @@ def summary(result: dict) -> dict:
                         "threshold_safe": m["safe"]["threshold"], "recall_safe": m["safe"]["test"]["recall"],
                         "precision_safe": m["safe"]["test"]["precision"],
                         "us_per_query_cpu": m["timing"]["us_per_query_best"] if result["backend"] == "cpu" else None}
-    return {"models": models, "checkpoints": dict(result["checkpoints"])}
+    out = {"models": models, "checkpoints": dict(result["checkpoints"])}
+    if "heightfield" in result:
+        h = result["heightfield"]
+        s = h["splits"]
+        out["baselines"] = {"heightfield": {
+            "test_accuracy": s["test"]["accuracy"], "test_unseen_accuracy": s["test_unseen"]["accuracy"],
+            "precision": s["test"]["precision"], "recall": s["test"]["recall"], "f1": s["test"]["f1"],
+            "tolerance_m": h["tolerance_m"], "safe_tolerance_m": h["safe_tolerance_m"],
+            "recall_safe": h["safe"]["test"]["recall"], "precision_safe": h["safe"]["test"]["precision"],
+            "us_per_query": h["timing"]["us_per_query_best"] if "timing" in h else None}}
+    return out
