@@ -41,26 +41,26 @@ def main(argv=None) -> int:
         raise SystemExit(f"{study_path} not found: --chapter must be a collision_models chapter folder")
     study = json.loads(study_path.read_text())
     seeds = [int(s) for s in args.seeds.split(",") if s]
+    trained = {name: load_trained(ckpt, name) for name, ckpt in study["checkpoints"].items()}
+    hf = study.get("heightfield")
+    scores = heightfield_scorer(hf["n_surface"])[0] if hf else None
+    keys = [k for n in study["models"] for k in model_spec(n).inputs] + (["I_s", "T_c_g", "crop_uv"] if hf else [])
     rows = {}
     for seed in seeds:
         data = Path(args.data_root) / f"seed{seed}"
         generate(GenerationConfig.quick(samples=args.samples, seed=seed), data, workers=args.workers)
-        keys = tuple(dict.fromkeys([k for n in study["models"] for k in model_spec(n).inputs] + ["I_s", "T_c_g", "crop_uv"]))
-        arrays = load_arrays(data, keys)
+        arrays = load_arrays(data, tuple(dict.fromkeys(keys)))
         per = {}
-        for name, ckpt in study["checkpoints"].items():
-            module, cfg = load_trained(ckpt, name)
+        for name, (module, cfg) in trained.items():
             p = probabilities(module, inputs_of(arrays, name, points=cfg.points))
             per[name] = evaluate_scores(arrays["collision"], p, arrays["category"])
-        if "heightfield" in study:
-            h = study["heightfield"]
-            scores, _ = heightfield_scorer(h["n_surface"])
-            per["heightfield"] = evaluate_scores(arrays["collision"], (scores(arrays) > h["tolerance_m"]).astype(float),
+        if hf:
+            per["heightfield"] = evaluate_scores(arrays["collision"], (scores(arrays) > hf["tolerance_m"]).astype(float),
                                                  arrays["category"])
         rows[f"seed{seed}"] = per
     quick = {n: m["splits"]["test"]["accuracy"] for n, m in study["models"].items()}
-    if "heightfield" in study:
-        quick["heightfield"] = study["heightfield"]["splits"]["test"]["accuracy"]
+    if hf:
+        quick["heightfield"] = hf["splits"]["test"]["accuracy"]
     delta = {n: [100 * (rows[s][n]["accuracy"] - q) for s in rows] for n, q in quick.items()}
     out = {"quick_test_accuracy": quick, "fresh": rows, "delta_points": delta,
            "holds_within_points": TOLERANCE_POINTS,

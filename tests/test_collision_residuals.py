@@ -56,7 +56,7 @@ def test_residuals_match_a_numpy_loop():
     uv = np.stack([_crop_for(T, pts) for T in Ts])
     I_s = rng.integers(700, 950, (B, 156, 156)).astype(np.uint16)
     I_s[:, :10] = 0  # some pixels without a return
-    r, valid, _ = depth_residuals(I_s, Ts.astype(np.float32), uv, pts, K, patch=1)
+    r, valid = depth_residuals(I_s, Ts.astype(np.float32), uv, pts, K, patch=1)
     r, valid = np.asarray(r), np.asarray(valid)
     for b in range(B):
         for m in range(0, 64, 7):

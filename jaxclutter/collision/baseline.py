@@ -111,15 +111,11 @@ def heightfield_scorer(n_surface: int = HEIGHTFIELD_POINTS, intrinsics: tuple | 
     """
     import jax
 
-    from jaxclutter.collision.residuals import gripper_surface_points, heightfield_scores
+    from jaxclutter.collision.residuals import camera_intrinsics, gripper_surface_points, heightfield_scores
 
-    if intrinsics is None:
-        from jaxclutter.collision.camera import Camera
-
-        cam = Camera.d455()
-        intrinsics = (cam.fx, cam.fy, cam.cx, cam.cy)
+    intrinsics = camera_intrinsics() if intrinsics is None else tuple(intrinsics)
     pts = gripper_surface_points(n_surface)
-    batch_fn = jax.jit(lambda I_s, T, uv: heightfield_scores(I_s, T, uv, pts, tuple(intrinsics), depth_scale))
+    batch_fn = jax.jit(lambda I_s, T, uv: heightfield_scores(I_s, T, uv, pts, intrinsics, depth_scale))
 
     def scores(arrays: dict, idx: np.ndarray | None = None) -> np.ndarray:
         n = len(arrays["I_s"]) if idx is None else len(idx)
@@ -145,10 +141,8 @@ def heightfield_study(arrays: dict, split: dict, unseen: dict, queries: dict | N
       dict: tolerance (max validation accuracy) and safe tolerance (validation recall >= 0.99) [m],
       metrics per split at each (checkers.evaluate_scores), timing per batch size.
     """
-    import jax
-
     from jaxclutter.collision.checkers import evaluate_scores
-    from jaxclutter.utils.bench import compile_time, jax_time
+    from jaxclutter.collision.study import time_per_query
 
     for k in ("I_s", "T_c_g", "crop_uv", "collision"):
         if k not in arrays or k not in unseen:
@@ -167,22 +161,14 @@ def heightfield_study(arrays: dict, split: dict, unseen: dict, queries: dict | N
     tol = float(grid[int(np.argmax(acc))])
     pos = np.sort(sc["val"][y["val"] == 1])
     safe = float(pos[int(np.floor(0.01 * len(pos)))] - 1e-9) if len(pos) else tol  # >= 99 % of colliding above
-    # the checkers' metrics take "probabilities" >= threshold: scores shifted so that threshold 0.5 = tolerance
+    # evaluate_scores thresholds at 0.5: it is given the 0/1 decisions "score above the tolerance"
     out = {"n_surface": int(n_surface), "tolerance_m": tol, "safe_tolerance_m": safe, "score_seconds": score_s,
            "splits": {s: evaluate_scores(y[s], (sc[s] > tol).astype(float), cat[s]) for s in sc},
            "safe": {s: evaluate_scores(y[s], (sc[s] > safe).astype(float)) for s in sc}}
     if queries is not None:
-        timing = {}
-        n0 = len(queries["I_s"])
-        for b in batches:
-            reps = -(-b // n0)
-            xb = [jax.device_put(np.concatenate([queries[k]] * reps)[:b]) for k in ("I_s", "T_c_g", "crop_uv")]
-            compiled, tc = compile_time(batch_fn, *xb)
-            t = jax_time(compiled, *xb, repeats=5)
-            timing[str(b)] = {"s_per_batch": t, "us_per_query": 1e6 * t / b, "compile_s": tc}
-        best = min(timing, key=lambda k: timing[k]["us_per_query"])
-        q = np.asarray(batch_fn(queries["I_s"], queries["T_c_g"], queries["crop_uv"]))
-        out["timing"] = {"by_batch": timing, "best_batch": int(best), "us_per_query_best": timing[best]["us_per_query"],
-                         "us_per_query_batch1": timing["1"]["us_per_query"] if "1" in timing else None}
+        keys = ("I_s", "T_c_g", "crop_uv")
+        out["timing"] = time_per_query(lambda x: batch_fn(*(x[k] for k in keys)), (),
+                                       {k: queries[k] for k in keys}, batches)
+        q = np.asarray(batch_fn(*(queries[k] for k in keys)))
         out["timing_queries"] = evaluate_scores(queries["collision"], (q > tol).astype(float), queries.get("category"))
     return out

@@ -153,8 +153,9 @@ def reproduce_models(outdir: Path, quick: bool, progress=None):
                  f"{h['test_unseen_accuracy']:.3f} | {h['precision']:.3f} | {h['recall']:.3f} | {h['f1']:.3f} | "
                  f"{1e3 * h['safe_tolerance_m']:.2f} mm | {h['recall_safe']:.3f} | {h['precision_safe']:.3f} | "
                  f"{h['us_per_query']:.1f} |")
+    split_txt = "/".join(f"{round(100 * f)}" for f in cfg.checker(cfg.models[0]).fractions)
     md = (f"Learned collision checkers ({'quick: width 0.25, 256-point clouds, ' if quick else ''}"
-          f"{cfg.train_samples} train samples, scene-grouped 80/10/10 split, test_unseen {cfg.unseen_samples} "
+          f"{cfg.train_samples} train samples, scene-grouped {split_txt} split, test_unseen {cfg.unseen_samples} "
           f"samples of held-out families). FCL on prebuilt BVHs: {res['fcl_us_per_query']:.1f} us/query.\n\n"
           "| model | test acc | unseen acc | precision | recall | F1 | safe thr | safe recall | safe precision "
           "| us/query |\n|---|---|---|---|---|---|---|---|---|---|\n" + rows + "\n")

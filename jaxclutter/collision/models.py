@@ -37,6 +37,8 @@ import jax
 import jax.numpy as jnp
 from flax import nnx
 
+from jaxclutter.collision.residuals import camera_intrinsics, depth_residuals, gripper_surface_points
+
 #: raw depth units per metre of the dataset camera (Camera.d455, d_s of Eq. 4.1)
 DEPTH_SCALE = 1000.0
 IMAGE_SIZE = 156
@@ -299,12 +301,7 @@ class ResidualPointNet(nnx.Module):
     def __init__(self, rngs: nnx.Rngs, width: float = 1.0, dropout: float = 0.3, n_surface: int = 2048,
                  intrinsics: tuple | None = None, point_unit: float = 0.1, res_unit: float = 0.005,
                  clip: float = 0.05, image_size: int = IMAGE_SIZE, depth_scale: float = DEPTH_SCALE):
-        if intrinsics is None:
-            from jaxclutter.collision.camera import Camera
-
-            cam = Camera.d455()
-            intrinsics = (cam.fx, cam.fy, cam.cx, cam.cy)
-        self.intrinsics = tuple(float(v) for v in intrinsics)
+        self.intrinsics = camera_intrinsics() if intrinsics is None else tuple(float(v) for v in intrinsics)
         self.n_surface, self.image_size, self.depth_scale = int(n_surface), image_size, depth_scale
         self.point_unit, self.res_unit, self.clip = point_unit, res_unit, clip
         c = [_ch(k, width) for k in (64, 128, 256)]
@@ -312,11 +309,9 @@ class ResidualPointNet(nnx.Module):
         self.head = MLPHead([c[-1], _ch(128, width)], 1, dropout, rngs)
 
     def __call__(self, batch: dict) -> jax.Array:
-        from jaxclutter.collision.residuals import depth_residuals, gripper_surface_points
-
         I_s, T, uv = _pose_inputs(batch, self.image_size)
         pts = gripper_surface_points(self.n_surface)
-        r, valid, _ = depth_residuals(I_s, T, uv, pts, self.intrinsics, self.depth_scale, patch=1)
+        r, valid = depth_residuals(I_s, T, uv, pts, self.intrinsics, self.depth_scale, patch=1)
         xyz = jnp.broadcast_to(jnp.asarray(pts) / self.point_unit, r.shape[:2] + (3,))
         f = jnp.concatenate([xyz, jnp.clip(r, -self.clip, self.clip) / self.res_unit, valid], axis=-1)
         return self.head(self.mlp(f).max(axis=1))[:, 0]

@@ -51,6 +51,15 @@ def gripper_surface_points(n: int = N_SURFACE, seed: int = 0, opening: float = 0
     return pts
 
 
+def camera_intrinsics(cam=None) -> tuple[float, float, float, float]:
+    """(fx, fy, cx, cy) [px] of ``cam`` (default: the dataset camera, Camera.d455())."""
+    if cam is None:
+        from jaxclutter.collision.camera import Camera
+
+        cam = Camera.d455()
+    return (float(cam.fx), float(cam.fy), float(cam.cx), float(cam.cy))
+
+
 def _check(I_s, T_c_g, crop_uv):
     if I_s.ndim != 3 or I_s.shape[1] != I_s.shape[2]:
         raise ValueError(f"I_s must be a (B, crop, crop) depth crop, got shape {tuple(I_s.shape)}")
@@ -69,9 +78,8 @@ def depth_residuals(I_s, T_c_g, crop_uv, points, intrinsics, depth_scale: float 
       intrinsics: (fx, fy, cx, cy) [px]. depth_scale: raw units per metre. patch: neighbourhood radius [px].
 
     Returns:
-      (r, valid, p): r (B, M, K) residuals z(p) - z_scene [m] over the K = (2 patch + 1)^2 pixels
-      (0 where not valid); valid (B, M, K) float (pixel inside the crop with a return, point in front of
-      the camera); p (B, M, 3) the points in the camera frame [m].
+      (r, valid): r (B, M, K) residuals z(p) - z_scene [m] over the K = (2 patch + 1)^2 pixels (0 where
+      not valid); valid (B, M, K) float (pixel inside the crop with a return, point in front of the camera).
     """
     I_s, T_c_g, crop_uv = jnp.asarray(I_s), jnp.asarray(T_c_g, jnp.float32), jnp.asarray(crop_uv)
     _check(I_s, T_c_g, crop_uv)
@@ -95,7 +103,7 @@ def depth_residuals(I_s, T_c_g, crop_uv, points, intrinsics, depth_scale: float 
     d = d.astype(jnp.float32) / depth_scale
     valid = inside & (d > 0)
     r = jnp.where(valid, z[..., None] - d, 0.0)
-    return r, valid.astype(jnp.float32), p
+    return r, valid.astype(jnp.float32)
 
 
 def heightfield_scores(I_s, T_c_g, crop_uv, points, intrinsics, depth_scale: float = 1000.0):
@@ -104,6 +112,6 @@ def heightfield_scores(I_s, T_c_g, crop_uv, points, intrinsics, depth_scale: flo
     The height-field checker calls a pose colliding when the score exceeds a tolerance (about 0 m);
     -1 where no point projects onto a valid pixel.
     """
-    r, valid, _ = depth_residuals(I_s, T_c_g, crop_uv, points, intrinsics, depth_scale, patch=0)
+    r, valid = depth_residuals(I_s, T_c_g, crop_uv, points, intrinsics, depth_scale, patch=0)
     return jnp.where(valid > 0, r, -1.0).max(axis=(1, 2))
 
