@@ -1,14 +1,14 @@
 """Learned collision checkers at full size (thesis Tables 4.1-4.2): all six models on one GPU.
 
-Generates the 60k train set and the 10k test_unseen set (host cores), trains each model within a
-wall-time budget (early stopping on the scene-grouped validation split), evaluates train / val /
-test / test_unseen, the conservative threshold (recall >= 0.99 on validation) and times every model
-per query at batch 1 and larger batches (compile apart) beside python-fcl on prebuilt BVHs for the
+Generates the 60k train set and the 10k test_unseen set (host cores), trains each model for
+``--epochs`` (cosine schedule; early stopping on the scene-grouped validation split; ``--budget`` an
+optional wall-time guard), evaluates train / val / test / test_unseen, the conservative threshold
+(recall >= 0.99 on validation) and times every model per query at batch 1 and larger batches (compile apart) beside python-fcl on prebuilt BVHs for the
 same fresh queries. Writes ``--out/collision_models.json`` (utils.bench.write_result) and the
 checkpoints under ``--out/run``.
 
   python experiments/collision_models.py --smoke --out runs/cm_smoke          # seconds-minutes, CPU
-  python experiments/collision_models.py --out $OUT/cm --workers 16  # one H100, about 7.5 min
+  python experiments/collision_models.py --out $OUT/cm --workers 16 --budget 150  # one H100 (RESULTS.md: two calls)
 """
 
 from __future__ import annotations
@@ -29,12 +29,15 @@ def main(argv=None) -> int:
     ap.add_argument("--smoke", action="store_true", help="tiny sizes: checks the pipeline in a CPU run")
     ap.add_argument("--models", default=",".join(MODELS), help="comma-separated names")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
-    ap.add_argument("--budget", type=float, default=30.0, help="training wall time per model [s]")
+    ap.add_argument("--budget", type=float, default=None,
+                    help="guard on each model's training wall time [s] (default none); a cut leaves the cosine "
+                         "schedule undecayed, so size --epochs to the time you have instead")
     ap.add_argument("--train-samples", type=int, default=60_000)
     ap.add_argument("--unseen-samples", type=int, default=10_000)
     ap.add_argument("--width", type=float, default=None, help="channel multiplier of every model (default 1.0)")
     ap.add_argument("--points", type=int, default=None, help="rows of PC_c used (default all 2048)")
-    ap.add_argument("--epochs", type=int, default=30, help="maximum epochs per model (the budget may stop it earlier)")
+    ap.add_argument("--epochs", type=int, default=18,
+                    help="epochs per model: the length of the cosine schedule (early stopping may end it sooner)")
     ap.add_argument("--batches", default="1,256,1024", help="comma-separated batch sizes timed per query")
     ap.add_argument("--data", default=None, help="folder holding train/ and test_unseen/ (default: generate)")
     ap.add_argument("--baseline", type=int, default=0,
