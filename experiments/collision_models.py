@@ -3,9 +3,9 @@
 Generates the 60k train set and the 10k test_unseen set (host cores), trains each model for
 ``--epochs`` (cosine schedule; early stopping on the scene-grouped validation split; ``--budget`` an
 optional wall-time guard), evaluates train / val / test / test_unseen, the conservative threshold
-(recall >= 0.99 on validation) and times every model per query at batch 1 and larger batches (compile apart) beside python-fcl on prebuilt BVHs for the
-same fresh queries. Writes ``--out/collision_models.json`` (utils.bench.write_result) and the
-checkpoints under ``--out/run``.
+(recall >= 0.99 on validation) and times every model per query at batch 1 and larger batches (compile
+apart) beside python-fcl on prebuilt BVHs for the same fresh queries. Writes
+``--out/collision_models.json`` (utils.bench.write_result) and the checkpoints under ``--out/run``.
 
   python experiments/collision_models.py --smoke --out runs/cm_smoke          # seconds-minutes, CPU
   python experiments/collision_models.py --out $OUT/cm --workers 16 --budget 150  # one H100 (RESULTS.md: two calls)

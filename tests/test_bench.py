@@ -5,6 +5,7 @@ import json
 import time
 
 import jax.numpy as jnp
+import numpy as np
 import pytest
 
 from jaxclutter.utils import bench
@@ -81,3 +82,33 @@ def test_run_metadata_is_the_machine_description():
     from jaxclutter.utils.io import run_metadata
 
     assert set(run_metadata()) == set(bench.machine())
+
+
+def test_time_per_query_tiles_the_rows_to_each_batch_and_picks_the_best():
+    seen = []
+
+    def fn(scale, x):  # traced once per batch size: records the tiled shape
+        seen.append(x["a"].shape)
+        return (x["a"] * scale).sum(axis=1) + x["b"]
+
+    rows = {"a": np.arange(6.0, dtype=np.float32).reshape(3, 2), "b": np.ones(3, np.float32)}
+    t = bench.time_per_query(fn, (jnp.float32(2.0),), rows, (1, 5, 8))
+    assert seen == [(1, 2), (5, 2), (8, 2)]  # 3 rows cut to 1, tiled to 5 and 8
+    assert set(t["by_batch"]) == {"1", "5", "8"}
+    for b, r in t["by_batch"].items():
+        assert r["us_per_query"] == pytest.approx(1e6 * r["s_per_batch"] / int(b))
+        assert r["compile_s"] > 0 and r["s_per_batch"] > 0
+    best = min(t["by_batch"], key=lambda k: t["by_batch"][k]["us_per_query"])
+    assert t["best_batch"] == int(best) and t["us_per_query_best"] == t["by_batch"][best]["us_per_query"]
+    assert t["us_per_query_batch1"] == t["by_batch"]["1"]["us_per_query"]
+    assert bench.time_per_query(fn, (jnp.float32(2.0),), rows, (4,))["us_per_query_batch1"] is None
+
+
+def test_time_per_query_rejects_bad_batches():
+    rows = {"a": np.zeros((3, 2), np.float32)}
+    with pytest.raises(ValueError, match="batches must be positive integer"):
+        bench.time_per_query(lambda x: x["a"], (), rows, ())
+    with pytest.raises(ValueError, match="batches must be positive integer"):
+        bench.time_per_query(lambda x: x["a"], (), rows, (0, 4))
+    with pytest.raises(ValueError, match="one leading size"):
+        bench.time_per_query(lambda x: x["a"], (), {"a": rows["a"], "b": np.zeros(2)}, (1,))

@@ -11,7 +11,7 @@ from jaxclutter.collision import CATEGORIES, TRAIN_FAMILIES, Camera, SampleConfi
 from jaxclutter.collision import make_scene, sample_pose
 from jaxclutter.collision.baseline import heightfield_scorer
 from jaxclutter.collision.models import make_model
-from jaxclutter.collision.residuals import depth_residuals, gripper_surface_points, heightfield_scores
+from jaxclutter.collision.residuals import camera_intrinsics, depth_residuals, gripper_surface_points, heightfield_scores
 
 CAM = Camera.d455()
 K = (CAM.fx, CAM.fy, CAM.cx, CAM.cy)
@@ -142,3 +142,10 @@ def test_study_runs_end_to_end_with_the_heightfield_baseline(tmp_path):
     m = summary(res)
     assert set(m["models"]) == {"residual_pointnet"} and "heightfield" in m["baselines"]
     assert (tmp_path / "checkpoints" / "residual_pointnet").is_dir()
+
+
+def test_camera_intrinsics_of_the_dataset_camera_and_a_custom_one():
+    assert camera_intrinsics() == (CAM.fx, CAM.fy, CAM.cx, CAM.cy) == K
+    assert camera_intrinsics(Camera(fx=500.0, fy=510.0, cx=300.0, cy=200.0)) == (500.0, 510.0, 300.0, 200.0)
+    with pytest.raises(TypeError, match="cam must be a jaxclutter.collision.Camera, got tuple"):
+        camera_intrinsics(K)

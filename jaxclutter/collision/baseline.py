@@ -142,7 +142,7 @@ def heightfield_study(arrays: dict, split: dict, unseen: dict, queries: dict | N
       metrics per split at each (checkers.evaluate_scores), timing per batch size.
     """
     from jaxclutter.collision.checkers import evaluate_scores
-    from jaxclutter.collision.study import time_per_query
+    from jaxclutter.utils.bench import time_per_query
 
     for k in ("I_s", "T_c_g", "crop_uv", "collision"):
         if k not in arrays or k not in unseen:

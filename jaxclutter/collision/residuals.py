@@ -52,11 +52,14 @@ def gripper_surface_points(n: int = N_SURFACE, seed: int = 0, opening: float = 0
 
 
 def camera_intrinsics(cam=None) -> tuple[float, float, float, float]:
-    """(fx, fy, cx, cy) [px] of ``cam`` (default: the dataset camera, Camera.d455())."""
-    if cam is None:
-        from jaxclutter.collision.camera import Camera
+    """(fx, fy, cx, cy) [px] of ``cam``, a :class:`~jaxclutter.collision.camera.Camera` (default: the
+    dataset camera, Camera.d455()); TypeError for anything else."""
+    from jaxclutter.collision.camera import Camera
 
+    if cam is None:
         cam = Camera.d455()
+    if not isinstance(cam, Camera):
+        raise TypeError(f"cam must be a jaxclutter.collision.Camera, got {type(cam).__name__}")
     return (float(cam.fx), float(cam.fy), float(cam.cx), float(cam.cy))
 
 

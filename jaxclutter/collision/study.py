@@ -145,33 +145,12 @@ def time_fcl(ctx, poses) -> float:
     return median_time(one, repeats=5)
 
 
-def time_per_query(fn: Callable, args: tuple, batch: dict, batches: tuple) -> dict:
-    """Per-query time of jitted ``fn(*args, x)`` at each batch size, x = ``batch`` tiled to it, compile apart.
-
-    Returns:
-      dict by_batch {str(b): s_per_batch, us_per_query, compile_s}, best_batch, us_per_query_best,
-      us_per_query_batch1 (None when 1 is not among ``batches``).
-    """
-    import jax
-
-    from jaxclutter.utils.bench import compile_time, jax_time
-
-    out = {}
-    n0 = len(next(iter(batch.values())))
-    for b in batches:
-        reps = -(-b // n0)
-        xb = {k: jax.device_put(np.concatenate([v] * reps)[:b]) for k, v in batch.items()}
-        compiled, tc = compile_time(fn, *args, xb)
-        t = jax_time(compiled, *args, xb, repeats=5)
-        out[str(b)] = {"s_per_batch": t, "us_per_query": 1e6 * t / b, "compile_s": tc}
-    best = min(out, key=lambda k: out[k]["us_per_query"])
-    return {"by_batch": out, "best_batch": int(best), "us_per_query_best": out[best]["us_per_query"],
-            "us_per_query_batch1": out["1"]["us_per_query"] if "1" in out else None}
-
-
 def time_model(module, batch: dict, batches: tuple) -> dict:
-    """Per-query time of the jitted eval forward at each batch size (inputs tiled), compile apart [s]."""
+    """Per-query time of the jitted eval forward at each batch size (inputs tiled), compile apart [s]
+    (:func:`jaxclutter.utils.bench.time_per_query`)."""
     from flax import nnx
+
+    from jaxclutter.utils.bench import time_per_query
 
     graphdef, state = nnx.split(module)
 

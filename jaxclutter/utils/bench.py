@@ -8,6 +8,8 @@ always means the same thing:
   microsecond calls are not lost in timer noise) and synchronises the last result (``sync``, e.g.
   ``jax.block_until_ready``) before the clock stops.
 * :func:`compile_time`: ``jax.jit(f).lower(*args).compile()`` timed apart from steady state.
+* :func:`time_per_query`: a jitted batch function's time per query at several batch sizes (its input
+  tiled to each), compile apart: batch 1 and the throughput-best batch of a Table 4.2-style row.
 * :func:`timed`: one call and its wall time, for a stage that runs once (dataset, training run, a
   chapter, a first call that compiles); :func:`stopwatch` for elapsed time in progress lines.
 * :func:`interleaved`: several timers sampled in turn, so a competitor and ours see the same
@@ -86,6 +88,39 @@ def compile_time(fn: Callable[..., Any], *args: Any, **jit_kwargs: Any) -> tuple
     t0 = time.perf_counter()
     compiled = jax.jit(fn, **jit_kwargs).lower(*args).compile()
     return compiled, time.perf_counter() - t0
+
+
+def time_per_query(fn: Callable[..., Any], args: tuple, batch: dict, batches: tuple) -> dict:
+    """Per-query time of jitted ``fn(*args, x)`` at each batch size, x = ``batch`` tiled to it, compile apart.
+
+    Args:
+      fn: traceable; its last argument is a dict of arrays with a leading batch axis. args: its leading
+        arguments (e.g. a module's state). batch: the query rows {key: (n, ...)}, all with the same n >= 1,
+        repeated and cut to each batch size. batches: batch sizes (positive ints).
+
+    Returns:
+      dict by_batch {str(b): s_per_batch, us_per_query, compile_s}, best_batch, us_per_query_best,
+      us_per_query_batch1 (None when 1 is not among ``batches``).
+    """
+    import jax
+
+    sizes = {k: len(v) for k, v in batch.items()}
+    if not sizes or min(sizes.values()) < 1 or len(set(sizes.values())) != 1:
+        raise ValueError(f"batch must be a non-empty dict of arrays with one leading size >= 1, got sizes {sizes}")
+    if not batches or any(int(b) != b or b < 1 for b in batches):
+        raise ValueError(f"batches must be positive integer batch sizes, got {tuple(batches)}")
+    out = {}
+    n0 = next(iter(sizes.values()))
+    for b in batches:
+        b = int(b)
+        reps = -(-b // n0)
+        xb = {k: jax.device_put(np.concatenate([np.asarray(v)] * reps)[:b]) for k, v in batch.items()}
+        compiled, tc = compile_time(fn, *args, xb)
+        t = jax_time(compiled, *args, xb, repeats=5)
+        out[str(b)] = {"s_per_batch": t, "us_per_query": 1e6 * t / b, "compile_s": tc}
+    best = min(out, key=lambda k: out[k]["us_per_query"])
+    return {"by_batch": out, "best_batch": int(best), "us_per_query_best": out[best]["us_per_query"],
+            "us_per_query_batch1": out["1"]["us_per_query"] if "1" in out else None}
 
 
 def timed(fn: Callable[..., Any], *args: Any, sync: Callable[[Any], Any] | None = None,
