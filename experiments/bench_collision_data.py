@@ -8,7 +8,7 @@ Parts (each writes into the results JSON, ``--out``; timing: ``jaxclutter.utils.
           scene images and of 156x156 gripper crops, compile time apart from steady state (median of
           3), and its depth against embree on the same scene (max |dz| where both hit).
 
-  python experiments/bench_collision_data.py --samples 6000 --workers 2 --out results/bench_collision_data.json
+  python experiments/bench_collision_data.py --samples 6000 --workers 2 --out results/collision/data_generation_cpu_6k.json
   PYTHONPATH=. python3 experiments/bench_collision_data.py --parts cpu --samples 60000 --workers 16 --out $OUT/col.json
 """
 

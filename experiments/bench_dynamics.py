@@ -5,7 +5,7 @@ Pinocchio competitor runs in the same process on the same inputs (a Python loop 
 float64, on the URDF exported from the same DH model); Pinocchio's C++ per-call figure (anchors: RNEA
 0.2-0.65 us, about 1 us in the issue, for a 7-DoF arm on one core) is quoted, not measured.
 
-    python experiments/bench_dynamics.py --out results/bench_dynamics.json      # CPU, with Pinocchio
+    python experiments/bench_dynamics.py --out results/dynamics/speed_regressor_rnea_cpu.json      # CPU, with Pinocchio
     taskset -c 0 python experiments/bench_dynamics.py --tag 1core ...           # one CPU core
     python3 experiments/bench_dynamics.py --skip-pinocchio --gpu --out $OUT/bench_dynamics_gpu.json  # GPU
 

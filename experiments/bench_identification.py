@@ -7,7 +7,7 @@
 * the log-Cholesky CLS-3 (optax L-BFGS under jit) beside the SDP: time, torque error, error to truth;
 * SCS on the same CLS-3 problems (time and constraint slack), for the record.
 
-    python experiments/bench_identification.py --out results/identification.json
+    python experiments/bench_identification.py --out results/identification/solver_speed_cpu.json
     python experiments/bench_identification.py --smoke --out /tmp/bench_id.json   # seconds
 """
 
@@ -141,7 +141,7 @@ def run(cfg: BenchConfig) -> dict:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--out", default="results/identification.json")
+    p.add_argument("--out", default="results/identification/solver_speed_cpu.json")
     p.add_argument("--smoke", action="store_true", help="20 s trajectories, 1 repeat, no SCS")
     p.add_argument("--cache", default="runs/identification_cache")
     args = p.parse_args()

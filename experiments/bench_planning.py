@@ -6,7 +6,7 @@
 
     python experiments/bench_planning.py --smoke --out /tmp/bench_planning_smoke.json  # ~1-2 min on 2 CPU cores (MJX compile)
     python experiments/bench_planning.py --out $OUT/bench_planning.json                   # GPU, < 5 min
-    python experiments/bench_planning.py --cpu-oracle --out results/bench_planning_cpu.json # parts 2-3 only
+    python experiments/bench_planning.py --cpu-oracle --out results/planning/oracle_and_rrt_vs_ompl_cpu_thesis15.json # parts 2-3 only
 """
 
 import argparse

@@ -1,7 +1,7 @@
 """Chapter-3 planning benchmark: Q-Tree variants, the fixed method, baselines, random scenes (thesis Tables 3.1-3.6).
 
-    python experiments/bench_qtree.py --out results/qtree_synthetic.json [--sections default,variants,baselines,
-        random,sweep] [--scenes synthetic-5,...] [--real --scenes thesis_5,...] [--runs 50] [--smoke]
+    python experiments/bench_qtree.py --out results/planning/qtree_synthetic_50runs_and_baselines.json
+        [--sections default,variants,baselines,random,sweep] [--scenes synthetic-5,...] [--real --scenes thesis_5,...] [--runs 50] [--smoke]
 
 Writes one JSON per call with ``jaxclutter.utils.bench.write_result`` (re-written after every section,
 so a cut-off run keeps what it finished) and the Markdown tables beside it (``.md``).
@@ -21,7 +21,7 @@ from jaxclutter.utils.io import atomic_write_text
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--out", default="results/qtree_synthetic.json")
+    p.add_argument("--out", default="results/planning/qtree_synthetic_50runs_and_baselines.json")
     p.add_argument("--sections", default="default,variants,baselines,random,sweep")
     p.add_argument("--scenes", default="synthetic-5,synthetic-10,synthetic-15")
     p.add_argument("--runs", type=int, default=50)

@@ -2,7 +2,7 @@
 vmap on a GPU; 3 CLIK rollouts per pair) against the plain NumPy loop implementation of the same three
 rollouts (``numpy_reference``), same inputs; ``vmap`` of ``label_pair`` is timed beside it.
 
-    .venv/bin/python experiments/bench_workspace.py --pairs 20000 --np-pairs 30 --repeats 5 --out results/bench_workspace.json
+    .venv/bin/python experiments/bench_workspace.py --pairs 20000 --np-pairs 30 --repeats 5 --out results/workspace/label_throughput_cpu.json
 
 Timing: ``jaxclutter.utils.bench``. Compile time is reported separately (``compile_time``); the
 steady-state time is the median of ``--repeats`` synchronised runs (``median_time``). The NumPy loop labels the first ``--np-pairs`` of the same pairs

@@ -6,7 +6,7 @@ writes each model's quick test accuracy beside the fresh ones (target: within 3 
 
     jaxclutter reproduce --quick --only collision_models --out runs/rp
     python experiments/collision_fresh_seeds.py --chapter runs/rp/collision_models --seeds 7,8 \
-        --data-root runs/collision_fresh --out results/collision_models_quick_fresh_seeds.json
+        --data-root runs/collision_fresh --out results/collision/models_quick_fresh_seeds.json
 """
 
 from __future__ import annotations

@@ -9,7 +9,8 @@
 
     python experiments/gpu_workspace.py --out $OUT/ws16            # the GPU run
     python experiments/gpu_workspace.py --smoke --out /tmp/ws16    # tiny sizes: a CPU check (compilation-bound)
-    python experiments/gpu_workspace.py --cpu-extras --parts jaco2,margins,gains --out results/ws16_cpu
+    python experiments/gpu_workspace.py --cpu-extras --parts jaco2,margins,gains --out runs/ws_extras_cpu
+        # (its gpu_workspace.json is results/workspace/jaco2_margins_gains_cpu.json)
 
 Writes ``<out>/gpu_workspace.json`` (``jaxclutter.utils.bench.write_result``; rewritten after each
 part, so a run cut short keeps what finished) and the figures beside it.

@@ -6,7 +6,7 @@ Needs the test extras (Pinocchio, pytorch-kinematics); the references are those 
 (``jaxclutter.testing.kinematics_refs``). The manufacturer's URDF is the test fixture
 ``tests/fixtures/j2s7s300.urdf`` of a source checkout (run from its root, or pass ``--urdf``).
 
-  .venv/bin/python experiments/kinematics_agreement.py --out results/kinematics_agreement.json
+  .venv/bin/python experiments/kinematics_agreement.py --out results/kinematics/agreement_pinocchio_pk_26robots.json
   .venv/bin/python experiments/kinematics_agreement.py --quick --out runs/kinematics_agreement
 """
 
