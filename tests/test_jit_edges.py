@@ -1,5 +1,5 @@
 """Library modules call no ``jax.jit`` at import: no ``jit`` call or decorator outside a function body in
-``jaxclutter/`` (STYLE.md; issue 11 part 6), except in the one host-edge module that is named as such, the
+``jaxclutter/`` (docs/STYLE.md), except in the one host-edge module that is named as such, the
 trainer (``learn/trainer.py``). Elsewhere host edges that must compile are functions named for it
 (``make_jitted_labeller``, ``jitted_run``, ``sample_regressor_jit``)."""
 

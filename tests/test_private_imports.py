@@ -1,6 +1,6 @@
 """The package keeps its private names private: a static scan of every module under ``jaxclutter/``.
 
-Rules (STYLE.md, ``jaxclutter/core/__init__.py``):
+Rules (docs/STYLE.md, ``jaxclutter/core/__init__.py``):
 
 * across packages, nothing with a leading underscore is imported: no ``_module`` in the dotted path and
   no ``_name`` (``from jaxclutter.urdf import _rot_x``), and no ``alias._name`` attribute access on an
