@@ -230,18 +230,26 @@ def part_kinematics(out: Path, args) -> dict:
 
 
 # ----------------------------------------------------------------------------------------- feasibility
-def _pool_worker(args):
-    """One process: builds its own CPU MuJoCo checker and checks its share of the trajectories."""
-    scene_name, trajs, reps = args
+_CHECKER = None
+
+
+def _pool_init(scene_name: str) -> None:
+    """Each process builds its own CPU MuJoCo checker once (as a user's worker pool would)."""
+    global _CHECKER
     import jaxclutter as jc
     from jaxclutter.planning import load_scenario
     from jaxclutter.planning.backends import MujocoChecker
 
-    chk = MujocoChecker(load_scenario(scene_name), jc.robots.jaco2())
+    _CHECKER = MujocoChecker(load_scenario(scene_name), jc.robots.jaco2())
+
+
+def _pool_worker(args) -> float:
+    """Checks this process's share of the trajectories ``reps`` times; its loop time [s]."""
+    trajs, reps = args
     t0 = time.perf_counter()
     for _ in range(reps):
         for q, present in trajs:
-            chk.collides(q, present, stop_early=False)
+            _CHECKER.collides(q, present, stop_early=False)
     return time.perf_counter() - t0
 
 
@@ -268,10 +276,10 @@ def part_feasibility(out: Path, args) -> dict:
     work = [(trajs * (per // len(trajs) + 1))[:per] for _ in range(cores)]
     reps = 1 if args.smoke else 3
     ctx = mp.get_context("spawn")  # no forked JAX/MuJoCo state
-    with ctx.Pool(cores) as pool:
-        pool.map(_pool_worker, [(scene.name, w[:1], 1) for w in work])  # start-up and imports apart
+    with ctx.Pool(cores, initializer=_pool_init, initargs=(scene.name,)) as pool:
+        pool.map(_pool_worker, [(w[:1], 1) for w in work], chunksize=1)  # start-up and imports apart
         t0 = time.perf_counter()
-        times = pool.map(_pool_worker, [(scene.name, w, reps) for w in work])
+        times = pool.map(_pool_worker, [(w, reps) for w in work], chunksize=1)
         wall = time.perf_counter() - t0
     checks = cores * per * reps
     res["cpu_processes"] = {"processes": cores, "trajectories": checks, "waypoints": W, "wall_s": wall,
