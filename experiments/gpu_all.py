@@ -243,14 +243,16 @@ def _pool_init(scene_name: str) -> None:
     _CHECKER = MujocoChecker(load_scenario(scene_name), jc.robots.jaco2())
 
 
-def _pool_worker(args) -> float:
-    """Checks this process's share of the trajectories ``reps`` times; its loop time [s]."""
-    trajs, reps = args
-    t0 = time.perf_counter()
-    for _ in range(reps):
+def _pool_worker(args) -> tuple[int, float]:
+    """Checks this process's trajectories over and over for ``seconds``; (checks done, loop time [s])."""
+    trajs, seconds = args
+    done, t0 = 0, time.perf_counter()
+    while True:
         for q, present in trajs:
             _CHECKER.collides(q, present, stop_early=False)
-    return time.perf_counter() - t0
+        done += len(trajs)
+        if time.perf_counter() - t0 >= seconds:
+            return done, time.perf_counter() - t0
 
 
 def part_feasibility(out: Path, args) -> dict:
@@ -272,18 +274,18 @@ def part_feasibility(out: Path, args) -> dict:
     W = min(len(q) for q, _ in trajs)
     trajs = [(q[:W], m) for q, m in trajs]
     cores = os.cpu_count() or 1
-    per = 4 if args.smoke else 64  # trajectories per process and repetition
-    work = [(trajs * (per // len(trajs) + 1))[:per] for _ in range(cores)]
-    reps = 1 if args.smoke else 3
+    work = (trajs * (64 // len(trajs) + 1))[:64]
+    seconds = 0.2 if args.smoke else 2.0  # long enough that start-up and IPC are a small part
     ctx = mp.get_context("spawn")  # no forked JAX/MuJoCo state
     with ctx.Pool(cores, initializer=_pool_init, initargs=(scene.name,)) as pool:
-        pool.map(_pool_worker, [(w[:1], 1) for w in work], chunksize=1)  # start-up and imports apart
+        pool.map(_pool_worker, [(work[:1], 0.0)] * cores, chunksize=1)  # start-up and imports apart
         t0 = time.perf_counter()
-        times = pool.map(_pool_worker, [(w, reps) for w in work], chunksize=1)
+        got = pool.map(_pool_worker, [(work, seconds)] * cores, chunksize=1)
         wall = time.perf_counter() - t0
-    checks = cores * per * reps
+    checks = sum(n for n, _ in got)
     res["cpu_processes"] = {"processes": cores, "trajectories": checks, "waypoints": W, "wall_s": wall,
-                            "max_process_s": max(times), "checks_per_s": checks / wall,
+                            "max_process_s": max(t for _, t in got), "checks_per_s": checks / wall,
+                            "checks_per_s_by_process_time": sum(n / t for n, t in got),
                             "configs_per_s": checks * W / wall}
     best = max(rows, key=lambda r: r["mjx_checks_per_s"])
     res["mjx_over_all_cores"] = best["mjx_checks_per_s"] / res["cpu_processes"]["checks_per_s"]
