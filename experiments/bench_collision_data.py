@@ -24,7 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from jaxclutter.utils.bench import compile_time, jax_time, result_path, throughput, timed, write_result
+from jaxclutter.utils.bench import compile_time, jax_time, result_path, throughput, timed
+from jaxclutter.utils.report import write_metrics
 
 
 def bench_stages(seed: int = 0) -> dict:
@@ -197,16 +198,16 @@ def main(argv=None):
     if "jax" in parts:
         res["jax"] = bench_jax(args.jax_batch, full_image=not args.skip_full)
         print("jax", json.dumps(res["jax"], indent=1), flush=True)
-        write_result(path, res)
+        write_metrics(path, res)
     if "stages" in parts:
         res["stages"] = bench_stages()
         print("stages", json.dumps(res["stages"], indent=1), flush=True)
-        write_result(path, res)
+        write_metrics(path, res)
     if "cpu" in parts:
         os.environ["JAX_PLATFORMS"] = "cpu"  # pool workers (spawned) never touch the GPU
         res["cpu"] = bench_cpu(args.samples, args.workers)
         print("cpu", json.dumps({k: v for k, v in res["cpu"].items() if k != "config"}, indent=1), flush=True)
-        write_result(path, res)
+        write_metrics(path, res)
     print(f"wrote {path}")
 
 

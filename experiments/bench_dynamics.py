@@ -22,7 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from jaxclutter.utils.bench import compile_time, jax_time, machine, median_time, result_path, write_result
+from jaxclutter.utils.bench import compile_time, jax_time, machine, median_time, result_path
+from jaxclutter.utils.report import write_metrics
 from jaxclutter.utils.io import atomic_write_text
 
 
@@ -131,7 +132,7 @@ def run(cfg: BenchConfig, out: Path) -> dict:
     for k, v in res["pinocchio"].items():
         if isinstance(v, dict):
             lines.append(f"| pinocchio {k} (Python loop) | {v['samples']} | - | {v['per_call_us']:.2f} us/call | - |")
-    path = write_result(result_path(out, f"bench_dynamics_{cfg.tag}"), res, cfg)
+    path = write_metrics(result_path(out, f"bench_dynamics_{cfg.tag}"), res, config=cfg)
     atomic_write_text(path.with_suffix(".md"), "\n".join(lines) + "\n")
     print("\n".join(lines))
     return res

@@ -26,7 +26,8 @@ from jaxclutter.identification.regressors import build_ls_data
 from jaxclutter.identification.simulate import jaco2_truth
 from jaxclutter.identification.toolbox import Config, estimate_all, jaco2_setup, simulated_samples
 from jaxclutter.identification.validation import errors
-from jaxclutter.utils.bench import median_time, write_result
+from jaxclutter.utils.bench import median_time
+from jaxclutter.utils.report import write_metrics
 
 
 @dataclasses.dataclass(frozen=True)
@@ -149,7 +150,7 @@ def main() -> None:
     if args.smoke:
         cfg = dataclasses.replace(cfg, duration_s=20.0, repeats=1, scs=False, lc_steps=50)
     res = run(cfg)
-    write_result(args.out, res, cfg)
+    write_metrics(args.out, res, config=cfg)
     print(f"CLS-3 Clarabel: max {res['cls3_clarabel_max_s']:.3f} s per solve; 25-run comparison "
           f"{res['comparison_25_runs_s']:.1f} s; log-Cholesky {np.median([r['solve_s'] for r in res['logchol']]):.3f} s "
           f"per fit -> {args.out}")

@@ -43,8 +43,8 @@ import sys
 from pathlib import Path
 from typing import Any, Callable
 
-from jaxclutter.utils.bench import compile_time, interleaved, machine, median_time, result_path, throughput, \
-    timed, write_result
+from jaxclutter.utils.bench import compile_time, interleaved, machine, median_time, result_path, throughput, timed
+from jaxclutter.utils.report import write_metrics
 from jaxclutter.utils.io import atomic_write_text
 
 
@@ -530,7 +530,7 @@ def bench_clik(cfg: BenchConfig, robots_by_name: dict, log, mesh=None, save=None
 
 
 def run(cfg: BenchConfig, out: str | os.PathLike, host_devices: int = 0, log=print) -> dict[str, Any]:
-    """Runs the benchmark; writes its JSON (``utils.bench.write_result``) to ``result_path(out)``
+    """Runs the benchmark; writes its JSON (``utils.report.write_metrics``) to ``result_path(out)``
     and a Markdown table beside it (same name, ``.md``) after every section."""
     import jax.numpy as jnp
 
@@ -550,7 +550,7 @@ def run(cfg: BenchConfig, out: str | os.PathLike, host_devices: int = 0, log=pri
                                   loadavg_start=info["loadavg"], fk_jacobian=[], clik=[])
 
     def save():  # after every section, so a run cut short still leaves its rows
-        write_result(path, result, cfg)
+        write_metrics(path, result, config=cfg)
         atomic_write_text(path.with_suffix(".md"), render_markdown(result, machine()))
 
     for name, robot in rb.items():

@@ -16,7 +16,8 @@ import numpy as np
 import jaxclutter as jc
 from jaxclutter.planning import compare, load_scenario
 from jaxclutter.planning.scene import wall_scene
-from jaxclutter.utils.bench import machine, write_result
+from jaxclutter.utils.bench import machine, result_path
+from jaxclutter.utils.report import write_metrics
 
 
 def main():
@@ -53,7 +54,7 @@ def main():
                        "ompl_median_s": float(np.median([r["t_ompl_s"] for r in rows]))}
     except ImportError as err:
         out["ompl"] = {"skipped": f"ompl not installed ({err}); pip install 'jaxclutter[planning-ompl]'"}
-    write_result(args.out, out, config=vars(args))
+    write_metrics(result_path(args.out, "bench_planning"), out, config=vars(args))
     summary = {k: {kk: vv for kk, vv in v.items() if kk not in ("rows", "per_scene")} for k, v in out.items()
                if isinstance(v, dict)}
     print(machine()["device_kind"], summary)

@@ -3,7 +3,7 @@
     python experiments/bench_qtree.py --out results/qtree_synthetic.json [--sections default,variants,baselines,
         random,sweep] [--scenes synthetic-5,...] [--real --scenes thesis_5,...] [--runs 50] [--smoke]
 
-Writes one JSON per call with ``jaxclutter.utils.bench.write_result`` (re-written after every section,
+Writes one JSON per call with ``jaxclutter.utils.report.write_metrics`` (re-written after every section,
 so a cut-off run keeps what it finished) and the Markdown tables beside it (``.md``).
 """
 
@@ -15,7 +15,7 @@ from pathlib import Path
 
 from jaxclutter.planning import benchmark as b
 from jaxclutter.planning import synthetic
-from jaxclutter.utils.bench import write_result
+from jaxclutter.utils.report import write_metrics
 from jaxclutter.utils.io import atomic_write_text
 
 
@@ -53,7 +53,7 @@ def main() -> None:
 
     def save():
         payload["wall_s_total"] = time.perf_counter() - t_start
-        write_result(out, payload, config=vars(a))
+        write_metrics(out, payload, config=vars(a))
         atomic_write_text(out.with_suffix(".md"), "\n\n".join(md) + "\n")
 
     opts = {}

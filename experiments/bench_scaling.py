@@ -18,7 +18,8 @@ import jax
 import numpy as np
 
 from jaxclutter.parallel import make_mesh
-from jaxclutter.utils.bench import median_time, result_path, throughput, write_result
+from jaxclutter.utils.bench import median_time, result_path, throughput
+from jaxclutter.utils.report import write_metrics
 from jaxclutter.workspace import label_pairs
 from jaxclutter.workspace.model import TrainConfig, train
 
@@ -58,8 +59,8 @@ def main() -> None:
     for r in rows:
         r["label_efficiency"] = r["rollouts_per_s"] / (r["devices"] * base["rollouts_per_s"])
         r["train_efficiency"] = r["train_samples_per_s"] / (r["devices"] * base["train_samples_per_s"])
-    path = write_result(result_path(args.out, "bench_scaling"), {"command": " ".join(sys.argv), "rows": rows},
-                        vars(args))
+    path = write_metrics(result_path(args.out, "bench_scaling"), {"command": " ".join(sys.argv), "rows": rows},
+                         config=vars(args))
     print(f"wrote {path}")
     print("| devices | label s | rollouts/s | eff. | epoch s | samples/s | eff. |")
     print("|---|---|---|---|---|---|---|")

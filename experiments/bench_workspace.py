@@ -24,7 +24,8 @@ from jaxclutter.workspace.dataset import sample_uniform
 from jaxclutter.backends import auto_backend
 from jaxclutter.workspace.labels import LabelConfig, jitted_vmap_labeller, make_jitted_labeller
 from jaxclutter.workspace.numpy_reference import label_pairs_np
-from jaxclutter.utils.bench import compile_time, median_time, result_path, throughput, timed, write_result
+from jaxclutter.utils.bench import compile_time, median_time, result_path, throughput, timed
+from jaxclutter.utils.report import write_metrics
 
 
 def bench(pairs: int, np_pairs: int, repeats: int = 3, seed: int = 0, config: LabelConfig | None = None) -> dict:
@@ -68,7 +69,8 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     r = bench(args.pairs, args.np_pairs, args.repeats)
     cfg = r.pop("config")
-    path = write_result(result_path(args.out, "bench_workspace"), {"command": " ".join(sys.argv), **r}, cfg)
+    path = write_metrics(result_path(args.out, "bench_workspace"), {"command": " ".join(sys.argv), **r},
+                         config=cfg)
     print(f"wrote {path}: label_pairs {r['jax_pairs_per_s']:.4g} pairs/s "
           f"({r['jax_rollouts_per_s']:.4g} rollouts/s, compile {r['compile_s']:.1f} s); NumPy loop "
           f"{r['numpy_rollouts_per_s']:.4g} rollouts/s; ratio {r['speedup']:.4g}x; "

@@ -21,7 +21,8 @@ import numpy as np
 from jaxclutter.collision.baseline import heightfield_scorer
 from jaxclutter.collision.checkers import evaluate_scores, inputs_of, load_arrays, load_trained, model_spec, probabilities
 from jaxclutter.collision.dataset import GenerationConfig, generate
-from jaxclutter.utils.bench import write_result
+from jaxclutter.utils.bench import result_path
+from jaxclutter.utils.report import write_metrics
 
 TOLERANCE_POINTS = 3.0
 
@@ -65,7 +66,7 @@ def main(argv=None) -> int:
     out = {"quick_test_accuracy": quick, "fresh": rows, "delta_points": delta,
            "holds_within_points": TOLERANCE_POINTS,
            "holds": {n: bool(np.all(np.abs(d) <= TOLERANCE_POINTS)) for n, d in delta.items()}}
-    path = write_result(args.out, out, config=vars(args))
+    path = write_metrics(result_path(args.out, "collision_fresh_seeds"), out, config=vars(args))
     for n, q in quick.items():
         print(f"{n:18s} quick test {q:.4f} | fresh " + " ".join(f"{rows[s][n]['accuracy']:.4f}" for s in rows)
               + f" | holds: {out['holds'][n]}")

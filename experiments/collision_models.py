@@ -5,7 +5,7 @@ Generates the 60k train set and the 10k test_unseen set (host cores), trains eac
 optional wall-time guard), evaluates train / val / test / test_unseen, the conservative threshold
 (recall >= 0.99 on validation) and times every model per query at batch 1 and larger batches (compile
 apart) beside python-fcl on prebuilt BVHs for the same fresh queries. Writes
-``--out/collision_models.json`` (utils.bench.write_result) and the checkpoints under ``--out/run``.
+``--out/collision_models.json`` (utils.report.write_metrics) and the checkpoints under ``--out/run``.
 
   python experiments/collision_models.py --smoke --out runs/cm_smoke          # seconds-minutes, CPU
   python experiments/collision_models.py --out $OUT/cm --workers 16 --budget 150  # one H100 (RESULTS.md: two calls)
@@ -20,7 +20,7 @@ from pathlib import Path
 
 from jaxclutter.collision.models import MODELS
 from jaxclutter.collision.study import StudyConfig, run
-from jaxclutter.utils.bench import write_result
+from jaxclutter.utils.report import write_metrics
 
 
 def main(argv=None) -> int:
@@ -65,7 +65,7 @@ def main(argv=None) -> int:
                            if open3d_available() else "not run: Open3D not installed")
         print(f"mesh baseline (Alg. 4.1): {res['baseline']}")
     res["total_s"] = time.perf_counter() - t0
-    path = write_result(out / "collision_models.json", res, config=cfg)
+    path = write_metrics(out / "collision_models.json", res, config=cfg)
     for name, m in res["models"].items():
         s, t = m["splits"], m["timing"]
         print(f"{name:14s} train {s['train']['accuracy']:.4f} val {s['val']['accuracy']:.4f} "

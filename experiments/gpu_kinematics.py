@@ -35,7 +35,8 @@ from jaxclutter.ik import CLIKConfig, clik_rollout
 from jaxclutter.ik.batched import clik_rollout_batch
 from jaxclutter.kinematics import position_and_jacobian
 from jaxclutter.kinematics.batched import position_and_jacobian_batch
-from jaxclutter.utils.bench import compile_time, jax_time, machine, median_time, result_path, timed, write_result
+from jaxclutter.utils.bench import compile_time, jax_time, machine, median_time, result_path, timed
+from jaxclutter.utils.report import write_metrics
 
 
 def _time(compiled, args, repeats):
@@ -198,14 +199,14 @@ def main(argv=None) -> int:
     path = result_path(args.out, "gpu_kinematics")
     if "fk" in args.parts:
         res["fk_jacobian"] = fk_rows(robots.jaco2(jnp.float32), sizes, fk_k, reps, args.smoke, log)
-        write_result(path, res)
+        write_metrics(path, res)
     if "pk" in args.parts:
         res["competitors"] = competitor_rows(robots.jaco2(jnp.float32), (1_000, 2_000) if args.smoke else
                                              (100_000, 1_000_000, 4_194_304), reps, args.smoke, log)
-        write_result(path, res)
+        write_metrics(path, res)
     if "clik" in args.parts:
         res["clik"] = clik_rows(cases, cb, ch, clik_k, max(3, reps // 2), args.smoke, log)
-        write_result(path, res)
+        write_metrics(path, res)
     log(f"wrote {path}")
     return 0
 

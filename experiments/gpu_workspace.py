@@ -11,7 +11,7 @@
     python experiments/gpu_workspace.py --smoke --out /tmp/ws16    # tiny sizes: a CPU check (compilation-bound)
     python experiments/gpu_workspace.py --cpu-extras --parts jaco2,margins,gains --out results/ws16_cpu
 
-Writes ``<out>/gpu_workspace.json`` (``jaxclutter.utils.bench.write_result``; rewritten after each
+Writes ``<out>/gpu_workspace.json`` (``jaxclutter.utils.report.write_metrics``; rewritten after each
 part, so a run cut short keeps what finished) and the figures beside it.
 """
 
@@ -26,7 +26,7 @@ from pathlib import Path
 
 from bench_workspace import bench
 
-from jaxclutter.utils.bench import write_result
+from jaxclutter.utils.report import write_metrics
 from jaxclutter.workspace.dataset import DatasetConfig
 from jaxclutter.workspace.evaluation import Candidate, EvalConfig
 from jaxclutter.workspace.experiment import FULL_CANDIDATES, ExperimentConfig, run
@@ -90,7 +90,7 @@ def main(argv=None) -> int:
 
     def save():
         payload["wall_s"] = time.perf_counter() - t0
-        write_result(out / "gpu_workspace.json", payload, cfg.to_json())
+        write_metrics(out / "gpu_workspace.json", payload, config=cfg.to_json())
 
     if "bench" in parts:
         payload["bench"] = bench(2_000 if args.smoke else 1_000_000, np_pairs=5 if args.smoke else 30, repeats=3)

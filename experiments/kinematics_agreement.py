@@ -26,7 +26,8 @@ import numpy as np  # noqa: E402
 from jaxclutter import robots, to_urdf  # noqa: E402
 from jaxclutter.kinematics import fk, fk_and_jacobian  # noqa: E402
 from jaxclutter.testing import kinematics_refs as R  # noqa: E402
-from jaxclutter.utils.bench import result_path, write_result  # noqa: E402
+from jaxclutter.utils.bench import result_path  # noqa: E402
+from jaxclutter.utils.report import write_metrics  # noqa: E402
 
 
 @dataclasses.dataclass(frozen=True)
@@ -99,7 +100,7 @@ def run(config: Config, out: Path, urdf_path: Path = Path("tests/fixtures/j2s7s3
         "jaco2_dh_vs_urdf_relative_rotation_spread": float(np.abs(rel - rel[0]).max()),
     }
     config_d = metrics.pop("config")
-    write_result(result_path(out, "kinematics_agreement"), metrics, config_d)
+    write_metrics(result_path(out, "kinematics_agreement"), metrics, config=config_d)
     return metrics
 
 

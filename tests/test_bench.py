@@ -1,8 +1,8 @@
 """The one benchmark timer and machine description (``jaxclutter.utils.bench``), on functions whose
-cost is known (sleeps), plus the results-file helpers."""
+cost is known (sleeps), plus the results-path helper."""
 
-import json
 import time
+from pathlib import Path
 
 import jax.numpy as jnp
 import numpy as np
@@ -65,17 +65,23 @@ def test_throughput_stopwatch_and_compile_time():
     assert bench.jax_time(compiled, jnp.arange(3.0), repeats=2, min_sample_s=0.0) > 0
 
 
-def test_result_path_and_write_result(tmp_path):
-    assert bench.result_path(tmp_path / "x.json", "name") == tmp_path / "x.json"
-    assert bench.result_path(tmp_path / "folder", "name") == tmp_path / "folder" / "name.json"
-    path = bench.write_result(tmp_path / "sub" / "r.json", {"rate": jnp.float32(2.5), "rows": [1, 2]},
-                              config={"batch": 4})
-    saved = json.loads(path.read_text())
-    assert saved["rate"] == 2.5 and saved["rows"] == [1, 2] and saved["config"] == {"batch": 4}
-    m = saved["machine"]
-    for key in ("versions", "cpu", "cpu_count", "backend", "device_kind", "devices", "x64", "loadavg"):
-        assert key in m, key
-    assert m["backend"] == "cpu" and m["versions"]["jax"]
+def test_result_path_maps_a_folder_or_a_json_file():
+    assert bench.result_path("x/y.json", "name") == Path("x/y.json")
+    assert bench.result_path("folder", "name") == Path("folder") / "name.json"
+
+
+def test_bench_imports_nothing_of_utils_so_there_is_no_circle():
+    import ast
+
+    tree = ast.parse(Path(bench.__file__).read_text())
+    imported = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom):
+            imported.append(node.module or "")
+        elif isinstance(node, ast.Import):
+            imported += [a.name for a in node.names]
+    assert "jax" in imported  # the walk sees function-level imports too
+    assert not [m for m in imported if m.startswith("jaxclutter.utils")], imported
 
 
 def test_run_metadata_is_the_machine_description():

@@ -14,9 +14,11 @@ always means the same thing:
   chapter, a first call that compiles); :func:`stopwatch` for elapsed time in progress lines.
 * :func:`interleaved`: several timers sampled in turn, so a competitor and ours see the same
   machine state (thermal, other load) in each round.
-* :func:`machine`: versions, CPU, devices and their kinds, for every results JSON.
-* :func:`write_result`: one results file (``{"machine": ..., "config": ..., **payload}``), atomic;
-  :func:`result_path` maps a benchmark's ``--out`` (a ``.json`` file or a folder) to that file.
+* :func:`machine`: versions, CPU, devices and their kinds, written under ``"machine"`` into every
+  results JSON by :func:`jaxclutter.utils.report.write_metrics`; :func:`result_path` maps a
+  benchmark's ``--out`` (a ``.json`` file or a folder) to that file.
+
+This module imports nothing else of ``jaxclutter.utils`` (the reporting layer builds on it).
 """
 
 from __future__ import annotations
@@ -24,13 +26,10 @@ from __future__ import annotations
 import os
 import platform
 import time
-from dataclasses import asdict, is_dataclass
 from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
-
-from jaxclutter.utils.io import atomic_write_json
 
 
 def median_time(fn: Callable[[], Any], repeats: int = 5, min_sample_s: float = 0.02,
@@ -207,16 +206,3 @@ def result_path(out: str | os.PathLike, name: str) -> Path:
     """Where a benchmark's ``--out`` puts its JSON: ``out`` itself if it ends in ``.json``, else ``out/<name>.json``."""
     out = Path(out)
     return out if out.suffix == ".json" else out / f"{name}.json"
-
-
-def write_result(path: str | os.PathLike, payload: dict[str, Any], config: Any = None) -> Path:
-    """Writes one results JSON atomically: ``{"machine": machine(), "config": config, **payload}``.
-
-    Args:
-      path: the file (its folder is created).
-      payload: the measured numbers (NumPy/JAX scalars and arrays become JSON numbers and lists).
-      config: the run's configuration (a dataclass or a dict), recorded beside the numbers.
-    """
-    if config is not None and is_dataclass(config):
-        config = asdict(config)
-    return atomic_write_json(path, {"machine": machine(), "config": config, **payload})

@@ -1,4 +1,7 @@
-"""Atomic file writes (host-side; never traced). The machine description is :func:`jaxclutter.utils.bench.machine`."""
+"""Atomic file writes (host-side; never traced).
+
+Metrics JSON goes through :func:`jaxclutter.utils.report.write_metrics`, which adds the machine description.
+"""
 
 from __future__ import annotations
 
@@ -73,8 +76,10 @@ def atomic_write_json(path: str | os.PathLike, obj: Any) -> Path:
     return atomic_write_text(path, json.dumps(_to_jsonable(obj), indent=2, sort_keys=True) + "\n")
 
 
+
 def run_metadata() -> dict[str, Any]:
-    """Alias of :func:`jaxclutter.utils.bench.machine` (the one machine description), kept for old callers."""
-    from jaxclutter.utils.bench import machine  # function-level: bench imports this module
+    """Alias of :func:`jaxclutter.utils.bench.machine` for callers not yet on
+    :func:`jaxclutter.utils.report.write_metrics` (which records it under ``"machine"``); to be removed."""
+    from jaxclutter.utils.bench import machine  # bench imports nothing of jaxclutter.utils: no circle
 
     return machine()
