@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 PIP := $(PY) -m pip
 OUT ?= runs/reproduce
 
-.PHONY: run test bench install install-test wheel-check clean
+.PHONY: run test bench install install-test browser wheel-check clean
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -27,8 +27,22 @@ install-test: $(VENV)/.stamp-test
 run: install
 	$(VENV)/bin/jaxclutter reproduce --quick --out $(OUT)
 
-## make test: install with the test extras and run the test suite
-test: install-test
+## make browser: Debian's chromium for tests/test_report_browser.py (loads the report pages headless);
+## installed with apt-get where it is missing (the machines run as root). Without apt-get it says so and
+## that test is skipped with the same reason; an apt-get that fails stops make.
+browser:
+	@if command -v chromium >/dev/null 2>&1 || command -v chromium-browser >/dev/null 2>&1; then :; \
+	elif command -v apt-get >/dev/null 2>&1; then \
+	  echo "make: installing chromium with apt-get (for the report-page browser test) ..."; \
+	  { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium; } >/dev/null 2>&1 || \
+	  { echo "make: apt-get install -y chromium failed (root needed): install it and run make test again" >&2; exit 1; }; \
+	  command -v chromium >/dev/null 2>&1 || { echo "make: apt installed no chromium command" >&2; exit 1; }; \
+	else \
+	  echo "make: chromium is missing and there is no apt-get: tests/test_report_browser.py will be skipped" >&2; \
+	fi
+
+## make test: install with the test extras (and chromium) and run the test suite
+test: install-test browser
 	$(PY) -m pytest -q tests
 
 ## make bench: side-by-side benchmarks (CPU here; see RESULTS.md for the GPU commands)
