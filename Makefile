@@ -23,7 +23,7 @@ $(VENV)/.stamp-test: pyproject.toml | $(PY)
 install: $(VENV)/.stamp-install
 install-test: $(VENV)/.stamp-test
 
-## make run: install and run the quick reproduction of the thesis results into $(OUT)/report.md
+## make run: install and run the quick reproduction of the thesis results into $(OUT)/report.md and report.html
 run: install
 	$(VENV)/bin/jaxclutter reproduce --quick --out $(OUT)
 

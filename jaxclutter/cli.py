@@ -25,16 +25,18 @@ COMMANDS: list[str] = [
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from jaxclutter.reproduce import run
+    from jaxclutter.utils.report import tqdm_progress
 
-    report = run(Path(args.out), quick=args.quick, only=args.only, progress=lambda s: print(s, flush=True))
-    print(f"report written to {report}")
+    with tqdm_progress() as progress:  # bars and status lines on stderr
+        page = run(Path(args.out), quick=args.quick, only=args.only, progress=progress)
+    print(f"report written to {page} and {page.with_suffix('.md')}")
     return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="jaxclutter", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
-    r = sub.add_parser("reproduce", help="run every chapter's experiment and write a Markdown report")
+    r = sub.add_parser("reproduce", help="run every chapter's experiment; write report.md and report.html")
     r.add_argument("--quick", action="store_true", help="small sizes (minutes on 2 CPU cores)")
     r.add_argument("--out", default="runs/reproduce", help="output folder (default runs/reproduce)")
     r.add_argument("--only", nargs="*", help="chapter keys to run (default: all)")

@@ -1,19 +1,28 @@
-"""``jaxclutter reproduce``: runs every chapter's experiment and writes one Markdown report.
+"""``jaxclutter reproduce``: runs every chapter's experiment and writes one report.
 
 Each chapter registers a function ``reproduce(outdir: Path, quick: bool, progress) -> ChapterResult``,
-always in the module ``jaxclutter/<package>/experiment.py``, in :data:`CHAPTERS`. The chapter writes its own ``metrics.json`` and figures into ``outdir``
-(``<out>/<key>/``); this module collects the Markdown sections into ``<out>/report.md``.
+always in the module ``jaxclutter/<package>/experiment.py``, in :data:`CHAPTERS`. The chapter writes
+its own ``metrics.json`` and figures into ``outdir`` (``<out>/<key>/``); this module writes
+
+* ``<out>/<key>/report.md`` + ``report.html`` from the chapter's section (unless the chapter wrote its
+  own page there during the run, which is kept),
+* ``<out>/report.md`` + ``report.html``: every section on one page (:func:`jaxclutter.utils.report.write_report`),
+* ``<out>/summary.json``: wall times and summary lines (:func:`jaxclutter.utils.report.write_metrics`).
+
+A section's links (figures, tables) may be relative to the chapter's folder or to ``<out>``; each
+page gets them relative to its own folder.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import importlib
+import re
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from jaxclutter.utils.bench import machine, timed
-from jaxclutter.utils.io import atomic_write_json, atomic_write_text
+from jaxclutter.utils.report import Progress, relpath, silent, write_metrics, write_report
 
 
 @dataclasses.dataclass
@@ -22,7 +31,8 @@ class ChapterResult:
 
     Attributes:
       title: section title, e.g. "Kinematics and CLIK (thesis ch. 2.1.1)".
-      markdown: body of the section (tables, figure links relative to the report folder).
+      markdown: body of the section (tables, figure links relative to the chapter's folder, or to the
+        report folder).
       summary: a few one-line results for the console.
       metrics: the chapter's metrics (also written by the chapter as metrics.json).
     """
@@ -44,21 +54,47 @@ CHAPTERS: list[tuple[str, str]] = [
     ("identification", "jaxclutter.identification.experiment:reproduce"),
 ]
 
+TITLE = "jaxclutter reproduction report"
 
-def run(out: Path, quick: bool = True, only: list[str] | None = None,
-        progress: Callable[[str], None] | None = None) -> Path:
-    """Runs the registered chapters and writes ``out/report.md``.
+# [text](target) and ![alt](target "title"): the target is rewritten when it names a local file.
+_LINK = re.compile(r"(!?\[[^\]]*\]\()([^)\s]+)((?:\s+\"[^\"]*\")?\))")
+_NOT_LOCAL = re.compile(r"^(?:[a-z][a-z0-9+.-]*:|/|#)", re.IGNORECASE)
+
+
+def _links_for(markdown: str, bases: list[Path], page_dir: Path) -> str:
+    """``markdown`` with each local link that names a file under one of ``bases`` (tried in order)
+    rewritten relative to ``page_dir``; other links are left as they are."""
+
+    def rebase(m: re.Match) -> str:
+        target = m.group(2)
+        if _NOT_LOCAL.match(target):
+            return m.group(0)
+        for base in bases:
+            if (base / target).exists():
+                return f"{m.group(1)}{relpath(base / target, page_dir)}{m.group(3)}"
+        return m.group(0)
+
+    return _LINK.sub(rebase, markdown)
+
+
+def _mtime(path: Path) -> int | None:
+    return path.stat().st_mtime_ns if path.exists() else None
+
+
+def run(out: Path, quick: bool = True, only: list[str] | None = None, progress: Progress = silent) -> Path:
+    """Runs the registered chapters and writes the report pages and ``summary.json``.
 
     Args:
       out: output folder.
       quick: small sizes (minutes on 2 CPU cores) instead of full size.
       only: chapter keys to run (default all).
-      progress: called with status lines (the CLI prints them).
+      progress: status lines ("[key] running ...") and each chapter's own progress, its stage
+        prefixed with ``[key]``.
 
     Returns:
-      path of the report.
+      the path of ``out/report.html`` (``report.md`` beside it).
     """
-    say = progress or (lambda s: None)
+    progress = silent if progress is None else progress
     keys = [k for k, _ in CHAPTERS]
     if only:
         unknown = sorted(set(only) - set(keys))
@@ -67,6 +103,7 @@ def run(out: Path, quick: bool = True, only: list[str] | None = None,
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     meta = machine()
+    mode = "quick" if quick else "full"
     sections = []
     summary = {}
     for key, target in CHAPTERS:
@@ -74,21 +111,30 @@ def run(out: Path, quick: bool = True, only: list[str] | None = None,
             continue
         mod_name, fn_name = target.split(":")
         fn = getattr(importlib.import_module(mod_name), fn_name)
-        say(f"[{key}] running ({'quick' if quick else 'full'}) ...")
-        res, dt = timed(fn, out / key, quick=quick, progress=say)
-        say(f"[{key}] done in {dt:.1f} s")
+        folder = out / key
+
+        def chapter_progress(stage: str, done: int = 0, total: int = 0, _key: str = key) -> None:
+            progress(f"[{_key}] {stage}", done, total)
+
+        progress(f"[{key}] running ({mode}) ...")
+        own_page = _mtime(folder / "report.html")
+        res, dt = timed(fn, folder, quick=quick, progress=chapter_progress)
+        progress(f"[{key}] done in {dt:.1f} s")
         for line in res.summary:
-            say(f"[{key}]   {line}")
-        sections.append(f"## {res.title}\n\n_Wall time {dt:.1f} s._\n\n{res.markdown}\n")
-        summary[key] = {"seconds": dt, "summary": res.summary}
+            progress(f"[{key}]   {line}")
+        wall = f"_Wall time {dt:.1f} s ({mode})._"
+        if _mtime(folder / "report.html") in (None, own_page):  # the chapter wrote no page of its own
+            write_report(folder, res.title, f"{wall}\n\n{_links_for(res.markdown, [folder, out], folder)}")
+        sections.append(f"## {res.title}\n\n{wall} Chapter page: [{key}/report.html]({key}/report.html).\n\n"
+                        f"{_links_for(res.markdown, [folder, out], out)}\n")
+        summary[key] = {"seconds": dt, "summary": res.summary, "report": folder / "report.html"}
+        if (folder / "metrics.json").exists():
+            summary[key]["metrics"] = folder / "metrics.json"
     header = (
-        "# jaxclutter reproduction report\n\n"
-        f"Mode: {'quick' if quick else 'full'}. Device: {meta['device_kind']} ({meta['backend']}), "
+        f"Mode: {mode}. Device: {meta['device_kind']} ({meta['backend']}), "
         f"jax {meta['versions']['jax']}, {meta['cpu_count']} CPU cores.\n\n"
         "All results come from simulation: there is no real robot, camera or recorded thesis data "
         "here; see README.md for what each simulated stand-in replaces.\n\n"
     )
-    report = out / "report.md"
-    atomic_write_text(report, header + "\n".join(sections))
-    atomic_write_json(out / "summary.json", {"meta": meta, "quick": quick, "chapters": summary})
-    return report
+    write_metrics(out / "summary.json", {"quick": quick, "chapters": summary}, config={"quick": quick, "only": only})
+    return write_report(out, TITLE, header + "\n".join(sections))

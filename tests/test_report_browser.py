@@ -150,3 +150,24 @@ def test_the_checker_catches_a_console_error(chromium, tmp_path):
     page.write_text('<!DOCTYPE html><html><head><title>t</title></head><body><p>x</p>'
                     '<script>console.error("something failed");</script></body></html>')
     assert problems(load_page(chromium, page, tmp_path / "profile")) == ["error: console.error something failed"]
+
+
+def _stand_in_chapter(outdir, quick, progress):
+    """A chapter for ``reproduce.run``: its figure and table, linked from its own folder."""
+    from jaxclutter.reproduce import ChapterResult
+
+    fig, ax = report.figure(figsize=(2, 2))
+    ax.bar(["a", "b"], [1.0, 2.0])
+    report.save_figure(fig, outdir / "bars.png", dpi=50)
+    body = report.markdown_table(["case", "value"], [["a", 1.0], ["b", 2.0]]) + "\n\n![bars](bars.png)\n"
+    return ChapterResult("Stand-in chapter", body, [], {})
+
+
+def test_the_reproduce_pages_load_with_every_image(chromium, tmp_path, monkeypatch):
+    from jaxclutter import reproduce
+
+    monkeypatch.setattr(reproduce, "CHAPTERS", [("one", f"{__name__}:_stand_in_chapter"),
+                                                ("two", f"{__name__}:_stand_in_chapter")])
+    top = reproduce.run(tmp_path / "out", quick=True)
+    assert_page_ok(chromium, top, tmp_path / "profile", images=2)
+    assert_page_ok(chromium, tmp_path / "out" / "one" / "report.html", tmp_path / "profile", images=1)
