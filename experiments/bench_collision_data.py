@@ -1,4 +1,4 @@
-"""Benchmark of collision-dataset generation (thesis ch. 4.3; issue 5).
+"""Benchmark of collision-dataset generation (thesis ch. 4.3).
 
 Parts (each writes into the results JSON, ``--out``; timing: ``jaxclutter.utils.bench``):
   cpu:    end-to-end generation (MuJoCo settling, embree depth, FCL labels, NPZ shards) with a process

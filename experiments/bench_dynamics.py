@@ -2,8 +2,8 @@
 
 Reports compile time separately, warms up, synchronises and takes the median of several samples. The
 Pinocchio competitor runs in the same process on the same inputs (a Python loop over configurations,
-float64, on the URDF exported from the same DH model); Pinocchio's C++ per-call figure (anchors: RNEA
-0.2-0.65 us, about 1 us in the issue, for a 7-DoF arm on one core) is quoted, not measured.
+float64, on the URDF exported from the same DH model); Pinocchio's C++ per-call figure (published: RNEA
+0.2-0.65 us, about 1 us as the target, for a 7-DoF arm on one core) is quoted, not measured.
 
     python experiments/bench_dynamics.py --out results/bench_dynamics.json      # CPU, with Pinocchio
     taskset -c 0 python experiments/bench_dynamics.py --tag 1core ...           # one CPU core
@@ -23,13 +23,14 @@ from pathlib import Path
 import numpy as np
 
 from jaxclutter.utils.bench import compile_time, jax_time, machine, median_time, result_path
-from jaxclutter.utils.report import write_metrics
 from jaxclutter.utils.io import atomic_write_text
+from jaxclutter.utils.report import markdown_table, write_metrics
 
 
 @dataclasses.dataclass(frozen=True)
 class BenchConfig:
-    """Sizes. batch_regressor: the issue's 5 trajectories x 60 s x 100 Hz. rnea_batches: RNEA sizes."""
+    """Sizes. batch_regressor: the identification chapter's 5 trajectories x 60 s x 100 Hz.
+    rnea_batches: RNEA sizes."""
 
     batch_regressor: int = 30_000
     rnea_batches: tuple[int, ...] = (30_000, 300_000)
@@ -120,18 +121,19 @@ def run(cfg: BenchConfig, out: Path) -> dict:
         tau_j = np.asarray(jax.jit(jax.vmap(lambda a, b, c: rnea(robot64, pi64, a, b, c)))(qs[:100], qds[:100], qdds[:100]))
         tau_p = np.stack([pin.rnea(model, data, qs[i], qds[i], qdds[i]) for i in range(100)])
         res["pinocchio"]["max_abs_diff_rnea_Nm"] = float(np.max(np.abs(tau_j - tau_p)))
-    res["pinocchio"]["cpp_rnea_us_anchor"] = "0.2-0.65 (anchors.md), about 1 (issue)"
+    res["pinocchio"]["cpp_rnea_us_anchor"] = "0.2-0.65 (published), about 1 (target)"
 
     lines = [f"# bench_dynamics ({cfg.tag})", "",
              f"Device: {meta['device_kind']} ({meta['backend']}), jax {meta['versions']['jax']}, "
-             f"{affinity} usable CPU cores, load {meta['loadavg']}", "",
-             "| what | batch | time | throughput | compile |", "|---|---|---|---|---|"]
+             f"{affinity} usable CPU cores, load {meta['loadavg']}", ""]
+    rows = []
     for k, v in res["jax"].items():
         thr = (f"{v['rows_per_s']:.3g} rows/s" if "rows_per_s" in v else f"{v['per_call_us']:.3f} us/config")
-        lines.append(f"| jaxclutter {k} | {v['batch']} | {v['time_s'] * 1e3:.1f} ms | {thr} | {v['compile_s']:.2f} s |")
+        rows.append([f"jaxclutter {k}", v["batch"], f"{v['time_s'] * 1e3:.1f} ms", thr, f"{v['compile_s']:.2f} s"])
     for k, v in res["pinocchio"].items():
         if isinstance(v, dict):
-            lines.append(f"| pinocchio {k} (Python loop) | {v['samples']} | - | {v['per_call_us']:.2f} us/call | - |")
+            rows.append([f"pinocchio {k} (Python loop)", v["samples"], "-", f"{v['per_call_us']:.2f} us/call", "-"])
+    lines.append(markdown_table(["what", "batch", "time", "throughput", "compile"], rows))
     path = write_metrics(result_path(out, f"bench_dynamics_{cfg.tag}"), res, config=cfg)
     atomic_write_text(path.with_suffix(".md"), "\n".join(lines) + "\n")
     print("\n".join(lines))

@@ -1,4 +1,4 @@
-"""Benchmark of the identification methods on the simulated Jaco2 (issue 15's speed targets).
+"""Benchmark of the identification methods on the simulated Jaco2 against its speed targets.
 
 * each CLS-3 solve (70 unknowns, 30,000 samples = 210,000 rows, through the 70 x 70 QR factor) with
   Clarabel: target < 1 s on the 2-core CPU;

@@ -1,4 +1,4 @@
-"""Side-by-side FK + Jacobian and CLIK throughput benchmark (issue 2, "Benchmark").
+"""Side-by-side FK + Jacobian and CLIK throughput benchmark.
 
 Usage::
 
@@ -44,8 +44,8 @@ from pathlib import Path
 from typing import Any, Callable
 
 from jaxclutter.utils.bench import compile_time, interleaved, machine, median_time, result_path, throughput, timed
-from jaxclutter.utils.report import write_metrics
 from jaxclutter.utils.io import atomic_write_text
+from jaxclutter.utils.report import markdown_table, write_metrics
 
 
 @dataclasses.dataclass
@@ -124,18 +124,19 @@ def format_rate(x: float | None) -> str:
     return "-" if x is None else f"{x:.2e}"
 
 
-def markdown_table(rows: list[dict[str, Any]], columns: list[str]) -> str:
-    """A Markdown table of ``rows`` (dicts) restricted to ``columns``; floats in %.3g."""
-    def cell(v):
-        if v is None:
-            return "-"
-        if isinstance(v, float):
-            return f"{v:.3g}"
-        return str(v)
+def _cell(v: Any) -> str:
+    """A table cell: floats in %.3g, a missing value as "-"."""
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.3g}"
+    return str(v)
 
-    lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
-    lines += ["| " + " | ".join(cell(r.get(c)) for c in columns) + " |" for r in rows]
-    return "\n".join(lines)
+
+def rows_table(rows: list[dict[str, Any]], columns: list[str]) -> str:
+    """A Markdown table (:func:`jaxclutter.utils.report.markdown_table`) of ``rows`` (dicts) restricted
+    to ``columns``; floats in %.3g, a key a row lacks as "-"."""
+    return markdown_table(columns, [[r.get(c) for c in columns] for r in rows], fmt=_cell)
 
 
 # --- NumPy references ------------------------------------------------------------------------------
@@ -582,8 +583,8 @@ def render_markdown(result: dict[str, Any], mach: dict[str, Any]) -> str:
         f"Command: `{result['command']}`",
         "## FK + Jacobian, configs/s (x_*: jaxclutter / other)\n\n"
         "Per config: p (3), R (3, 3), J (6, n) float32 written, q (n) read.\n\n"
-        + markdown_table(result["fk_jacobian"], fk_cols),
-        "## CLIK, iterations/s = batch * horizon / time\n\n" + markdown_table(result["clik"], clik_cols),
+        + rows_table(result["fk_jacobian"], fk_cols),
+        "## CLIK, iterations/s = batch * horizon / time\n\n" + rows_table(result["clik"], clik_cols),
     ]) + "\n"
 
 

@@ -1,4 +1,4 @@
-"""Benchmark of the planning oracle (issue 12).
+"""Benchmark of the planning oracle.
 
 1. Trajectory feasibility checks per second: one batched MJX call against sequential CPU MuJoCo.
 2. The CPU oracle's median query time on the 15-obstacle scenario.

@@ -15,8 +15,8 @@ from pathlib import Path
 
 from jaxclutter.planning import benchmark as b
 from jaxclutter.planning import synthetic
-from jaxclutter.utils.report import write_metrics
 from jaxclutter.utils.io import atomic_write_text
+from jaxclutter.utils.report import write_metrics
 
 
 def main() -> None:

@@ -1,4 +1,4 @@
-"""Scaling of workspace labelling and of one training epoch over 1, 2, 4, 8 devices (issue 6).
+"""Scaling of workspace labelling and of one training epoch over 1, 2, 4, 8 devices.
 
 Runs the same pure functions sharded with :mod:`jaxclutter.parallel` over the first k devices of
 the host and reports throughput and scaling efficiency ``throughput_k / (k * throughput_1)``.
@@ -19,7 +19,7 @@ import numpy as np
 
 from jaxclutter.parallel import make_mesh
 from jaxclutter.utils.bench import median_time, result_path, throughput
-from jaxclutter.utils.report import write_metrics
+from jaxclutter.utils.report import markdown_table, write_metrics
 from jaxclutter.workspace import label_pairs
 from jaxclutter.workspace.model import TrainConfig, train
 
@@ -62,11 +62,10 @@ def main() -> None:
     path = write_metrics(result_path(args.out, "bench_scaling"), {"command": " ".join(sys.argv), "rows": rows},
                          config=vars(args))
     print(f"wrote {path}")
-    print("| devices | label s | rollouts/s | eff. | epoch s | samples/s | eff. |")
-    print("|---|---|---|---|---|---|---|")
-    for r in rows:
-        print(f"| {r['devices']} | {r['label_s']:.3f} | {r['rollouts_per_s']:.3g} | {r['label_efficiency']:.2f} "
-              f"| {r['epoch_s']:.3f} | {r['train_samples_per_s']:.3g} | {r['train_efficiency']:.2f} |")
+    keys = ["devices", "label_s", "rollouts_per_s", "label_efficiency", "epoch_s", "train_samples_per_s",
+            "train_efficiency"]
+    print(markdown_table(["devices", "label s", "rollouts/s", "eff.", "epoch s", "samples/s", "eff."],
+                         [[r[k] for k in keys] for r in rows], fmt=[None, ".3f", ".3g", ".2f", ".3f", ".3g", ".2f"]))
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""Does the quick chapter's test accuracy hold on datasets generated with other seeds? (issue 14)
+"""Does the quick chapter's test accuracy hold on datasets generated with other seeds?
 
 Evaluates every checkpoint of a ``collision_models`` chapter folder (and its height-field checker at the
 tolerance chosen there on validation) on fresh train-family datasets generated with the given seeds, and

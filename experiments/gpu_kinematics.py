@@ -1,4 +1,4 @@
-"""GPU run for issue 2: batched FK + Jacobian and CLIK, Pallas kernels against ``vmap``, one process.
+"""GPU run of the kinematics benchmark: batched FK + Jacobian and CLIK, Pallas kernels against ``vmap``, one process.
 
     PYTHONUNBUFFERED=1 python3 experiments/gpu_kinematics.py --out $OUT/gpu_kinematics.json   # one GPU
     # pytorch-kinematics on the GPU: carry its wheels (.whl_kin: pytorch-kinematics 0.10.0,
@@ -78,7 +78,7 @@ def fk_rows(robot, sizes, kernels, repeats, interpret, log):
 
 def competitor_rows(robot, sizes, repeats, interpret, log):
     """pytorch-kinematics (compiled and plain, on CUDA when available) and NumPy on the host, beside
-    jaxclutter's vmap and batch-last kernel, same inputs, with ratios (the issue's GPU benchmark row)."""
+    jaxclutter's vmap and batch-last kernel, same inputs, with ratios (the GPU row of the kinematics benchmark)."""
     import torch
     import pytorch_kinematics as pk
     from bench_kinematics import _dh_numpy, numpy_position_and_jacobian

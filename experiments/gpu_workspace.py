@@ -1,4 +1,4 @@
-"""One GPU run for chapter 5 (second edition, issue 16), a single call on one H100 (about 5 minutes):
+"""One GPU run for chapter 5 (second edition), a single call on one H100 (about 5 minutes):
 
 * ``bench``: planar3 ``label_pairs`` throughput on 1 M pairs against the NumPy loop (bench_workspace);
 * ``planar``: the full-size held-out evaluation (5.8 M training pairs, validation, clean enriched test,

@@ -17,7 +17,7 @@ import jax.numpy as jnp
 from jaxclutter import robots
 from jaxclutter.dynamics import base_parameters
 from jaxclutter.identification.trajectories import optimise_trajectory
-from jaxclutter.utils.io import atomic_write_json
+from jaxclutter.utils.report import write_metrics
 
 
 def main() -> None:
@@ -39,12 +39,12 @@ def main() -> None:
                                          rounds=args.rounds)
         print(f"trajectory {k + 1}: grid condition number {cond:.1f} ({time.perf_counter() - t0:.1f} s)", flush=True)
         out.append({**traj.to_json(), "seed": 100 + k, "grid_cond": cond})
-    atomic_write_json(args.out, {
+    write_metrics(args.out, {
         "comment": "Five Fourier exciting trajectories for the Jaco2 (DH joint angles), optimised by "
                    "experiments/identification_trajectories.py (random search + perturbation for the "
                    "condition number of the stacked base regressor on 100 samples per period, inside "
                    "0.9 x the position limits and velocity ratings).",
-        "candidates": args.candidates, "rounds": args.rounds, "trajectories": out})
+        "candidates": args.candidates, "rounds": args.rounds, "trajectories": out}, config=vars(args))
 
 
 if __name__ == "__main__":

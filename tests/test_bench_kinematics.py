@@ -107,6 +107,6 @@ def test_numpy_clik_matches_jaxclutter(which, task, secondary):
     assert float(np.max(np.abs(traj[-1] - traj[0]))) > 1e-3  # the rollout moved: the check is not vacuous
 
 
-def test_markdown_table():
-    table = bench.markdown_table([{"x": 1.23456, "y": None}], ["x", "y"])
-    assert table.splitlines()[2] == "| 1.23 | - |"
+def test_rows_table():
+    table = bench.rows_table([{"x": 1.23456, "y": None}, {"x": 2}], ["x", "y"])
+    assert table.splitlines()[2:] == ["| 1.23 | - |", "| 2 | - |"]

@@ -331,13 +331,10 @@ def _embed_sources(body: str, base: Path, where: Path) -> str:
     return _SRC.sub(embed, body)
 
 
-def markdown_to_html(title: str, markdown: str, base: str | os.PathLike) -> str:
+def _page_html(title: str, markdown: str, base: str | os.PathLike) -> str:
     """The self-contained HTML page of ``markdown`` (tables; images relative to ``base`` embedded)."""
     import markdown as md
 
-    if not isinstance(title, str) or not isinstance(markdown, str):
-        raise ValueError(f"write_report: title and markdown must be str, got {type(title).__name__}, "
-                         f"{type(markdown).__name__}")
     base = Path(base)
     body = md.markdown(markdown, extensions=["tables", "fenced_code", "sane_lists"], output_format="html")
     body = _embed_sources(body, base, base / "report.html")
@@ -370,6 +367,6 @@ def write_report(out_dir: str | os.PathLike, title: str, markdown: str) -> Path:
     if not isinstance(markdown, str):
         raise ValueError(f"write_report: markdown must be a str, got {type(markdown).__name__}")
     text = f"# {title}\n\n{markdown.strip()}\n"
-    page = markdown_to_html(title, text, out_dir)
+    page = _page_html(title, text, out_dir)
     atomic_write_text(out_dir / "report.md", text)
     return atomic_write_text(out_dir / "report.html", page)
