@@ -1,4 +1,4 @@
-"""Side-by-side FK + Jacobian and CLIK throughput benchmark (issue 2, "Benchmark").
+"""Side-by-side FK + Jacobian and CLIK throughput benchmark.
 
 Usage::
 
@@ -43,9 +43,9 @@ import sys
 from pathlib import Path
 from typing import Any, Callable
 
-from jaxclutter.utils.bench import compile_time, interleaved, machine, median_time, result_path, throughput, \
-    timed, write_result
+from jaxclutter.utils.bench import compile_time, interleaved, machine, median_time, result_path, throughput, timed
 from jaxclutter.utils.io import atomic_write_text
+from jaxclutter.utils.report import markdown_table, write_metrics
 
 
 @dataclasses.dataclass
@@ -124,18 +124,19 @@ def format_rate(x: float | None) -> str:
     return "-" if x is None else f"{x:.2e}"
 
 
-def markdown_table(rows: list[dict[str, Any]], columns: list[str]) -> str:
-    """A Markdown table of ``rows`` (dicts) restricted to ``columns``; floats in %.3g."""
-    def cell(v):
-        if v is None:
-            return "-"
-        if isinstance(v, float):
-            return f"{v:.3g}"
-        return str(v)
+def _cell(v: Any) -> str:
+    """A table cell: floats in %.3g, a missing value as "-"."""
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.3g}"
+    return str(v)
 
-    lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
-    lines += ["| " + " | ".join(cell(r.get(c)) for c in columns) + " |" for r in rows]
-    return "\n".join(lines)
+
+def rows_table(rows: list[dict[str, Any]], columns: list[str]) -> str:
+    """A Markdown table (:func:`jaxclutter.utils.report.markdown_table`) of ``rows`` (dicts) restricted
+    to ``columns``; floats in %.3g, a key a row lacks as "-"."""
+    return markdown_table(columns, [[r.get(c) for c in columns] for r in rows], fmt=_cell)
 
 
 # --- NumPy references ------------------------------------------------------------------------------
@@ -530,7 +531,7 @@ def bench_clik(cfg: BenchConfig, robots_by_name: dict, log, mesh=None, save=None
 
 
 def run(cfg: BenchConfig, out: str | os.PathLike, host_devices: int = 0, log=print) -> dict[str, Any]:
-    """Runs the benchmark; writes its JSON (``utils.bench.write_result``) to ``result_path(out)``
+    """Runs the benchmark; writes its JSON (``utils.report.write_metrics``) to ``result_path(out)``
     and a Markdown table beside it (same name, ``.md``) after every section."""
     import jax.numpy as jnp
 
@@ -550,7 +551,7 @@ def run(cfg: BenchConfig, out: str | os.PathLike, host_devices: int = 0, log=pri
                                   loadavg_start=info["loadavg"], fk_jacobian=[], clik=[])
 
     def save():  # after every section, so a run cut short still leaves its rows
-        write_result(path, result, cfg)
+        write_metrics(path, result, config=cfg)
         atomic_write_text(path.with_suffix(".md"), render_markdown(result, machine()))
 
     for name, robot in rb.items():
@@ -582,8 +583,8 @@ def render_markdown(result: dict[str, Any], mach: dict[str, Any]) -> str:
         f"Command: `{result['command']}`",
         "## FK + Jacobian, configs/s (x_*: jaxclutter / other)\n\n"
         "Per config: p (3), R (3, 3), J (6, n) float32 written, q (n) read.\n\n"
-        + markdown_table(result["fk_jacobian"], fk_cols),
-        "## CLIK, iterations/s = batch * horizon / time\n\n" + markdown_table(result["clik"], clik_cols),
+        + rows_table(result["fk_jacobian"], fk_cols),
+        "## CLIK, iterations/s = batch * horizon / time\n\n" + rows_table(result["clik"], clik_cols),
     ]) + "\n"
 
 
