@@ -60,9 +60,9 @@ def _log(s: str) -> None:
 
 
 def _write(path: Path, payload: dict, config=None) -> Path:
-    from jaxclutter.utils.bench import write_result
+    from jaxclutter.utils.report import write_metrics
 
-    return write_result(path, payload, config=config)
+    return write_metrics(path, payload, config=config)
 
 
 # --------------------------------------------------------------------------------------------- kernels
