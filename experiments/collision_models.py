@@ -65,7 +65,8 @@ def main(argv=None) -> int:
                            if open3d_available() else "not run: Open3D not installed")
         print(f"mesh baseline (Alg. 4.1): {res['baseline']}")
     res["total_s"] = time.perf_counter() - t0
-    path = write_metrics(out / "collision_models.json", res, config=cfg)
+    # the study's result carries its own config (asdict of cfg): written as the JSON's config
+    path = write_metrics(out / "collision_models.json", res, config=res.pop("config", cfg))
     for name, m in res["models"].items():
         s, t = m["splits"], m["timing"]
         print(f"{name:14s} train {s['train']['accuracy']:.4f} val {s['val']['accuracy']:.4f} "
