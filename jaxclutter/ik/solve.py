@@ -142,8 +142,8 @@ def make_ik_solver(robot: Robot, cfg: BatchSolveConfig | None = None, **kernel_k
     """Host edge: a batched IK solver that stops each problem once it is reached (compiles per batch size).
 
     Each round runs ``cfg.clik.horizon`` CLIK steps on the problems still open, then drops the reached ones
-    and pads the rest (with copies of an open problem) to the next size of the ladder, so the work per
-    round shrinks with the open set. The compiled chunk functions are kept in the returned solver, so a
+    and compacts the rest into the next size of the ladder, so the work per round shrinks with the open
+    set. The state stays on the device; a round transfers one integer (the open count) to the host. The compiled chunk functions are kept in the returned solver, so a
     second call with the same sizes does not compile again.
 
     Args:
@@ -155,15 +155,37 @@ def make_ik_solver(robot: Robot, cfg: BatchSolveConfig | None = None, **kernel_k
       ``solve(q0 (B, n), goal (B, m)) -> IKSolution`` with (B,)-shaped fields (NumPy arrays).
     """
     cfg = BatchSolveConfig() if cfg is None else cfg
-    chunk_fns: dict[int, Callable] = {}
+    round_fns: dict[int, Callable] = {}
+    steps_per_round = cfg.clik.horizon
 
-    def chunk(size: int):
-        if size not in chunk_fns:
-            def run(q, g):
-                r = clik_rollout_batch(robot, q, g, cfg.clik, backend=cfg.backend, **kernel_kw)
-                return r.q[:, -1], r.reached, r.pos_err[:, -1], r.ori_err[:, -1]
-            chunk_fns[size] = jax.jit(run)
-        return chunk_fns[size]
+    def one_round(size: int):
+        """A compiled round over ``size`` lanes: gather the open problems, run one chunk, scatter back.
+
+        ``idx`` (size,) holds the open problems' rows, padded with B (out of range: gathered clipped,
+        scattered nowhere); returns the updated state, the next open rows compacted to the front (padded
+        with B) and their count.
+        """
+        if size not in round_fns:
+            def run(state, goal, idx, k):
+                q, reached, iters, pe, oe = state
+                B = q.shape[0]
+                r = clik_rollout_batch(robot, jnp.take(q, idx, axis=0, mode="clip"),
+                                       jnp.take(goal, idx, axis=0, mode="clip"), cfg.clik,
+                                       backend=cfg.backend, **kernel_kw)
+                lane = jnp.arange(size)
+                valid = lane < k
+                put = jnp.where(valid, idx, B)
+                state = (q.at[put].set(r.q[:, -1], mode="drop"),
+                         reached.at[put].set(r.reached, mode="drop"),
+                         iters.at[put].add(steps_per_round, mode="drop"),
+                         pe.at[put].set(r.pos_err[:, -1], mode="drop"),
+                         oe.at[put].set(r.ori_err[:, -1], mode="drop"))
+                still = valid & ~r.reached
+                (pos,) = jnp.nonzero(still, size=size, fill_value=size)
+                nxt = jnp.where(pos < size, jnp.take(idx, pos, mode="clip"), B)
+                return state, nxt, jnp.sum(still)
+            round_fns[size] = jax.jit(run)
+        return round_fns[size]
 
     def solve(q0, goal) -> IKSolution:
         q0 = np.asarray(q0)
@@ -171,24 +193,21 @@ def make_ik_solver(robot: Robot, cfg: BatchSolveConfig | None = None, **kernel_k
         if q0.ndim != 2 or q0.shape[1] != robot.n:
             raise ValueError(f"q0 must have shape (B, {robot.n}), got {q0.shape}")
         B = q0.shape[0]
-        goal = np.asarray(check_goal(goal, cfg.clik, q0.dtype, batch=B))
-        q = q0.copy()
-        iters = np.zeros(B, np.int32)
-        reached = np.zeros(B, bool)
-        pos_err = np.full(B, np.inf, q0.dtype)
-        ori_err = np.full(B, np.inf, q0.dtype)
-        open_idx = np.arange(B)
+        goal = check_goal(jnp.asarray(goal), cfg.clik, q0.dtype, batch=B)
+        dt = goal.dtype
+        state = (jnp.asarray(q0, dt), jnp.zeros(B, bool), jnp.zeros(B, jnp.int32),
+                 jnp.full(B, jnp.inf, dt), jnp.full(B, jnp.inf, dt))
+        k = B
+        size = _ladder_size(k, cfg.min_batch)
+        idx = jnp.concatenate([jnp.arange(B, dtype=jnp.int32), jnp.full(size - B, B, jnp.int32)])
         steps = 0
-        while open_idx.size and steps < cfg.max_iters:
-            size = _ladder_size(open_idx.size, cfg.min_batch)
-            pad = np.concatenate([open_idx, np.full(size - open_idx.size, open_idx[0])])
-            qn, ok, pe, oe = (np.asarray(a) for a in chunk(size)(jnp.asarray(q[pad]), jnp.asarray(goal[pad])))
-            k = open_idx.size
-            q[open_idx], pos_err[open_idx], ori_err[open_idx] = qn[:k], pe[:k], oe[:k]
-            iters[open_idx] += cfg.clik.horizon
-            reached[open_idx] = ok[:k]
-            open_idx = open_idx[~ok[:k]]
-            steps += cfg.clik.horizon
-        return IKSolution(q, reached, iters, pos_err, ori_err)
+        while k and steps < cfg.max_iters:
+            state, nxt, k_dev = one_round(size)(state, goal, idx, jnp.int32(k))
+            k = int(k_dev)  # the one host transfer per round: how many problems are still open
+            size = _ladder_size(k, cfg.min_batch) if k else size  # never grows: k only falls
+            idx = nxt[:size]
+            steps += steps_per_round
+        q, reached, iters, pe, oe = (np.asarray(a) for a in state)
+        return IKSolution(q, reached, iters, pe, oe)
 
     return solve
