@@ -1,4 +1,4 @@
-"""Benchmark of the identification methods on the simulated Jaco2 (issue 15's speed targets).
+"""Benchmark of the identification methods on the simulated Jaco2 (speed targets below).
 
 * each CLS-3 solve (70 unknowns, 30,000 samples = 210,000 rows, through the 70 x 70 QR factor) with
   Clarabel: target < 1 s on the 2-core CPU;
@@ -20,11 +20,12 @@ import time
 import numpy as np
 
 from jaxclutter.identification import methods as M
+from jaxclutter.identification.config import IdentificationConfig
 from jaxclutter.identification.constraints import check_constraints
 from jaxclutter.identification.logchol import fit_logchol
 from jaxclutter.identification.regressors import build_ls_data
 from jaxclutter.identification.simulate import jaco2_truth
-from jaxclutter.identification.toolbox import Config, estimate_all, jaco2_setup, simulated_samples
+from jaxclutter.identification.toolbox import estimate_all, jaco2_setup, simulated_samples
 from jaxclutter.identification.validation import errors
 from jaxclutter.utils.bench import median_time, write_result
 
@@ -46,7 +47,7 @@ def _cls3_objective(ls, P, pi_cad, gamma):
 def run(cfg: BenchConfig) -> dict:
     setup = jaco2_setup()
     bp, prior = setup.bp, setup.prior
-    icfg = Config(duration_s=cfg.duration_s, figures=False)
+    icfg = IdentificationConfig(duration_s=cfg.duration_s, figures=False)
     _, sets = simulated_samples(setup, icfg)
     t0 = time.perf_counter()
     lss = [build_ls_data(setup.robot, s, cfg.cache)[0] for s in sets]

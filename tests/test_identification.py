@@ -17,9 +17,10 @@ from jaxclutter.identification import regressors as rg
 from jaxclutter.identification import simulate as sim
 from jaxclutter.identification import trajectories as tj
 from jaxclutter.identification import validation as va
-from jaxclutter.identification.toolbox import jaco2_setup, parse_methods
+from jaxclutter.identification.config import parse_methods
+from jaxclutter.identification.toolbox import jaco2_setup
 
-# Noise-free ULS: the issue's known-answer tolerance on the base parameters (float64, cond(Y_b) ~ 1e3).
+# Noise-free ULS: known-answer tolerance on the base parameters (float64, cond(Y_b) ~ 1e3).
 ULS_TOL = 1e-8
 # Noise-free constrained fits match the data to within the regularisation's pull (gamma ~ 1e-5).
 FIT_REL_TOL = 1e-2
@@ -371,10 +372,87 @@ def test_cli_identify_on_a_user_recording(setup, traj, tmp_path, capsys):
     assert metrics["methods"]["CLS-3"]["id_error_rel"] < metrics["methods"]["CAD"]["id_error_rel"]
     assert (out / "tables.md").read_text().startswith("# Identification")
     assert (out / "figures" / "torques_CLS-3.png").is_file() and (out / "figures" / "filter.png").is_file()
+    assert metrics["machine"]["cpu_count"] >= 1 and "jax" in metrics["machine"]["versions"]
+    assert metrics["config"]["data"] == str(data) and metrics["config"]["convention"] == "kinova"
+    # The report page: one torque figure per method, per-joint errors of every joint, the checks, M(q).
+    page = (out / "report.md").read_text()
+    for m in ("CAD", "ULS", "CLS-3"):
+        assert page.count(f"figures/torques_{m}.png") == 1 and (out / "figures" / f"torques_{m}.png").is_file()
+        assert len(metrics["methods"][m]["val_joint_error_rel"]) == 7
+    assert "| joint 7 [%] |" in page and "| link 7 |" in page
+    assert f"M(q) > 0 on {metrics['config']['n_pd']} q" in page
     assert "CLS-3" in capsys.readouterr().out
     # A second run finds the regressor in the cache.
     main(["identify", "--data", str(data), "--convention", "kinova", "--method", "CAD", "--quick", "--out", str(out)])
     assert json.loads((out / "metrics.json").read_text())["cache_built"] == [False]
+
+
+def test_cli_and_reproduce_share_one_config():
+    from jaxclutter.cli import build_parser
+    from jaxclutter.identification.cli import config_from_args
+    from jaxclutter.identification.config import IdentificationConfig
+    from jaxclutter.identification.experiment import reproduce_config
+
+    parse = build_parser().parse_args
+    for command in ("identification", "identify"):
+        assert config_from_args(parse([command, "--quick", "--out", "o"])) == reproduce_config(True)
+        assert config_from_args(parse([command, "--out", "o"])) == reproduce_config(False) == IdentificationConfig()
+    quick, full = IdentificationConfig.quick(), IdentificationConfig()
+    # The quick run differs from the full one by the length of the simulated recordings only.
+    assert quick.duration_s < full.duration_s
+    assert dataclasses.replace(quick, duration_s=full.duration_s) == full
+    cfg = config_from_args(parse(["identify", "--quick", "--method", "cad,uls", "--cutoff-hz", "0", "--no-cross",
+                                  "--out", "o"]))
+    assert cfg == IdentificationConfig.quick(methods=("CAD", "ULS"), cutoff_hz=None, cross=False)
+
+
+@pytest.mark.parametrize("change, message", [
+    (dict(robot="ur5"), "robot must be one of"),
+    (dict(id_traj=6), "id_traj must be in 1..5"),
+    (dict(methods=("CLS-4",)), "methods must be a non-empty subset"),
+    (dict(val_data="v.csv"), "val_data needs data"),
+    (dict(n_pd=0), "n_pd and lc_steps must be at least 1"),
+    (dict(duration_s=-1.0), "duration_s and fs must be positive"),
+])
+def test_config_rejects_bad_fields(change, message):
+    from jaxclutter.identification.config import IdentificationConfig
+
+    with pytest.raises(ValueError, match=message):
+        IdentificationConfig.quick(**change).check()
+
+
+def test_predicted_torques_match_the_factor_chi2(setup, noisy):
+    """rnea's torques (one path) against the regressor's QR factor (another): same chi^2, Eq. (2.59)."""
+    pi = setup.prior.pi_cad
+    tau_hat = va.predicted_torques(setup.robot, pi, noisy.q, noisy.qd, noisy.qdd)
+    ls = rg.factor(setup.robot, noisy)
+    assert float(np.sum((noisy.tau - tau_hat) ** 2)) == pytest.approx(ls.chi2(pi.reshape(-1)), rel=1e-9)
+    je = va.joint_errors(noisy.tau, tau_hat)
+    overall = np.sqrt(np.sum(np.square(je["error_rel"]) * np.sum(noisy.tau**2, axis=0))) / np.sqrt(ls.tau_sq)
+    assert overall == pytest.approx(va.errors(ls, setup.bp.K @ pi.reshape(-1), setup.bp.base_idx)["error_rel"],
+                                    rel=1e-9)
+    with pytest.raises(ValueError, match=r"tau and tau_hat must both have shape \(T, n\)"):
+        va.joint_errors(noisy.tau, tau_hat[:, :6])
+
+
+def test_torque_figure_draws_every_joint():
+    from jaxclutter.identification import report
+
+    rng = np.random.default_rng(0)
+    t = np.arange(300) / 10.0
+    tau, tau_hat = rng.normal(size=(300, 7)), rng.normal(size=(300, 7))
+    fig, ax = report.draw_torques(t, tau, tau_hat, "CLS-3", "val", joint_error_rel=[0.1] * 7)
+    assert ax.shape == (7, 2)
+    for j in range(7):
+        whole, zoom = ax[j, 0].get_lines(), ax[j, 1].get_lines()
+        np.testing.assert_array_equal(whole[0].get_ydata(), tau[:, j])
+        np.testing.assert_array_equal(whole[1].get_ydata(), tau_hat[:, j])
+        np.testing.assert_array_equal(zoom[1].get_ydata(), tau_hat[t < report.WINDOW_S, j])
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+    with pytest.raises(ValueError, match="t \\(T,\\), tau and tau_hat \\(T, n\\) must match"):
+        report.draw_torques(t, tau, tau_hat[:, :6], "CLS-3", "val")
 
 
 def test_cli_bad_file_is_one_line_exit_2(tmp_path, capsys):
@@ -384,3 +462,6 @@ def test_cli_bad_file_is_one_line_exit_2(tmp_path, capsys):
     assert main(["identify", "--data", str(path), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "bad.csv" in err[0] and "row 1" in err[0]
+    assert main(["identification", "--val-data", str(path), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "val_data needs data" in err[0]

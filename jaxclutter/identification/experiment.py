@@ -1,43 +1,137 @@
-"""Reproduction chapter ``identification`` (thesis 2.1.5-2.1.10): the toolbox on simulated Jaco2 data.
+"""The identification chapter (thesis 2.1.5-2.1.10, ch. 7) as one run: :func:`run` and :func:`reproduce`.
 
-The quick path uses 60 s recordings (6,000 samples per trajectory) instead of the 300 s (30,000
-samples) of the full run; both run every method on all five trajectories (the 5 x 5 table) and the
-M(q) > 0 test on 10,000 configurations.
+:func:`run` takes an :class:`~jaxclutter.identification.config.IdentificationConfig` (the simulated
+robot on the five stored exciting trajectories, or a user's recording) and writes into ``out``:
+
+* ``params/<METHOD>.json``: ``frame`` "DH", ``order`` (the 10 names of pi_i), ``inertial`` (n x 10,
+  all but ULS), ``base`` (names, values, std);
+* ``metrics.json``: ``{"machine", "config", "methods": {M: {id_error_rel, val_error_rel,
+  val_joint_error_rel, pd_fraction, constraints (per link), constraints_ok, solve_s,
+  param_error_to_truth (simulated only), ...}}, "cross": ..., "trajectories": ...}``;
+* ``tables.md`` (every table), ``figures/*.png`` and the report page ``report.md`` / ``report.html``
+  (:mod:`~jaxclutter.identification.report`);
+* ``cache/`` (the regressor cache, unless ``config.cache_dir`` names another folder).
+
+:func:`reproduce` is the chapter of ``jaxclutter reproduce``: :func:`run` with
+``IdentificationConfig.quick()`` or ``IdentificationConfig()`` (:func:`reproduce_config`), the same
+configs as ``jaxclutter identification [--quick]``.
 """
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
-from typing import Callable
+
+import numpy as np
+
+from jaxclutter.identification import methods as M
+from jaxclutter.identification import report
+from jaxclutter.identification import toolbox as tb
+from jaxclutter.identification._progress import Progress, silent
+from jaxclutter.identification.config import IdentificationConfig
+from jaxclutter.utils.bench import machine
+from jaxclutter.utils.io import atomic_write_json, atomic_write_text
+
+TITLE = "Dynamic identification (thesis 2.1.5-2.1.10, ch. 7)"
 
 
-def reproduce(outdir: Path, quick: bool = True, progress: Callable[[str], None] | None = None):
-    """Runs :func:`~jaxclutter.identification.toolbox.run_identification` and summarises it.
+def run(config: IdentificationConfig, out: str | Path, progress: Progress = silent,
+        setup: tb.Setup | None = None) -> dict:
+    """Runs the workflow (module docstring) and writes its outputs into ``out``.
+
+    Args:
+      config: the run's settings. out: output folder. progress: ``progress(stage, done, total)``.
+      setup: reuse a :class:`~jaxclutter.identification.toolbox.Setup` (default: ``make_setup(config)``).
+
+    Returns:
+      the metrics (as written to ``out/metrics.json``).
+
+    Raises:
+      ValueError / FileNotFoundError: bad settings or files (naming them).
+    """
+    config.check()
+    out = Path(out)
+    setup = setup or tb.make_setup(config)
+    bp = setup.bp
+    data = tb.load_data(setup, config, progress)
+    lss, built = tb.build_factors(setup, data, Path(config.cache_dir) if config.cache_dir else out / "cache", progress)
+
+    cross_ids = list(range(len(data.sets))) if (config.simulated and config.cross) else [data.i_id]
+    results = {k: tb.estimate_all(lss[k], setup, config, progress=progress, tag=f"solve on {data.names[k]}")
+               for k in cross_ids}
+    main = results[data.i_id]
+
+    q_pd = tb.configurations(setup, config)
+    truth = data.truth
+    metrics: dict = {"data": "simulated" if config.simulated else str(config.data),
+                     "validation_data": "simulated" if config.simulated else str(config.val_data or config.data),
+                     "id_set": data.names[data.i_id], "val_set": data.names[data.i_val], "solver": config.solver,
+                     "n_b": int(bp.n_b), "n_combinations": int(bp.n_combinations), "methods": {}, "cross": {},
+                     "trajectories": tb.trajectory_stats(data, lss, setup), "config": config.to_json(),
+                     "cache_built": built}
+    evals: dict[str, tb.Evaluation] = {}
+    estimates: dict[str, M.Estimate] = {}
+    for k, (m, e) in enumerate(main.items()):
+        if isinstance(e, M.SolveError):
+            metrics["methods"][m] = tb.failed_row(e)
+        else:
+            ev = tb.evaluate(e, setup, lss[data.i_id], lss[data.i_val], data.sets[data.i_val], q_pd, truth)
+            evals[m], estimates[m] = ev, e
+            metrics["methods"][m] = ev.row
+            atomic_write_json(out / "params" / f"{m}.json", tb.param_json(e, setup, ev.std))
+        progress("validate", k + 1, len(main))
+    pib_true = None
+    if truth is not None:
+        pib_true = bp.K @ truth.inertial.reshape(-1)
+        metrics["truth"] = {"total_mass": float(truth.inertial[:, 0].sum()), "masses": truth.inertial[:, 0].tolist(),
+                            "cad_total_mass": float(setup.prior.pi_cad[:, 0].sum())}
+    if len(cross_ids) > 1:
+        metrics["cross"] = tb.cross_table(results, lss, setup, config.methods)
+        metrics["cross_solve_s"] = {m: [None if isinstance(results[k][m], M.SolveError) else results[k][m].solve_s
+                                        for k in cross_ids] for m in config.methods}
+    metrics["failed"] = [m for m, e in main.items() if isinstance(e, M.SolveError)]
+
+    t0 = time.perf_counter()
+    stds = {m: ev.std for m, ev in evals.items()}
+    atomic_write_text(out / "tables.md", report.tables_markdown(metrics, bp.labels, estimates, stds, pib_true))
+    figs = report.figures(out / "figures", data, evals, config) if config.figures else {}
+    metrics["figures"] = [f"figures/{f}" for f in figs.values()]
+    page = report.page_markdown(metrics, figs, report.base_table(bp.labels, estimates, stds, pib_true))
+    atomic_write_text(out / "report.md", f"# {TITLE}\n\n{page}")
+    metrics["report_s"] = time.perf_counter() - t0
+    atomic_write_json(out / "metrics.json", {"machine": machine(), **metrics})
+    return metrics
+
+
+def reproduce_config(quick: bool) -> IdentificationConfig:
+    """The config of ``jaxclutter reproduce [--quick]``: the same as ``jaxclutter identification [--quick]``."""
+    return IdentificationConfig.quick() if quick else IdentificationConfig()
+
+
+def reproduce(outdir: str | Path, quick: bool = True, progress: Progress = silent):
+    """The chapter of ``jaxclutter reproduce``: :func:`run` on :func:`reproduce_config`, summarised.
 
     Returns:
       :class:`jaxclutter.reproduce.ChapterResult`.
     """
-    from jaxclutter.identification.report import constraint_table, summary_table, trajectory_table
-    from jaxclutter.identification.toolbox import Config, run_identification
     from jaxclutter.reproduce import ChapterResult
 
-    say = progress or (lambda s: None)
+    cfg = reproduce_config(quick)
+    outdir = Path(outdir)
+    say = progress or (lambda s: None)  # TEMP until the shared Progress lands
 
-    def stage(name: str, done: int, total: int) -> None:
+    def stage(name: str, done: int = 0, total: int = 0) -> None:
         if done == total:
             say(f"  {name}: {total}/{total}")
 
-    cfg = Config(duration_s=60.0 if quick else 300.0)
-    outdir = Path(outdir)
-    m = run_identification(outdir, cfg, progress=stage)
-    rows = m["methods"]
+    m = run(cfg, outdir, stage)
     summary = [f"{k}: val error {100 * r['val_error_rel']:.2f} %, base error to truth {100 * r['param_error_to_truth']:.1f} %, "
-               f"M(q) > 0 {100 * r['pd_fraction']:.0f} %" for k, r in rows.items() if r.get("val_error_rel") is not None]
-    figs = "\n".join(f"![{p}]({outdir.name}/{p})" for p in m.get("figures", [])[:3])
+               f"M(q) > 0 {100 * r['pd_fraction']:.0f} %" for k, r in m["methods"].items() if r.get("val_error_rel") is not None]
+    figs = "\n".join(f"![{p}]({outdir.name}/{p})" for p in m["figures"] if "torques_CLS-3." in p or "mass_matrix" in p)
     md = (f"Simulated Jaco2 (there is no arm here): the URDF prior ({m['truth']['cad_total_mass']:.2f} kg) against a "
           f"documented 'true' arm of {m['truth']['total_mass']:.2f} kg with friction, a torque-sensor offset and "
           f"sensor noise; {cfg.duration_s:.0f} s per trajectory at 100 Hz, identification on {m['id_set']}, "
-          f"validation on {m['val_set']}, solver {m['solver']}. Full tables: `{outdir.name}/tables.md`.\n\n"
-          f"{summary_table(m)}\n\n{trajectory_table(m)}\n\n{constraint_table(m)}\n\n{figs}\n")
-    return ChapterResult(title="Dynamic identification (thesis 2.1.5-2.1.10, ch. 7)", markdown=md,
-                         summary=summary, metrics=m)
+          f"validation on {m['val_set']}, solver {m['solver']}. The chapter's page (every method's torques, errors, "
+          f"constraint checks and M(q) test): `{outdir.name}/report.html`; all tables: `{outdir.name}/tables.md`.\n\n"
+          f"{report.summary_table(m)}\n\n{report.trajectory_table(m)}\n\n{report.constraint_table(m)}\n\n{figs}\n")
+    return ChapterResult(title=TITLE, markdown=md, summary=summary, metrics=m)

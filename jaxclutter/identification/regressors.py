@@ -20,13 +20,12 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 from pathlib import Path
-from typing import Callable
-
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from jaxclutter.dynamics import regressor
+from jaxclutter.identification._progress import Progress, silent
 from jaxclutter.identification.recordings import Samples
 from jaxclutter.utils.io import atomic_write_bytes, npz_bytes
 
@@ -99,13 +98,13 @@ def stacked_regressor(robot, q, qd, qdd, chunk: int = CHUNK) -> np.ndarray:
     return np.concatenate([Y for _, _, Y in regressor_chunks(robot, q, qd, qdd, chunk)])
 
 
-def factor(robot, s: Samples, chunk: int = CHUNK, progress: Callable[[int, int], None] | None = None,
-           key: str = "") -> LSData:
+def factor(robot, s: Samples, chunk: int = CHUNK, progress: Progress = silent, key: str = "",
+           stage: str = "regressor") -> LSData:
     """The triangular form of ``tau_bar = Y_bar pi`` for samples ``s`` (module docstring).
 
     Args:
       robot: concrete float64 robot. s: samples (T, n). chunk: samples per regressor chunk.
-      progress: called with (samples done, T).
+      progress: called as ``progress(stage, samples done, T)``. key: the cache key to record.
     """
     import scipy.linalg
 
@@ -115,19 +114,18 @@ def factor(robot, s: Samples, chunk: int = CHUNK, progress: Callable[[int, int],
     for start, stop, Y in regressor_chunks(robot, s.q, s.qd, s.qdd, chunk):
         A = np.vstack([Rz, np.column_stack([Y, np.asarray(s.tau[start:stop], float).reshape(-1)])])
         Rz = scipy.linalg.qr(A, mode="r", check_finite=False)[0][: p + 1]
-        if progress is not None:
-            progress(stop, T)
+        progress(stage, stop, T)
     tau_sq = float(np.sum(np.asarray(s.tau, float) ** 2))
     return LSData(np.triu(Rz[:p, :p]), Rz[:p, p].copy(), tau_sq, T * n, T, key)
 
 
-def build_ls_data(robot, s: Samples, cache_dir: str | Path | None = None,
-                  progress: Callable[[int, int], None] | None = None) -> tuple[LSData, bool]:
+def build_ls_data(robot, s: Samples, cache_dir: str | Path | None = None, progress: Progress = silent,
+                  stage: str = "regressor") -> tuple[LSData, bool]:
     """:func:`factor` through the on-disk cache.
 
     Args:
       robot: concrete float64 robot. s: samples. cache_dir: folder of ``<key>.npz`` (None: no cache).
-      progress: forwarded to :func:`factor` when the factor is built.
+      progress, stage: forwarded to :func:`factor` when the factor is built.
 
     Returns:
       (LSData, built): ``built`` is False when the entry came from the cache.
@@ -137,7 +135,7 @@ def build_ls_data(robot, s: Samples, cache_dir: str | Path | None = None,
     if path is not None and path.is_file():
         z = np.load(path)
         return LSData(z["R"], z["z"], float(z["tau_sq"]), int(z["n_rows"]), int(z["n_samples"]), key), False
-    ls = factor(robot, s, progress=progress, key=key)
+    ls = factor(robot, s, progress=progress, key=key, stage=stage)
     if path is not None:
         atomic_write_bytes(path, npz_bytes({"R": ls.R, "z": ls.z, "tau_sq": ls.tau_sq, "n_rows": ls.n_rows,
                                             "n_samples": ls.n_samples}))

@@ -11,14 +11,12 @@ from __future__ import annotations
 
 import dataclasses
 
-import jax
-import jax.numpy as jnp
 import numpy as np
 
-from jaxclutter.dynamics import rnea
 from jaxclutter.identification.geometry import jaco2_true_inertial_dh
 from jaxclutter.identification.recordings import Recording
 from jaxclutter.identification.trajectories import FourierTrajectory, evaluate
+from jaxclutter.identification.validation import predicted_torques
 from jaxclutter.utils.data import read_json
 
 
@@ -54,14 +52,9 @@ def jaco2_truth() -> TrueRobot:
                      f("sensor_offset"), f("torque_noise_std"), float(st["position_noise_std"]))
 
 
-_batched_rnea = jax.vmap(rnea, in_axes=(None, None, 0, 0, 0))
-
-
 def true_torques(robot, truth: TrueRobot, q, qd, qdd) -> np.ndarray:
     """(T, n) noise-free sensor torques of the true arm: rigid bodies + friction + offset [N m]."""
-    with jax.enable_x64(True):
-        tau = np.asarray(jax.jit(_batched_rnea)(robot, jnp.asarray(truth.inertial.reshape(-1)),
-                                                jnp.asarray(q), jnp.asarray(qd), jnp.asarray(qdd)))
+    tau = predicted_torques(robot, truth.inertial, q, qd, qdd)
     friction = truth.viscous * qd + truth.coulomb * np.tanh(qd / truth.coulomb_width)
     return tau + friction + truth.sensor_offset
 

@@ -1,15 +1,15 @@
-"""The identification workflow of thesis ch. 7 as one Python call (:func:`run_identification`).
+"""The steps of the identification workflow of thesis ch. 7, each a host-side function.
 
-Host-side orchestration: data (the simulated Jaco2 of :mod:`~jaxclutter.identification.simulate` on the
-five stored exciting trajectories, or a user's recording), triangular forms through the regressor
-cache, every method on the identification set, validation (Eq. 2.59-2.60, Table 2.6, M(q) > 0 on
-sampled configurations), and the outputs
+:func:`make_setup` (robot, base parameters, CAD prior and CLS regions) -> :func:`load_data` (the
+simulated robot on the stored exciting trajectories, or a user's recordings, filtered) ->
+:func:`build_factors` (triangular forms through the regressor cache) -> :func:`estimate_all` (every
+method on one identification set) -> :func:`evaluate` (Eq. 2.59/2.60 errors, per-joint errors on the
+validation set, the constraint checks of Table 2.6 per link, M(q) > 0 on sampled configurations).
+:func:`jaxclutter.identification.experiment.run` strings them together and writes the outputs.
 
-* ``out/params/<METHOD>.json``: ``frame`` "DH", ``order`` (the 10 names of pi_i), ``inertial`` (n x 10,
-  all but ULS), ``base`` (names, values, std);
-* ``out/metrics.json``: ``{"methods": {M: {id_error_rel, val_error_rel, pd_fraction, constraints_ok,
-  solve_s, param_error_to_truth (simulated only), ...}}, "cross": ..., "trajectories": ...}``;
-* ``out/tables.md`` and ``out/figures/*.png`` (:mod:`~jaxclutter.identification.report`).
+A new robot plugs in at :func:`make_setup` (its :class:`Setup`: a float64 model with ``n``, joint
+limits and ratings, its base parameters and a :class:`~jaxclutter.identification.methods.Prior`);
+every later step only reads the setup.
 
 Library code: no printing; ``progress(stage, done, total)`` is called as work proceeds.
 """
@@ -17,88 +17,36 @@ Library code: no printing; ``progress(stage, done, total)`` is called as work pr
 from __future__ import annotations
 
 import dataclasses
-import time
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
 from jaxclutter.identification import methods as M
+from jaxclutter.identification._progress import Progress, silent
+from jaxclutter.identification.config import LOGCHOL, IdentificationConfig
 from jaxclutter.identification.constraints import check_constraints
-from jaxclutter.identification.recordings import Samples, load_recording, preprocess
+from jaxclutter.identification.recordings import Recording, Samples, load_recording, preprocess
 from jaxclutter.identification.regressors import LSData, build_ls_data
-from jaxclutter.identification.validation import base_std, errors, full_from_base, pd_fraction, sample_configurations
-from jaxclutter.utils.io import atomic_write_json, atomic_write_text
-
-LOGCHOL = "CLS-3-LC"
-ALL_METHODS = (*M.METHODS, LOGCHOL)
-ROBOTS = ("jaco2",)
-N_TRAJECTORIES = 5
-
-Progress = Callable[[str, int, int], None]
-
-
-@dataclasses.dataclass(frozen=True)
-class Config:
-    """Settings of one identification run (defaults: the thesis's choice, trajectory 4 / 3, all methods).
-
-    Attributes:
-      robot: robot model name. id_traj, val_traj: 1-based stored trajectories (simulated data).
-      methods: subset of :data:`ALL_METHODS`. solver: "clarabel" or "scs".
-      duration_s: length of each simulated recording [s] (300 s = 30,000 samples at 100 Hz).
-      fs: simulated sampling rate [Hz]. cutoff_hz: Butterworth cut-off [Hz] (None: no filter).
-      n_pd: configurations of the M(q) > 0 test. cross: all 5 x 5 id/val pairs (simulated data).
-      seed: noise and sampling seed. convention: joint convention of user files ("dh" / "kinova").
-      lc_steps: L-BFGS steps of the log-Cholesky CLS-3. figures: write figures.
-      cache_dir: regressor cache (None: ``out/cache``). reg: regularisation weights.
-    """
-
-    robot: str = "jaco2"
-    id_traj: int = 4
-    val_traj: int = 3
-    methods: tuple[str, ...] = ALL_METHODS
-    solver: str = "clarabel"
-    duration_s: float = 300.0
-    fs: float = 100.0
-    cutoff_hz: float | None = 5.0
-    n_pd: int = 10000
-    cross: bool = True
-    seed: int = 0
-    convention: str = "dh"
-    lc_steps: int = 300
-    figures: bool = True
-    cache_dir: str | None = None
-    reg: M.Regularisation = M.Regularisation()
-
-    def check(self) -> None:
-        if self.robot not in ROBOTS:
-            raise ValueError(f"robot must be one of {ROBOTS}, got {self.robot!r}")
-        for name in ("id_traj", "val_traj"):
-            k = getattr(self, name)
-            if not 1 <= k <= N_TRAJECTORIES:
-                raise ValueError(f"{name} must be in 1..{N_TRAJECTORIES}, got {k}")
-        bad = [m for m in self.methods if m not in ALL_METHODS]
-        if bad or not self.methods:
-            raise ValueError(f"methods must be a non-empty subset of {ALL_METHODS}, got {list(self.methods)}")
-        if self.solver not in M.SOLVERS:
-            raise ValueError(f"solver must be one of {M.SOLVERS}, got {self.solver!r}")
-
-
-def parse_methods(text: str) -> tuple[str, ...]:
-    """``"CAD,ULS"`` / ``"ALL"`` -> a tuple of method names (case-insensitive)."""
-    names = [s.strip().upper() for s in text.split(",") if s.strip()]
-    if "ALL" in names:
-        return ALL_METHODS
-    lookup = {m.upper(): m for m in ALL_METHODS}
-    bad = [s for s in names if s not in lookup]
-    if bad or not names:
-        raise ValueError(f"--method: unknown method(s) {bad or text!r}; choose from {', '.join(ALL_METHODS)} or ALL")
-    return tuple(dict.fromkeys(lookup[s] for s in names))
-
+from jaxclutter.identification.validation import (
+    base_std,
+    errors,
+    full_from_base,
+    joint_errors,
+    min_mass_eigenvalues,
+    pd_summary,
+    predicted_torques,
+    sample_configurations,
+)
 
 @dataclasses.dataclass(frozen=True)
 class Setup:
-    """Robot, base parameters and prior shared by every run (:func:`jaco2_setup`)."""
+    """What every step reads about the robot.
+
+    Attributes:
+      robot: concrete float64 robot model. bp: its base parameters (``jaxclutter.dynamics.BaseParameters``).
+      prior: the CAD parameters and the regions of the constrained methods.
+    """
 
     robot: object
     bp: object
@@ -121,8 +69,41 @@ def jaco2_setup() -> Setup:
     return Setup(robot, bp, prior)
 
 
-def simulated_samples(setup: Setup, cfg: Config, progress: Progress | None = None) -> tuple[list, list[Samples]]:
-    """The five simulated recordings (raw) and their filtered samples, trajectories of the data folder."""
+# Robot name -> setup builder; a new robot model adds its entry.
+SETUPS: dict[str, Callable[[], Setup]] = {"jaco2": jaco2_setup}
+
+
+def make_setup(cfg: IdentificationConfig) -> Setup:
+    """The :class:`Setup` of ``cfg.robot``."""
+    if cfg.robot not in SETUPS:
+        raise ValueError(f"robot must be one of {tuple(SETUPS)}, got {cfg.robot!r}")
+    return SETUPS[cfg.robot]()
+
+
+@dataclasses.dataclass(frozen=True)
+class DataSets:
+    """The recordings of a run and their filtered samples.
+
+    Attributes:
+      raws: recordings as measured (:class:`Recording`). sets: filtered and differentiated samples.
+      names: a label per set. i_id, i_val: indices of the identification and validation sets.
+      truth: the simulated robot (:class:`~jaxclutter.identification.simulate.TrueRobot`) or None (user data).
+    """
+
+    raws: list[Recording]
+    sets: list[Samples]
+    names: list[str]
+    i_id: int
+    i_val: int
+    truth: object | None = None
+
+
+def simulated_samples(setup: Setup, cfg: IdentificationConfig,
+                      progress: Progress = silent) -> tuple[list[Recording], list[Samples]]:
+    """The five simulated recordings (raw) and their filtered samples on the stored exciting trajectories.
+
+    Trajectory k (0-based) gets the noise seed ``100 seed + k + 1``.
+    """
     from jaxclutter.identification.simulate import jaco2_truth, simulate_recording
     from jaxclutter.identification.trajectories import jaco2_trajectories
 
@@ -134,12 +115,40 @@ def simulated_samples(setup: Setup, cfg: Config, progress: Progress | None = Non
         rec = dataclasses.replace(rec, source=f"simulated trajectory {k + 1}")
         raws.append(rec)
         samples.append(preprocess(rec, cfg.cutoff_hz))
-        if progress:
-            progress("simulate", k + 1, len(trajs))
+        progress("simulate", k + 1, len(trajs))
     return raws, samples
 
 
-def _estimate(method: str, ls: LSData, setup: Setup, cfg: Config, uls_b: np.ndarray | None) -> M.Estimate:
+def load_data(setup: Setup, cfg: IdentificationConfig, progress: Progress = silent) -> DataSets:
+    """The run's data: ``cfg.data`` / ``cfg.val_data`` when given, else the simulated robot.
+
+    Raises:
+      ValueError / FileNotFoundError: a bad recording (naming the file and row).
+    """
+    if cfg.simulated:
+        from jaxclutter.identification.simulate import jaco2_truth
+
+        raws, sets = simulated_samples(setup, cfg, progress)
+        return DataSets(raws, sets, [f"trajectory {k + 1}" for k in range(len(sets))], cfg.id_traj - 1,
+                        cfg.val_traj - 1, jaco2_truth())
+    files = [cfg.data] + ([cfg.val_data] if cfg.val_data is not None else [])
+    raws = [load_recording(f, setup.robot.n, setup.bp.n_b, cfg.convention, cfg.robot) for f in files]
+    sets = [preprocess(r, cfg.cutoff_hz) for r in raws]
+    return DataSets(raws, sets, [Path(f).name for f in files], 0, len(sets) - 1)
+
+
+def build_factors(setup: Setup, data: DataSets, cache_dir: str | Path | None,
+                  progress: Progress = silent) -> tuple[list[LSData], list[bool]]:
+    """The triangular form of every data set (through the cache); ``built[k]`` is False for a cache hit."""
+    lss, built = [], []
+    for name, s in zip(data.names, data.sets):
+        ls, b = build_ls_data(setup.robot, s, cache_dir, progress=progress, stage=f"regressor {name}")
+        lss.append(ls)
+        built.append(b)
+    return lss, built
+
+
+def _estimate(method: str, ls: LSData, setup: Setup, cfg: IdentificationConfig, uls_b: np.ndarray | None) -> M.Estimate:
     K, base_idx, prior = setup.bp.K, setup.bp.base_idx, setup.prior
     if method == "CAD":
         return M.cad(prior, K)
@@ -151,15 +160,19 @@ def _estimate(method: str, ls: LSData, setup: Setup, cfg: Config, uls_b: np.ndar
         return M.cls2(ls, K, prior, cfg.reg, cfg.solver)
     if method == "CLS-3":
         return M.cls3(ls, K, prior, cfg.reg, cfg.solver)
+    if method != LOGCHOL:
+        raise ValueError(f"unknown method {method!r}")
     from jaxclutter.identification.logchol import fit_logchol
 
     P, info = fit_logchol(ls, prior.pi_cad, prior.com_regions, prior.link_regions, cfg.reg.gamma_r, cfg.lc_steps)
     return M.Estimate(LOGCHOL, P, K @ P.reshape(-1), info["solve_s"], "fixed steps", "optax.lbfgs")
 
 
-def estimate_all(ls: LSData, setup: Setup, cfg: Config, methods, progress: Progress | None = None,
+def estimate_all(ls: LSData, setup: Setup, cfg: IdentificationConfig, methods=None, progress: Progress = silent,
                  tag: str = "solve") -> dict[str, M.Estimate | M.SolveError]:
-    """Every method on one identification set; a failed solve is kept as its :class:`SolveError`."""
+    """Every method (default ``cfg.methods``) on one identification set; a failed solve is kept as its
+    :class:`~jaxclutter.identification.methods.SolveError`."""
+    methods = cfg.methods if methods is None else methods
     out: dict[str, M.Estimate | M.SolveError] = {}
     uls_b = None
     for k, m in enumerate(methods):
@@ -170,12 +183,88 @@ def estimate_all(ls: LSData, setup: Setup, cfg: Config, methods, progress: Progr
             out[m] = e
         except M.SolveError as err:
             out[m] = err
-        if progress:
-            progress(tag, k + 1, len(methods))
+        progress(tag, k + 1, len(methods))
     return out
 
 
-def _param_json(e: M.Estimate, setup: Setup, std: np.ndarray) -> dict:
+def full_parameters(e: M.Estimate, setup: Setup) -> np.ndarray:
+    """(n, 10) full parameters of an estimate; for ULS the base values in the base columns (same ``pi_b``,
+    so the same torques and the same M(q))."""
+    return e.pi_full if e.pi_full is not None else full_from_base(e.pi_b, setup.bp.base_idx, setup.robot.n)
+
+
+@dataclasses.dataclass(frozen=True)
+class Evaluation:
+    """One method's validation (thesis Sec. 2.1.8).
+
+    Attributes:
+      row: the method's entry of ``metrics["methods"]`` (JSON values).
+      std: (n_b,) standard deviations of the base parameters, Eq. (2.60), on the identification set.
+      tau_val: (T_val, n) predicted torques on the validation samples [N m].
+      min_eig: (n_pd,) smallest eigenvalue of M(q) at each sampled configuration [kg m^2].
+      checks: the :func:`~jaxclutter.identification.constraints.check_constraints` result, or None (ULS).
+    """
+
+    row: dict
+    std: np.ndarray
+    tau_val: np.ndarray
+    min_eig: np.ndarray
+    checks: dict | None
+
+
+def evaluate(e: M.Estimate, setup: Setup, ls_id: LSData, ls_val: LSData, val: Samples, q_pd: np.ndarray,
+             truth=None) -> Evaluation:
+    """Errors (Eq. 2.59) on the identification and validation sets, Eq. (2.60), per-joint errors on ``val``,
+    the constraint checks (full estimates) and the M(q) > 0 test on ``q_pd`` (n_pd, n)."""
+    bp, prior = setup.bp, setup.prior
+    e_id = errors(ls_id, e.pi_b, bp.base_idx)
+    e_val = errors(ls_val, e.pi_b, bp.base_idx)
+    full = full_parameters(e, setup)
+    tau_val = predicted_torques(setup.robot, full, val.q, val.qd, val.qdd)
+    lam = min_mass_eigenvalues(setup.robot, full, q_pd)
+    pd = pd_summary(lam)
+    row = {"status": e.status, "solver": e.solver, "solve_s": e.solve_s,
+           "id_error": e_id["error"], "id_error_rel": e_id["error_rel"],
+           "val_error": e_val["error"], "val_error_rel": e_val["error_rel"],
+           "val_joint_error_rel": joint_errors(val.tau, tau_val)["error_rel"],
+           "pd_fraction": pd["fraction"], "min_eig_M": pd["min"], "median_min_eig_M": pd["median"]}
+    checks = None
+    if e.pi_full is not None:
+        checks = check_constraints(e.pi_full, prior.com_regions, prior.link_regions, prior.mc_lower, prior.mc_upper)
+        row["constraints"] = {k: {"ok": v["ok"], "worst": v["worst"], "per_link": list(v["per_link"])}
+                              for k, v in checks.items()}
+        row["constraints_ok"] = bool(all(v["ok"] for v in checks.values()))
+        row["masses"] = np.asarray(e.pi_full)[:, 0].tolist()
+    else:
+        row["constraints"] = None
+        row["constraints_ok"] = None  # no full parameters to check (ULS)
+    if truth is not None:
+        pib_true = bp.K @ truth.inertial.reshape(-1)
+        row["param_error_to_truth"] = float(np.linalg.norm(e.pi_b - pib_true) / np.linalg.norm(pib_true))
+        if e.pi_full is not None:
+            row["param_error_full"] = float(np.linalg.norm(np.asarray(e.pi_full) - truth.inertial)
+                                            / np.linalg.norm(truth.inertial))
+    return Evaluation(row, base_std(ls_id, e.pi_b, bp.base_idx), tau_val, lam, checks)
+
+
+def failed_row(err: M.SolveError) -> dict:
+    """The ``metrics["methods"]`` entry of a method whose solve failed."""
+    return {"status": f"failed: {err}", "id_error_rel": None, "val_error_rel": None, "pd_fraction": None,
+            "constraints_ok": None, "solve_s": None}
+
+
+def cross_table(results: dict[int, dict], lss: list[LSData], setup: Setup, methods) -> dict[str, list[list]]:
+    """``{method: [[varsigma_r of the estimate of set i on set j]]}`` (rows: identification set i; None: failed)."""
+    out = {}
+    for m in methods:
+        out[m] = [[None if isinstance(results[k][m], M.SolveError)
+                   else errors(ls, results[k][m].pi_b, setup.bp.base_idx)["error_rel"] for ls in lss]
+                  for k in sorted(results)]
+    return out
+
+
+def param_json(e: M.Estimate, setup: Setup, std: np.ndarray) -> dict:
+    """The ``params/<METHOD>.json`` document of an estimate (frame, order, base values and std, inertials)."""
     from jaxclutter.dynamics import PARAM_NAMES
 
     d = {"method": e.method, "frame": "DH", "order": list(PARAM_NAMES),
@@ -187,128 +276,16 @@ def _param_json(e: M.Estimate, setup: Setup, std: np.ndarray) -> dict:
     return d
 
 
-def run_identification(out: str | Path, cfg: Config = Config(), data: str | Path | None = None,
-                       val_data: str | Path | None = None, progress: Progress | None = None,
-                       setup: Setup | None = None) -> dict:
-    """Runs the workflow (module docstring) and writes its outputs into ``out``.
+def trajectory_stats(data: DataSets, lss: list[LSData], setup: Setup) -> list[dict]:
+    """Per data set: samples, rows and the singular values of its stacked base regressor (thesis 2.1.9)."""
+    out = []
+    for name, ls in zip(data.names, lss):
+        sv = ls.base_singular_values(setup.bp.base_idx)
+        out.append({"name": name, "samples": int(ls.n_samples), "rows": int(ls.n_rows),
+                    "cond": float(sv[0] / sv[-1]), "sigma_min": float(sv[-1]), "sigma_max": float(sv[0])})
+    return out
 
-    Args:
-      out: output folder. cfg: settings. data: a user recording (CSV/NPZ) to identify on (None:
-        simulated data). val_data: a user recording to validate on (default: ``data`` itself).
-      progress: ``progress(stage, done, total)``. setup: reuse a :func:`jaco2_setup`.
 
-    Returns:
-      the metrics (as written to ``out/metrics.json``).
-
-    Raises:
-      ValueError / FileNotFoundError: bad settings or files (naming them).
-    """
-    cfg.check()
-    out = Path(out)
-    setup = setup or jaco2_setup()
-    robot, bp, prior = setup.robot, setup.bp, setup.prior
-    cache = Path(cfg.cache_dir) if cfg.cache_dir else out / "cache"
-    say = progress or (lambda *a: None)
-    truth = None
-    raws = None
-    if data is None:
-        from jaxclutter.identification.simulate import jaco2_truth
-
-        truth = jaco2_truth()
-        raws, sets = simulated_samples(setup, cfg, progress)
-        names = [f"trajectory {k + 1}" for k in range(len(sets))]
-        i_id, i_val = cfg.id_traj - 1, cfg.val_traj - 1
-    else:
-        recs = [load_recording(data, robot.n, bp.n_b, cfg.convention, cfg.robot)]
-        if val_data is not None:
-            recs.append(load_recording(val_data, robot.n, bp.n_b, cfg.convention, cfg.robot))
-        raws = recs
-        sets = [preprocess(r, cfg.cutoff_hz) for r in recs]
-        names = [Path(data).name] + ([Path(val_data).name] if val_data is not None else [])
-        i_id, i_val = 0, len(sets) - 1
-    lss = []
-    built = []
-    for k, s in enumerate(sets):
-        ls, b = build_ls_data(robot, s, cache, progress=lambda d, t, k=k: say(f"regressor {names[k]}", d, t))
-        lss.append(ls)
-        built.append(b)
-
-    cross_ids = list(range(len(sets))) if (data is None and cfg.cross) else [i_id]
-    results: dict[int, dict] = {}
-    for k in cross_ids:
-        results[k] = estimate_all(lss[k], setup, cfg, cfg.methods, progress, tag=f"solve on {names[k]}")
-    main = results[i_id]
-
-    q_pd = sample_configurations(robot, cfg.n_pd, cfg.seed)
-    pib_true = None if truth is None else bp.K @ truth.inertial.reshape(-1)
-    metrics: dict = {"data": "simulated" if data is None else str(data),
-                     "validation_data": "simulated" if data is None else str(val_data or data),
-                     "id_set": names[i_id], "val_set": names[i_val], "solver": cfg.solver,
-                     "n_b": int(bp.n_b), "n_combinations": int(bp.n_combinations), "methods": {}, "cross": {},
-                     "trajectories": [], "config": {k: v for k, v in dataclasses.asdict(cfg).items() if k != "reg"},
-                     "regularisation": dataclasses.asdict(cfg.reg), "cache_built": built}
-    for k, (s, ls) in enumerate(zip(sets, lss)):
-        sv = ls.base_singular_values(bp.base_idx)
-        metrics["trajectories"].append({"name": names[k], "samples": int(ls.n_samples), "rows": int(ls.n_rows),
-                                        "cond": float(sv[0] / sv[-1]), "sigma_min": float(sv[-1]),
-                                        "sigma_max": float(sv[0])})
-    params_dir = out / "params"
-    estimates: dict[str, M.Estimate] = {}
-    stds: dict[str, np.ndarray] = {}
-    checks: dict[str, dict] = {}
-    for n_done, (m, e) in enumerate(main.items()):
-        if isinstance(e, M.SolveError):
-            metrics["methods"][m] = {"status": f"failed: {e}", "id_error_rel": None, "val_error_rel": None,
-                                     "pd_fraction": None, "constraints_ok": None, "solve_s": None}
-            continue
-        estimates[m] = e
-        e_id = errors(lss[i_id], e.pi_b, bp.base_idx)
-        e_val = errors(lss[i_val], e.pi_b, bp.base_idx)
-        stds[m] = base_std(lss[i_id], e.pi_b, bp.base_idx)
-        full = e.pi_full if e.pi_full is not None else full_from_base(e.pi_b, bp.base_idx, robot.n)
-        frac, lam_min = pd_fraction(robot, full, q_pd)
-        say("M(q) > 0 test", n_done + 1, len(main))
-        row = {"status": e.status, "solver": e.solver, "solve_s": e.solve_s,
-               "id_error": e_id["error"], "id_error_rel": e_id["error_rel"],
-               "val_error": e_val["error"], "val_error_rel": e_val["error_rel"],
-               "pd_fraction": frac, "min_eig_M": lam_min}
-        if e.pi_full is not None:
-            c = check_constraints(e.pi_full, prior.com_regions, prior.link_regions, prior.mc_lower, prior.mc_upper)
-            checks[m] = c
-            row["constraints"] = {k: {"ok": v["ok"], "worst": v["worst"]} for k, v in c.items()}
-            row["constraints_ok"] = bool(all(v["ok"] for v in c.values()))
-            row["masses"] = np.asarray(e.pi_full)[:, 0].tolist()
-        else:
-            row["constraints"] = None
-            row["constraints_ok"] = None  # no full parameters to check (ULS)
-        if pib_true is not None:
-            row["param_error_to_truth"] = float(np.linalg.norm(e.pi_b - pib_true) / np.linalg.norm(pib_true))
-            if e.pi_full is not None:
-                row["param_error_full"] = float(np.linalg.norm(np.asarray(e.pi_full) - truth.inertial)
-                                                / np.linalg.norm(truth.inertial))
-        metrics["methods"][m] = row
-        atomic_write_json(params_dir / f"{m}.json", _param_json(e, setup, stds[m]))
-    if truth is not None:
-        metrics["truth"] = {"total_mass": float(truth.inertial[:, 0].sum()), "masses": truth.inertial[:, 0].tolist(),
-                            "cad_total_mass": float(prior.pi_cad[:, 0].sum())}
-    if len(cross_ids) > 1:
-        for m in cfg.methods:
-            table = []
-            for k in cross_ids:
-                e = results[k][m]
-                table.append([None if isinstance(e, M.SolveError) else errors(lss[j], e.pi_b, bp.base_idx)["error_rel"]
-                              for j in range(len(sets))])
-            metrics["cross"][m] = table
-        metrics["cross_solve_s"] = {m: [None if isinstance(results[k][m], M.SolveError) else results[k][m].solve_s
-                                        for k in cross_ids] for m in cfg.methods}
-    metrics["failed"] = [m for m, e in main.items() if isinstance(e, M.SolveError)]
-
-    from jaxclutter.identification import report
-
-    t0 = time.perf_counter()
-    atomic_write_text(out / "tables.md", report.tables_markdown(metrics, setup, estimates, stds, pib_true))
-    if cfg.figures:
-        metrics["figures"] = report.figures(out / "figures", setup, raws, sets, i_id, i_val, names, estimates, cfg)
-    metrics["report_s"] = time.perf_counter() - t0
-    atomic_write_json(out / "metrics.json", metrics)
-    return metrics
+def configurations(setup: Setup, cfg: IdentificationConfig) -> np.ndarray:
+    """(n_pd, n) configurations of the M(q) > 0 test (uniform over the joint range, ``cfg.seed``)."""
+    return sample_configurations(setup.robot, cfg.n_pd, cfg.seed)

@@ -17,13 +17,12 @@ minimum singular value"). Host-side NumPy except the batched regressor.
 from __future__ import annotations
 
 import dataclasses
-from typing import Callable
-
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from jaxclutter.dynamics import regressor
+from jaxclutter.identification._progress import Progress, silent
 from jaxclutter.utils.data import read_json
 
 # Fraction of the position range and of the velocity rating a fitted trajectory may use.
@@ -119,7 +118,7 @@ _batched_regressor = jax.vmap(regressor, in_axes=(None, 0, 0, 0))
 
 def optimise_trajectory(robot, base_idx, seed: int, wf: float = 2 * np.pi * 0.05, harmonics: int = 5,
                         candidates: int = 96, rounds: int = 6, n_grid: int = 100,
-                        progress: Callable[[int, int], None] | None = None) -> tuple[FourierTrajectory, float]:
+                        progress: Progress = silent) -> tuple[FourierTrajectory, float]:
     """Random search plus local perturbation for the best-conditioned feasible Fourier trajectory.
 
     Args:
@@ -129,7 +128,7 @@ def optimise_trajectory(robot, base_idx, seed: int, wf: float = 2 * np.pi * 0.05
       wf: base pulsation [rad/s] (default 0.05 Hz, a 20 s period). harmonics: L.
       candidates: candidates per round; rounds: 1 random round + (rounds - 1) perturbation rounds.
       n_grid: samples per period for the condition number.
-      progress: called with (round done, rounds).
+      progress: called as ``progress("optimise trajectory", rounds done, rounds)``.
 
     Returns:
       (trajectory, condition number of its stacked base regressor on the grid).
@@ -174,8 +173,7 @@ def optimise_trajectory(robot, base_idx, seed: int, wf: float = 2 * np.pi * 0.05
         k = int(np.argmin(c))
         if c[k] < best_c:
             best, best_c = cands[k], float(c[k])
-        if progress is not None:
-            progress(r + 1, rounds)
+        progress("optimise trajectory", r + 1, rounds)
     return best, best_c
 
 

@@ -4,10 +4,13 @@
   (Eq. 2.59), chi^2 from the triangular form of the data set at hand.
 * :func:`base_std`: ``H = sigma^2 (Y_b^T Y_b)^-1`` with ``sigma^2 = chi^2 / (N_rows - n_b)`` (Eq. 2.60),
   on the base representation for every method (the full estimates through ``pi_b = K pi_full``).
+* :func:`predicted_torques` and :func:`joint_errors`: the torques an estimate predicts on a data set
+  (``jax.vmap`` of :func:`jaxclutter.dynamics.rnea`) and their error joint by joint (the measured vs
+  predicted curves of Figs. 2.6-2.10).
 * :func:`pd_fraction`: the share of sampled configurations with ``M(q)`` positive definite
   (``jax.vmap`` of :func:`jaxclutter.dynamics.mass_matrix`, jitted here at the edge). ``M(q)`` depends
   on the parameters only through ``pi_b``, so ULS is tested with :func:`full_from_base` (the base
-  values in the base columns, zeros elsewhere), which has the same ``pi_b``.
+  values in the base columns, zeros elsewhere), which has the same ``pi_b`` (and the same torques).
 """
 
 from __future__ import annotations
@@ -16,7 +19,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxclutter.dynamics import mass_matrix
+from jaxclutter.dynamics import mass_matrix, rnea
 from jaxclutter.identification.regressors import LSData
 
 # Smallest eigenvalue of M(q) counted as positive definite [kg m^2] (float64 round-off of M ~ 1e-15).
@@ -58,6 +61,27 @@ def sample_configurations(robot, n_samples: int, seed: int) -> np.ndarray:
     return np.random.default_rng(seed).uniform(lo, hi, size=(n_samples, robot.n))
 
 
+_batched_rnea = jax.vmap(rnea, in_axes=(None, None, 0, 0, 0))
+
+
+def predicted_torques(robot, pi_full: np.ndarray, q, qd, qdd) -> np.ndarray:
+    """(T, n) rigid-body torques ``Y(q, qd, qdd) pi_full`` of samples (T, n) each, float64 [N m]."""
+    with jax.enable_x64(True):
+        P = jnp.asarray(np.asarray(pi_full, float).reshape(-1))
+        return np.asarray(jax.jit(_batched_rnea)(robot, P, *(jnp.asarray(np.asarray(x, float)) for x in (q, qd, qdd))))
+
+
+def joint_errors(tau: np.ndarray, tau_hat: np.ndarray) -> dict[str, list[float]]:
+    """Per joint: ``{"rms": sqrt(mean (tau_j - tau_hat_j)^2) [N m], "error_rel": ||tau_j - tau_hat_j|| / ||tau_j||}``
+    for measured and predicted torques (T, n); Eq. (2.59)'s relative error restricted to one joint."""
+    tau, tau_hat = np.asarray(tau, float), np.asarray(tau_hat, float)
+    if tau.shape != tau_hat.shape or tau.ndim != 2:
+        raise ValueError(f"tau and tau_hat must both have shape (T, n), got {tau.shape} and {tau_hat.shape}")
+    r = tau - tau_hat
+    return {"rms": np.sqrt(np.mean(r**2, axis=0)).tolist(),
+            "error_rel": (np.linalg.norm(r, axis=0) / np.linalg.norm(tau, axis=0)).tolist()}
+
+
 _batched_mass_matrix = jax.vmap(mass_matrix, in_axes=(None, None, 0))
 
 
@@ -69,7 +93,13 @@ def min_mass_eigenvalues(robot, pi_full: np.ndarray, q: np.ndarray) -> np.ndarra
         return np.asarray(jnp.linalg.eigvalsh(M)[:, 0])
 
 
+def pd_summary(min_eig: np.ndarray) -> dict[str, float]:
+    """``{"fraction", "min", "median"}`` of the smallest eigenvalues (B,) of M(q): the share with M(q) > 0."""
+    lam = np.asarray(min_eig, float)
+    return {"fraction": float(np.mean(lam > PD_TOL)), "min": float(lam.min()), "median": float(np.median(lam))}
+
+
 def pd_fraction(robot, pi_full: np.ndarray, q: np.ndarray) -> tuple[float, float]:
     """(fraction of q with M(q) > 0, smallest eigenvalue seen [kg m^2])."""
-    lam = min_mass_eigenvalues(robot, pi_full, q)
-    return float(np.mean(lam > PD_TOL)), float(lam.min())
+    s = pd_summary(min_mass_eigenvalues(robot, pi_full, q))
+    return s["fraction"], s["min"]
