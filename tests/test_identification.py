@@ -435,6 +435,20 @@ def test_predicted_torques_match_the_factor_chi2(setup, noisy):
         va.joint_errors(noisy.tau, tau_hat[:, :6])
 
 
+def test_cross_summary_counts_by_hand():
+    from jaxclutter.identification.toolbox import cross_summary
+
+    cross = {"CAD": [[0.2, 0.3], [0.3, 0.2]], "ULS": [[0.01, 0.05], [0.06, 0.01]],
+             "CLS-3": [[0.02, 0.04], [0.07, 0.02]], "CLS-3-LC": [[0.03, 0.045], [0.05, 0.03]],
+             "CLS-2": [[None, None], [0.9, 0.9]]}
+    s = cross_summary(cross)
+    assert s["ULS"]["diagonal_mean"] == pytest.approx(0.01) and s["ULS"]["off_diagonal_mean"] == pytest.approx(0.055)
+    # cell (0, 1): CLS-3 (0.04) best of all; cell (1, 0): CLS-3-LC (0.05) of all, ULS (0.06) of the thesis's five.
+    assert (s["CLS-3"]["best_of_all"], s["CLS-3-LC"]["best_of_all"], s["ULS"]["best_of_all"]) == (1, 1, 0)
+    assert (s["CLS-3"]["best_of_thesis_methods"], s["ULS"]["best_of_thesis_methods"]) == (1, 1)
+    assert s["CLS-3-LC"]["best_of_thesis_methods"] is None and s["CLS-2"]["off_diagonal_mean"] == np.inf
+
+
 def test_torque_figure_draws_every_joint():
     from jaxclutter.identification import report
 

@@ -87,6 +87,7 @@ def run(config: IdentificationConfig, out: str | Path, progress: Progress = sile
                             "cad_total_mass": float(setup.prior.pi_cad[:, 0].sum())}
     if len(cross_ids) > 1:
         metrics["cross"] = tb.cross_table(results, lss, setup, config.methods)
+        metrics["cross_summary"] = tb.cross_summary(metrics["cross"])
         metrics["cross_solve_s"] = {m: [None if isinstance(results[k][m], M.SolveError) else results[k][m].solve_s
                                         for k in cross_ids] for m in config.methods}
     metrics["failed"] = [m for m, e in main.items() if isinstance(e, M.SolveError)]

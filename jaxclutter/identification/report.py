@@ -134,6 +134,17 @@ def cross_tables(metrics: dict) -> str:
     return "\n\n".join(out)
 
 
+def cross_summary_table(metrics: dict) -> str:
+    """The cross table in one line per method: diagonal and off-diagonal means, cells where it is best."""
+    cs = metrics.get("cross_summary") or {}
+    rows = [[m, _pct(r["diagonal_mean"]), _pct(r["off_diagonal_mean"]),
+             "-" if r["best_of_thesis_methods"] is None else r["best_of_thesis_methods"], r["best_of_all"]]
+            for m, r in cs.items()]
+    k = len(metrics["trajectories"])
+    return _table(["method", "diagonal mean [%]", "off-diagonal mean [%]",
+                   f"smallest in off-diagonal cells (of {k * (k - 1)}; thesis's 5 methods)", "(all methods)"], rows)
+
+
 def base_table(labels, estimates: dict, stds: dict, pib_true) -> str:
     """Table 2.4 analogue: base parameters (combinations first) with std (Eq. 2.60) per method."""
     ms = list(estimates)
@@ -174,7 +185,8 @@ def tables_markdown(metrics: dict, labels, estimates: dict, stds: dict, pib_true
         "## Constraints checked on each output (Table 2.6)", constraint_table(metrics),
     ]
     if metrics.get("cross"):
-        parts += ["## Identification / validation cross table (Table 2.5)", cross_tables(metrics)]
+        parts += ["## Identification / validation cross table (Table 2.5)", cross_summary_table(metrics),
+                  cross_tables(metrics)]
     parts += [f"## {base_heading(metrics)}", base_table(labels, estimates, stds, pib_true)]
     return "\n\n".join(parts) + "\n"
 
@@ -356,6 +368,7 @@ def page_markdown(metrics: dict, figs: dict[str, str], base_md: str, fig_dir: st
                           "M(q) is tested on the base parameters.")
     parts += ["## Data", trajectory_table(metrics), img("trajectory", "trajectory"), img("filter", "filter")]
     if metrics.get("cross"):
-        parts += ["## Identification / validation cross table (Table 2.5)", cross_tables(metrics)]
+        parts += ["## Identification / validation cross table (Table 2.5)", cross_summary_table(metrics),
+                  cross_tables(metrics)]
     parts += [f"## {base_heading(metrics)}", base_md]
     return "\n\n".join(p for p in parts if p) + "\n"

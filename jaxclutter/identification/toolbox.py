@@ -235,6 +235,7 @@ def evaluate(e: M.Estimate, setup: Setup, ls_id: LSData, ls_val: LSData, val: Sa
                               for k, v in checks.items()}
         row["constraints_ok"] = bool(all(v["ok"] for v in checks.values()))
         row["masses"] = np.asarray(e.pi_full)[:, 0].tolist()
+        row["total_mass"] = float(np.sum(np.asarray(e.pi_full)[:, 0]))
     else:
         row["constraints"] = None
         row["constraints_ok"] = None  # no full parameters to check (ULS)
@@ -261,6 +262,24 @@ def cross_table(results: dict[int, dict], lss: list[LSData], setup: Setup, metho
                    else errors(ls, results[k][m].pi_b, setup.bp.base_idx)["error_rel"] for ls in lss]
                   for k in sorted(results)]
     return out
+
+
+def cross_summary(cross: dict[str, list[list]], thesis_methods=M.METHODS) -> dict[str, dict]:
+    """Per method of a cross table (:func:`cross_table`): the mean varsigma_r on the diagonal (its own
+    identification set) and off it (validation on the others), and in how many off-diagonal cells it is
+    the smallest, among the thesis's five methods (``best_of_thesis_methods``) and among all
+    (``best_of_all``); a failed solve counts as +inf."""
+    ms = list(cross)
+    C = np.array([[[np.inf if x is None else x for x in row] for row in cross[m]] for m in ms], float)
+    k = C.shape[1]
+    off = ~np.eye(k, dtype=bool)
+    thesis = [i for i, m in enumerate(ms) if m in thesis_methods]
+    best_all = np.argmin(C, axis=0)[off]
+    best_thesis = np.asarray(thesis)[np.argmin(C[thesis], axis=0)[off]] if thesis else np.array([], int)
+    return {m: {"diagonal_mean": float(np.mean(np.diag(C[i]))), "off_diagonal_mean": float(np.mean(C[i][off])),
+                "best_of_all": int(np.sum(best_all == i)),
+                "best_of_thesis_methods": int(np.sum(best_thesis == i)) if m in thesis_methods else None}
+            for i, m in enumerate(ms)}
 
 
 def param_json(e: M.Estimate, setup: Setup, std: np.ndarray) -> dict:
