@@ -381,6 +381,8 @@ def test_cli_identify_on_a_user_recording(setup, traj, tmp_path, capsys):
         assert len(metrics["methods"][m]["val_joint_error_rel"]) == 7
     assert "| joint 7 [%] |" in page and "| link 7 |" in page
     assert f"M(q) > 0 on {metrics['config']['n_pd']} q" in page
+    html = (out / "report.html").read_text()  # self-contained: every figure of the page embedded
+    assert html.count("data:image/png;base64,") == page.count("![") == len(metrics["figures"]) and "figures/" not in html
     assert "CLS-3" in capsys.readouterr().out
     # A second run finds the regressor in the cache.
     main(["identify", "--data", str(data), "--convention", "kinova", "--method", "CAD", "--quick", "--out", str(out)])

@@ -36,7 +36,7 @@ def config_from_args(args: argparse.Namespace) -> IdentificationConfig:
 def _cmd_identify(args: argparse.Namespace) -> int:
     from jaxclutter.identification.experiment import run
     from jaxclutter.identification.report import summary_table
-    from jaxclutter.identification._progress import tqdm_progress
+    from jaxclutter.utils.report import tqdm_progress
 
     cfg = config_from_args(args)
     with tqdm_progress() as progress:

@@ -27,10 +27,9 @@ import numpy as np
 from jaxclutter.identification import methods as M
 from jaxclutter.identification import report
 from jaxclutter.identification import toolbox as tb
-from jaxclutter.identification._progress import Progress, silent
 from jaxclutter.identification.config import IdentificationConfig
-from jaxclutter.utils.bench import machine
 from jaxclutter.utils.io import atomic_write_json, atomic_write_text
+from jaxclutter.utils.report import Progress, silent, write_metrics, write_report
 
 TITLE = "Dynamic identification (thesis 2.1.5-2.1.10, ch. 7)"
 
@@ -96,11 +95,11 @@ def run(config: IdentificationConfig, out: str | Path, progress: Progress = sile
     stds = {m: ev.std for m, ev in evals.items()}
     atomic_write_text(out / "tables.md", report.tables_markdown(metrics, bp.labels, estimates, stds, pib_true))
     figs = report.figures(out / "figures", data, evals, config) if config.figures else {}
-    metrics["figures"] = [f"figures/{f}" for f in figs.values()]
+    metrics["figures"] = [f"figures/{f}" for f in figs.values()]  # relative to out
     page = report.page_markdown(metrics, figs, report.base_table(bp.labels, estimates, stds, pib_true))
-    atomic_write_text(out / "report.md", f"# {TITLE}\n\n{page}")
+    write_report(out, TITLE, page)
     metrics["report_s"] = time.perf_counter() - t0
-    atomic_write_json(out / "metrics.json", {"machine": machine(), **metrics})
+    write_metrics(out / "metrics.json", {k: v for k, v in metrics.items() if k != "config"}, config=metrics["config"])
     return metrics
 
 
@@ -119,20 +118,14 @@ def reproduce(outdir: str | Path, quick: bool = True, progress: Progress = silen
 
     cfg = reproduce_config(quick)
     outdir = Path(outdir)
-    say = progress or (lambda s: None)  # TEMP until the shared Progress lands
-
-    def stage(name: str, done: int = 0, total: int = 0) -> None:
-        if done == total:
-            say(f"  {name}: {total}/{total}")
-
-    m = run(cfg, outdir, stage)
+    m = run(cfg, outdir, progress)
     summary = [f"{k}: val error {100 * r['val_error_rel']:.2f} %, base error to truth {100 * r['param_error_to_truth']:.1f} %, "
                f"M(q) > 0 {100 * r['pd_fraction']:.0f} %" for k, r in m["methods"].items() if r.get("val_error_rel") is not None]
-    figs = "\n".join(f"![{p}]({outdir.name}/{p})" for p in m["figures"] if "torques_CLS-3." in p or "mass_matrix" in p)
+    figs = "\n".join(f"![{p}]({p})" for p in m["figures"] if "torques_CLS-3." in p or "mass_matrix" in p)
     md = (f"Simulated Jaco2 (there is no arm here): the URDF prior ({m['truth']['cad_total_mass']:.2f} kg) against a "
           f"documented 'true' arm of {m['truth']['total_mass']:.2f} kg with friction, a torque-sensor offset and "
           f"sensor noise; {cfg.duration_s:.0f} s per trajectory at 100 Hz, identification on {m['id_set']}, "
-          f"validation on {m['val_set']}, solver {m['solver']}. The chapter's page (every method's torques, errors, "
-          f"constraint checks and M(q) test): `{outdir.name}/report.html`; all tables: `{outdir.name}/tables.md`.\n\n"
+          f"validation on {m['val_set']}, solver {m['solver']}. The chapter's page holds every method's torques, "
+          f"errors, constraint checks and M(q) test; all tables: [tables.md](tables.md).\n\n"
           f"{report.summary_table(m)}\n\n{report.trajectory_table(m)}\n\n{report.constraint_table(m)}\n\n{figs}\n")
     return ChapterResult(title=TITLE, markdown=md, summary=summary, metrics=m)

@@ -25,7 +25,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxclutter.dynamics import regressor
-from jaxclutter.identification._progress import Progress, silent
+from jaxclutter.utils.report import Progress, silent
 from jaxclutter.identification.recordings import Samples
 from jaxclutter.utils.io import atomic_write_bytes, npz_bytes
 

@@ -7,7 +7,8 @@ overall and per joint, the base parameters' standard deviations of Eq. 2.60 in t
 constraint checks per link (physical consistency, Eq. 2.45/2.47; the region constraints, Eq. 2.49,
 2.50, 2.58) and the M(q) > 0 test on sampled configurations.
 
-Host-side; matplotlib through the shared figure helpers, imported only when figures are drawn.
+Host-side; tables through :func:`jaxclutter.utils.report.markdown_table`, figures through
+:func:`~jaxclutter.utils.report.figure` / :func:`~jaxclutter.utils.report.save_figure`.
 """
 
 from __future__ import annotations
@@ -15,6 +16,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+
+from jaxclutter.utils.report import figure, markdown_table, save_figure
 
 # (key of check_constraints, column label, what it checks).
 CHECKS = (("eq2_45", "Eq. (2.45)", "m > 0, C > 0 (min eig Z_i)"),
@@ -24,12 +27,6 @@ CHECKS = (("eq2_45", "Eq. (2.45)", "m > 0, C > 0 (min eig Z_i)"),
           ("eq2_58", "Eq. (2.58)", "mass inside the link ellipsoid S_i (tr(E_i Q_i))"))
 # Length of the zoomed window of the time-history figures [s] (one period of the exciting trajectories).
 WINDOW_S = 20.0
-
-
-def _table(header, rows) -> str:
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
-    return "\n".join(lines)
 
 
 def _pct(x) -> str:
@@ -55,7 +52,7 @@ def summary_table(metrics: dict) -> str:
         row = [m, _pct(r["id_error_rel"]), _pct(r["val_error_rel"]), f"{100 * r['pd_fraction']:.1f} %", cons]
         row += [_pct(r["param_error_to_truth"])] if sim else []
         rows.append(row + [f"{r['solve_s']:.3f}"])
-    return _table(header, rows)
+    return markdown_table(header, rows)
 
 
 def error_table(metrics: dict) -> str:
@@ -64,7 +61,7 @@ def error_table(metrics: dict) -> str:
               f"val varsigma [N m] ({metrics['val_set']})", "val varsigma_r [%]"]
     rows = [[m, f"{r['id_error']:.3g}", _pct(r["id_error_rel"]), f"{r['val_error']:.3g}", _pct(r["val_error_rel"])]
             if _ok(r) else [m, r["status"], "", "", ""] for m, r in metrics["methods"].items()]
-    return _table(header, rows)
+    return markdown_table(header, rows)
 
 
 def joint_error_table(metrics: dict) -> str:
@@ -73,7 +70,7 @@ def joint_error_table(metrics: dict) -> str:
     header = ["method"] + [f"joint {j + 1} [%]" for j in range(n)]
     rows = [[m] + ([_pct(x) for x in r["val_joint_error_rel"]] if _ok(r) else ["failed"] * n)
             for m, r in metrics["methods"].items()]
-    return _table(header, rows)
+    return markdown_table(header, rows)
 
 
 def mass_matrix_table(metrics: dict) -> str:
@@ -82,7 +79,7 @@ def mass_matrix_table(metrics: dict) -> str:
     header = ["method", f"M(q) > 0 on {n_pd} q", "min eig M(q) [kg m^2]", "median min eig [kg m^2]"]
     rows = [[m, f"{100 * r['pd_fraction']:.1f} %", f"{r['min_eig_M']:.3g}", f"{r['median_min_eig_M']:.3g}"]
             if _ok(r) else [m, "failed", "", ""] for m, r in metrics["methods"].items()]
-    return _table(header, rows)
+    return markdown_table(header, rows)
 
 
 def constraint_table(metrics: dict) -> str:
@@ -101,7 +98,7 @@ def constraint_table(metrics: dict) -> str:
         cells.append("failed" if r.get("pd_fraction") is None
                      else f"{100 * r['pd_fraction']:.1f} % (min eig {r['min_eig_M']:.2g})")
     rows.append([f"M(q) > 0 on {metrics['config']['n_pd']} samples"] + cells)
-    return _table(["constraint"] + ms, rows)
+    return markdown_table(["constraint"] + ms, rows)
 
 
 def link_constraint_table(row: dict) -> str:
@@ -120,7 +117,7 @@ def link_constraint_table(row: dict) -> str:
             ok = v >= 0 if k == "eq2_49" else v > -1e-9
             cells.append(f"{v:.3g} {'yes' if ok else '**no**'}")
         rows.append([f"link {i + 1}"] + cells)
-    return _table(["link"] + [labels[k] for k in keys], rows)
+    return markdown_table(["link"] + [labels[k] for k in keys], rows)
 
 
 def cross_tables(metrics: dict) -> str:
@@ -128,7 +125,7 @@ def cross_tables(metrics: dict) -> str:
     out = []
     names = [t["name"] for t in metrics["trajectories"]]
     for m, table in metrics.get("cross", {}).items():
-        body = _table(["id \\ val"] + [str(k + 1) for k in range(len(names))],
+        body = markdown_table(["id \\ val"] + [str(k + 1) for k in range(len(names))],
                       [[str(i + 1)] + [_pct(x) for x in row] for i, row in enumerate(table)])
         out.append(f"**{m}** (rows: identification, columns: validation; varsigma_r in %)\n\n{body}")
     return "\n\n".join(out)
@@ -141,7 +138,7 @@ def cross_summary_table(metrics: dict) -> str:
              "-" if r["best_of_thesis_methods"] is None else r["best_of_thesis_methods"], r["best_of_all"]]
             for m, r in cs.items()]
     k = len(metrics["trajectories"])
-    return _table(["method", "diagonal mean [%]", "off-diagonal mean [%]",
+    return markdown_table(["method", "diagonal mean [%]", "off-diagonal mean [%]",
                    f"smallest in off-diagonal cells (of {k * (k - 1)}; thesis's 5 methods)", "(all methods)"], rows)
 
 
@@ -158,12 +155,12 @@ def base_table(labels, estimates: dict, stds: dict, pib_true) -> str:
             v = estimates[m].pi_b[k]
             row += [f"{v:.6f}"] if m == "CAD" else [f"{v:.6f}", f"{stds[m][k]:.1e}"]
         rows.append(row)
-    return _table(header, rows)
+    return markdown_table(header, rows)
 
 
 def trajectory_table(metrics: dict) -> str:
     """Condition number and extreme singular values of each data set's stacked base regressor."""
-    return _table(["data set", "samples", "cond(Y_b)", "sigma_min(Y_b)", "sigma_max(Y_b)"],
+    return markdown_table(["data set", "samples", "cond(Y_b)", "sigma_min(Y_b)", "sigma_max(Y_b)"],
                   [[t["name"], t["samples"], f"{t['cond']:.1f}", f"{t['sigma_min']:.2f}", f"{t['sigma_max']:.1f}"]
                    for t in metrics["trajectories"]])
 
@@ -191,28 +188,10 @@ def tables_markdown(metrics: dict, labels, estimates: dict, stds: dict, pib_true
     return "\n\n".join(parts) + "\n"
 
 
-def _subplots(nrows: int, ncols: int, **kw):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt.subplots(nrows, ncols, **kw)
-
-
-def _save(fig, path: Path, dpi: int) -> Path:
-    import matplotlib.pyplot as plt
-
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=dpi)
-    plt.close(fig)
-    return path
-
-
 def trajectory_figure(path: Path, s, name: str, window_s: float = WINDOW_S) -> Path:
     """q, qd, qdd of the samples ``s`` over the first ``window_s`` (Fig. 2.4)."""
     w = s.t < s.t[0] + window_s
-    fig, ax = _subplots(3, 1, figsize=(8, 7), sharex=True)
+    fig, ax = figure(3, 1, figsize=(8, 7), sharex=True)
     for arr, a, lab in ((s.q, ax[0], "q [rad]"), (s.qd, ax[1], "qd [rad/s]"), (s.qdd, ax[2], "qdd [rad/s^2]")):
         a.plot(s.t[w], arr[w])
         a.set_ylabel(lab)
@@ -220,13 +199,13 @@ def trajectory_figure(path: Path, s, name: str, window_s: float = WINDOW_S) -> P
     ax[2].set_xlabel("t [s]")
     fig.suptitle(f"{name}: first {window_s:.0f} s (filtered, differentiated)")
     fig.tight_layout()
-    return _save(fig, path, 110)
+    return save_figure(fig, path, dpi=110)
 
 
 def filter_figure(path: Path, raw, s, cutoff_hz, joint: int = 1, window_s: float = WINDOW_S) -> Path:
     """Measured vs filtered torque of one joint (0-based ``joint``), with a 0.6 s zoom (Fig. 2.5)."""
     t0 = s.t[0] + 4.4
-    fig, ax = _subplots(1, 2, figsize=(10, 3.5))
+    fig, ax = figure(1, 2, figsize=(10, 3.5))
     for a, lim in ((ax[0], (s.t[0], s.t[0] + window_s)), (ax[1], (t0, t0 + 0.6))):
         mr = (raw.t >= lim[0]) & (raw.t <= lim[1])
         mf = (s.t >= lim[0]) & (s.t <= lim[1])
@@ -237,7 +216,7 @@ def filter_figure(path: Path, raw, s, cutoff_hz, joint: int = 1, window_s: float
     ax[0].legend(fontsize=7)
     ax[1].set_title("zoom")
     fig.tight_layout()
-    return _save(fig, path, 110)
+    return save_figure(fig, path, dpi=110)
 
 
 def draw_torques(t: np.ndarray, tau: np.ndarray, tau_hat: np.ndarray, method: str, name: str,
@@ -253,7 +232,7 @@ def draw_torques(t: np.ndarray, tau: np.ndarray, tau_hat: np.ndarray, method: st
         raise ValueError(f"t (T,), tau and tau_hat (T, n) must match, got {t.shape}, {tau.shape}, {tau_hat.shape}")
     n = tau.shape[1]
     w = t < t[0] + window_s
-    fig, ax = _subplots(n, 2, figsize=(11, 1.35 * n + 0.8), sharex="col", squeeze=False,
+    fig, ax = figure(n, 2, figsize=(11, 1.35 * n + 0.8), sharex="col", squeeze=False,
                         gridspec_kw={"width_ratios": [2, 1]})
     for j in range(n):
         for a, m in ((ax[j, 0], slice(None)), (ax[j, 1], w)):
@@ -277,12 +256,12 @@ def torque_figure(path: Path, t: np.ndarray, tau: np.ndarray, tau_hat: np.ndarra
     """Measured vs predicted torques of every joint (rows) over the whole set (left) and its first
     ``window_s`` (right) (Figs. 2.6-2.10). t: (T,) [s]; tau, tau_hat: (T, n) [N m]."""
     fig, _ = draw_torques(t, tau, tau_hat, method, name, joint_error_rel, window_s)
-    return _save(fig, path, 90)
+    return save_figure(fig, path, dpi=90)
 
 
 def mass_matrix_figure(path: Path, min_eigs: dict[str, np.ndarray]) -> Path:
     """Sorted smallest eigenvalue of M(q) over the sampled configurations, one curve per method."""
-    fig, ax = _subplots(1, 1, figsize=(8, 3.5))
+    fig, ax = figure(1, 1, figsize=(8, 3.5))
     for m, lam in min_eigs.items():
         lam = np.sort(np.asarray(lam))
         ax.plot(np.linspace(0, 100, lam.size), lam, lw=1.2, label=m)
@@ -290,10 +269,10 @@ def mass_matrix_figure(path: Path, min_eigs: dict[str, np.ndarray]) -> Path:
     ax.set_yscale("symlog", linthresh=1e-4)
     ax.set_xlabel("configurations, sorted [%]")
     ax.set_ylabel("min eig M(q) [kg m^2]")
-    ax.legend(fontsize=7, ncol=3)
+    ax.legend(fontsize=7, ncol=3, loc="center right")
     ax.set_title("M(q) > 0 test: a curve below 0 is a configuration with M(q) not positive definite", fontsize=9)
     fig.tight_layout()
-    return _save(fig, path, 100)
+    return save_figure(fig, path, dpi=100)
 
 
 def figures(outdir: Path, data, evals: dict, cfg) -> dict[str, str]:
@@ -346,7 +325,7 @@ def page_markdown(metrics: dict, figs: dict[str, str], base_md: str, fig_dir: st
         f"{metrics['solver']}, Butterworth cut-off {cfg['cutoff_hz']} Hz.",
         "## Summary", summary_table(metrics),
         "## Errors, Eq. (2.59)",
-        "varsigma = sqrt(chi^2) / N_s, varsigma_r = sqrt(chi^2) / ||tau_bar|| on each set.", error_table(metrics),
+        "`varsigma = sqrt(chi^2) / N_s` and `varsigma_r = sqrt(chi^2) / norm(tau_bar)` on each set.", error_table(metrics),
         "Relative error of each joint on the validation set:", joint_error_table(metrics),
         "## M(q) > 0 on sampled configurations", mass_matrix_table(metrics), img("mass_matrix", "M(q) test"),
         "## Constraints (Table 2.6)", constraint_table(metrics),

@@ -23,7 +23,7 @@ from typing import Callable
 import numpy as np
 
 from jaxclutter.identification import methods as M
-from jaxclutter.identification._progress import Progress, silent
+from jaxclutter.utils.report import Progress, silent
 from jaxclutter.identification.config import LOGCHOL, IdentificationConfig
 from jaxclutter.identification.constraints import check_constraints
 from jaxclutter.identification.recordings import Recording, Samples, load_recording, preprocess

@@ -22,7 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxclutter.dynamics import regressor
-from jaxclutter.identification._progress import Progress, silent
+from jaxclutter.utils.report import Progress, silent
 from jaxclutter.utils.data import read_json
 
 # Fraction of the position range and of the velocity rating a fitted trajectory may use.
