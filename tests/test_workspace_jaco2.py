@@ -1,8 +1,8 @@
 """Chapter 5 on the 7-DoF Jaco2 (jaxclutter.workspace.jaco2 and label_pairs(robot=...)).
 
-Reference: ``numpy_reference.label_pairs_dh_np``, a NumPy implementation with 4x4 DH matrices,
-cross-product Jacobians and a finite-difference manipulability gradient in float64, sharing no
-code with the lane-wise JAX rollouts.
+Reference: ``numpy_reference.label_pairs_dh_np``, a NumPy implementation on the package's NumPy DH
+chain (``jaxclutter.kinematics.numpy_fk``) with a finite-difference manipulability gradient in
+float64, sharing no code with the lane-wise JAX rollouts.
 """
 
 import numpy as np

@@ -4,14 +4,15 @@ An independent reference for :func:`jaxclutter.workspace.label_pairs` (tests) an
 in ``experiments/bench_workspace.py``. It shares no code with the JAX path: the planar arm's
 kinematics are written in closed form (``phi_i = q_1 + ... + q_i``), the manipulability gradient
 is a central finite difference in float64 and the joint-limit gradient is analytic. The Jaco2
-reference (:func:`label_pairs_dh_np`) builds its chain from 4x4 DH matrices and its Jacobian from
-cross products, with the same finite-difference and analytic gradients.
+reference (:func:`label_pairs_dh_np`) takes its chain and Jacobian from the package's NumPy DH chain
+(:mod:`jaxclutter.kinematics.numpy_fk`), with the same finite-difference and analytic gradients.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from jaxclutter.kinematics.numpy_fk import dh_position_and_jacobian as dh_position_and_jacobian_np
 from jaxclutter.workspace.labels import LabelConfig
 
 LINKS = np.array([1.0, 1.0, 1.0])
@@ -103,31 +104,14 @@ def label_pairs_np(q0: np.ndarray, goal: np.ndarray, config: LabelConfig | None 
 def dh_position_and_jacobian(dh: dict, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """End-effector positions (B, 3) [m] and (B, 3, n) position Jacobians of a standard-DH revolute chain.
 
-    Written from the textbook recursion ``T_i = T_{i-1} Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i)``
-    with 4x4 NumPy matrices; column i is ``z_{i-1} x (p_e - p_{i-1})``.
+    The package's NumPy DH chain (:func:`jaxclutter.kinematics.numpy_fk.dh_position_and_jacobian`,
+    float64); column i is ``z_{i-1} x (p_e - p_{i-1})``.
 
     Args:
       dh: {"a", "alpha", "d", "offset"} (n,) each [m, rad]. q: (B, n) [rad] (or (n,): one pair).
     """
-    q = np.atleast_2d(np.asarray(q, np.float64))
-    B = q.shape[0]
-    T = np.broadcast_to(np.eye(4), (B, 4, 4)).copy()
-    zs, ps = [], []
-    for i, (a, al, d, off) in enumerate(zip(dh["a"], dh["alpha"], dh["d"], dh["offset"])):
-        zs.append(T[:, :3, 2].copy())
-        ps.append(T[:, :3, 3].copy())
-        th = q[:, i] + off
-        ct, st = np.cos(th), np.sin(th)
-        ca, sa = np.cos(al), np.sin(al)
-        A = np.zeros((B, 4, 4))
-        A[:, 0] = np.stack([ct, -st * ca, st * sa, a * ct], axis=1)
-        A[:, 1] = np.stack([st, ct * ca, -ct * sa, a * st], axis=1)
-        A[:, 2, 1:] = [sa, ca, d]
-        A[:, 3, 3] = 1.0
-        T = T @ A
-    pe = T[:, :3, 3]
-    J = np.stack([np.cross(z, pe - p) for z, p in zip(zs, ps)], axis=2)
-    return pe, J
+    p, _, J = dh_position_and_jacobian_np(dh, np.atleast_2d(q))
+    return p, J[:, :3]
 
 
 def _w_m_batch(dh: dict, q: np.ndarray) -> np.ndarray:
