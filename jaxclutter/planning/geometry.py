@@ -1,8 +1,9 @@
 """Collision geometry of the Jaco² (capsules) and NumPy distance helpers (host-side, vectorised).
 
 The capsule table is ``data/planning/jaco2_collision.json`` (radii from the link meshes' bounding
-ellipsoids). :func:`dh_frames` is a NumPy batch of :func:`jaxclutter.link_poses` (tested equal) for the
-planner's host-side loops, where one NumPy call over a whole path is cheaper than many JAX dispatches.
+ellipsoids). The DH frames of a batch of configurations come from :func:`jaxclutter.kinematics.numpy_fk.dh_frames`
+(re-exported here as :func:`dh_frames`), the package's one NumPy DH chain: in the planner's host-side
+loops one NumPy call over a whole path is cheaper than many JAX dispatches.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ import functools
 
 import numpy as np
 
-from jaxclutter.robot import Robot
+from jaxclutter.kinematics.numpy_fk import dh_frames  # noqa: F401  (re-exported: the planner imports it from here)
 from jaxclutter.utils.data import read_json
 
 
@@ -54,34 +55,6 @@ def jaco2_capsules() -> RobotCapsules:
         radius=np.array([c["radius"] for c in caps], float),
         self_pairs=np.array([[idx[a], idx[b]] for a, b in t["self_pairs"]], int),
     )
-
-
-def dh_frames(robot: Robot, q: np.ndarray) -> np.ndarray:
-    """All DH frames for a batch of configurations (NumPy twin of ``jaxclutter.link_poses``).
-
-    Args:
-      robot: the chain. q: (..., n) joint angles [rad].
-
-    Returns:
-      T: (..., n + 1, 4, 4) poses of DH frames 0..n in the base frame.
-    """
-    q = np.asarray(q, float)
-    a, al, d, off = (np.asarray(v, float) for v in (robot.a, robot.alpha, robot.d, robot.offset))
-    th = q + off
-    ct, st = np.cos(th), np.sin(th)
-    ca, sa = np.cos(al), np.sin(al)
-    batch = q.shape[:-1]
-    n = q.shape[-1]
-    A = np.zeros(batch + (n, 4, 4))
-    A[..., 0, 0], A[..., 0, 1], A[..., 0, 2], A[..., 0, 3] = ct, -st * ca, st * sa, a * ct
-    A[..., 1, 0], A[..., 1, 1], A[..., 1, 2], A[..., 1, 3] = st, ct * ca, -ct * sa, a * st
-    A[..., 2, 1], A[..., 2, 2], A[..., 2, 3] = sa, ca, d
-    A[..., 3, 3] = 1.0
-    T = np.empty(batch + (n + 1, 4, 4))
-    T[..., 0, :, :] = np.eye(4)
-    for i in range(n):
-        T[..., i + 1, :, :] = T[..., i, :, :] @ A[..., i, :, :]
-    return T
 
 
 def capsule_segments(caps: RobotCapsules, T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -1,14 +1,16 @@
 """Independent references and random models for the kinematics tests and agreement experiment.
 
-Nothing here uses jaxclutter's kinematics: the references are Pinocchio, pytorch-kinematics,
-MuJoCo (all fed the URDF from :func:`jaxclutter.to_urdf`) and a plain NumPy product of 4x4 DH
-matrices, so a bug in the JAX recursion cannot hide in its own reference.
+Nothing here uses jaxclutter's JAX kinematics: the references are Pinocchio, pytorch-kinematics,
+MuJoCo (all fed the URDF from :func:`jaxclutter.to_urdf`) and the package's NumPy DH chain
+(:mod:`jaxclutter.kinematics.numpy_fk`, itself tested against Pinocchio), so a bug in the JAX
+recursion cannot hide in its own reference.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from jaxclutter.kinematics import numpy_fk
 from jaxclutter.robot import Robot
 
 __all__ = ["TOL_PIN", "TOL_PK", "TOL_NUMPY", "TOL_AUTODIFF", "TOL_FD", "FD_STEP", "TOL_F32", "N_RANDOM_ROBOTS",
@@ -96,29 +98,14 @@ def random_q(robot: Robot, rng: np.random.Generator, count: int) -> np.ndarray:
 
 # --- NumPy reference ----------------------------------------------------------------------------
 def numpy_dh_fk(robot: Robot, q: np.ndarray) -> np.ndarray:
-    """(n + 1, 4, 4) frames 0..n by multiplying the textbook DH matrices (thesis Table 2.1)."""
-    a, alpha, d, off = (np.asarray(x, float) for x in (robot.a, robot.alpha, robot.d, robot.offset))
-    T = np.eye(4)
-    out = [T]
-    for i in range(robot.n):
-        th = q[i] + off[i]
-        ct, st, ca, sa = np.cos(th), np.sin(th), np.cos(alpha[i]), np.sin(alpha[i])
-        A = np.array([
-            [ct, -st * ca, st * sa, a[i] * ct],
-            [st, ct * ca, -ct * sa, a[i] * st],
-            [0.0, sa, ca, d[i]],
-            [0.0, 0.0, 0.0, 1.0],
-        ])
-        T = T @ A
-        out.append(T)
-    return np.stack(out)
+    """(n + 1, 4, 4) frames 0..n of one configuration q (n,), float64 (:func:`numpy_fk.dh_frames`)."""
+    return numpy_fk.dh_frames(robot, q)
 
 
 def numpy_jacobian(robot: Robot, q: np.ndarray) -> np.ndarray:
-    """(6, n) geometric Jacobian from the NumPy frames: column i = [z_{i-1} x (p_n - p_{i-1}); z_{i-1}]."""
-    T = numpy_dh_fk(robot, q)
-    pe = T[-1][:3, 3]
-    return np.stack([np.concatenate([np.cross(Ti[:3, 2], pe - Ti[:3, 3]), Ti[:3, 2]]) for Ti in T[:-1]], axis=1)
+    """(6, n) geometric Jacobian at q (n,), float64: column i = [z_{i-1} x (p_n - p_{i-1}); z_{i-1}]
+    (:func:`numpy_fk.dh_position_and_jacobian`)."""
+    return numpy_fk.dh_position_and_jacobian(robot, q)[2]
 
 
 # --- Library references on the exported URDF -----------------------------------------------------
