@@ -6,7 +6,7 @@
     .venv/bin/python experiments/gpu_kinematics.py --smoke --out runs/gpu_kin_smoke          # CPU dry run
 
 Rows (all on the same float32 inputs, uniform in [-pi, pi] for FK + J; CLIK inputs as in
-``bench_kinematics._clik_inputs``):
+``jaxclutter.kinematics.benchmark.clik_inputs``):
 
 * FK + J: ``jax.jit(jax.vmap(position_and_jacobian))`` (the path of the main benchmark) against
   ``position_and_jacobian_batch(backend="pallas")`` in both layouts and a few launch shapes; every
@@ -28,13 +28,13 @@ import sys
 import jax
 import jax.numpy as jnp
 import numpy as np
-from bench_kinematics import _clik_inputs  # experiments/ is on sys.path: Python puts the script's folder there
 
 from jaxclutter import robots
 from jaxclutter.ik import CLIKConfig, clik_rollout
 from jaxclutter.ik.batched import clik_rollout_batch
 from jaxclutter.kinematics import position_and_jacobian
 from jaxclutter.kinematics.batched import position_and_jacobian_batch
+from jaxclutter.kinematics.benchmark import clik_inputs
 from jaxclutter.utils.bench import compile_time, jax_time, machine, median_time, result_path, timed, write_result
 
 
@@ -80,7 +80,7 @@ def competitor_rows(robot, sizes, repeats, interpret, log):
     jaxclutter's vmap and batch-last kernel, same inputs, with ratios (the issue's GPU benchmark row)."""
     import torch
     import pytorch_kinematics as pk
-    from bench_kinematics import _dh_numpy, numpy_position_and_jacobian
+    from jaxclutter.kinematics import numpy_fk
 
     from jaxclutter.urdf import to_urdf
 
@@ -116,9 +116,9 @@ def competitor_rows(robot, sizes, repeats, interpret, log):
             except Exception as err:  # e.g. out of memory at the largest batch
                 row[f"{name}_error"] = f"{type(err).__name__}: {str(err)[:300]}"
         nb = min(B, 100_000)
-        dh = _dh_numpy(robot, np.float32)
+        dh = numpy_fk.dh_table(robot)
         row["numpy_host_batch"] = nb
-        row["numpy_host"] = nb / median_time(lambda: numpy_position_and_jacobian(dh, q_np[:nb]), 3, 0.05)
+        row["numpy_host"] = nb / median_time(lambda: numpy_fk.dh_position_and_jacobian(dh, q_np[:nb], dtype=None), 3, 0.05)
         for k in ("pk_compiled", "pk_plain", "numpy_host"):
             if k in row:
                 row[f"pallas_soa_over_{k}"] = row["pallas_soa"] / row[k]
@@ -133,7 +133,7 @@ def clik_rows(cases, B, horizon, kernels, repeats, interpret, log):
     for rname, task, secondary in cases:
         robot = getattr(robots, rname)(jnp.float32)
         cfg = CLIKConfig(horizon=horizon, task=task, secondary=secondary)
-        q0, goal = (jnp.asarray(a) for a in _clik_inputs(robot, task, B, 0))
+        q0, goal = (jnp.asarray(a) for a in clik_inputs(robot, task, B, 0))
         variants = {"vmap": jax.vmap(lambda a, b: clik_rollout(robot, a, b, cfg))}
         for block, warps in kernels:
             variants[f"pallas-b{block}-w{warps}"] = (

@@ -2,13 +2,10 @@
 
 * ``jacobian_derivative`` (kinematic Hessian) against ``jax.jacfwd`` of the geometric Jacobian.
 * CLIK's analytic manipulability gradient against ``jax.grad`` of the public ``manipulability``.
-* The benchmark's NumPy references against jaxclutter (they are independent code) and its table
-  helper (the timers are ``jaxclutter.utils.bench``, tested in tests/test_bench.py).
+* The benchmark's (``jaxclutter.kinematics.benchmark``) NumPy CLIK against jaxclutter (independent code;
+  its NumPy FK is ``kinematics.numpy_fk``, tested in tests/test_numpy_fk.py) and its table helper
+  (the timers are ``jaxclutter.utils.bench``, tested in tests/test_bench.py).
 """
-
-import importlib.util
-import sys
-from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -18,7 +15,8 @@ import pytest
 from jaxclutter import robots
 from jaxclutter.ik import CLIKConfig, clik_rollout
 from jaxclutter.ik.clik import _kinematics
-from jaxclutter.kinematics import jacobian, manipulability, position_and_jacobian
+from jaxclutter.kinematics import benchmark as bench
+from jaxclutter.kinematics import jacobian, manipulability
 from jaxclutter.core.chain import jacobian_derivative, joint_axes
 from jaxclutter.robot import Robot
 
@@ -26,12 +24,6 @@ from jaxclutter.robot import Robot
 TOL_F64 = 1e-10
 # NumPy float64 CLIK vs jaxclutter over 15 steps: rounding only, amplified by the 6x6 solves.
 TOL_CLIK_F64 = 1e-8
-
-_BENCH = Path(__file__).resolve().parents[1] / "experiments" / "bench_kinematics.py"
-_spec = importlib.util.spec_from_file_location("bench_kinematics", _BENCH)
-bench = importlib.util.module_from_spec(_spec)
-sys.modules["bench_kinematics"] = bench  # dataclasses look the module up while it executes
-_spec.loader.exec_module(bench)
 
 
 def _random_robot(seed: int, n: int) -> Robot:
@@ -84,20 +76,11 @@ def test_clik_manipulability_finite_at_singularity():
     assert bool(jnp.all(jnp.isfinite(kin.dw_m)))
 
 
-def test_numpy_reference_matches_jaxclutter():
-    robot = _random_robot(1, 6)
-    q = np.random.default_rng(2).uniform(-np.pi, np.pi, (5, 6))
-    p, R, J = bench.numpy_position_and_jacobian(_dh(robot), q)
-    p_j, R_j, J_j = jax.jit(jax.vmap(lambda qq: position_and_jacobian(robot, qq)))(jnp.asarray(q))
-    for a, b in ((p, p_j), (R, R_j), (J, J_j)):
-        np.testing.assert_allclose(a, b, atol=TOL_F64)
-
-
 @pytest.mark.parametrize("which,task,secondary", [("jaco2", "pose", "manipulability"),
                                                    ("planar3", "position2d", "none")])
 def test_numpy_clik_matches_jaxclutter(which, task, secondary):
     robot = getattr(robots, which)(jnp.float64)
-    q0, goal = bench._clik_inputs(robot, task, 4, seed=0)
+    q0, goal = bench.clik_inputs(robot, task, 4, seed=0)
     q0, goal = q0.astype(np.float64), goal.astype(np.float64)
     cfg = CLIKConfig(task=task, secondary=secondary, horizon=15)
     rollout = jax.jit(jax.vmap(clik_rollout, in_axes=(None, 0, 0, None)), static_argnums=3)
