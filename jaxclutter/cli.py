@@ -15,6 +15,7 @@ from pathlib import Path
 
 # "module:function" registering subcommands; later chapters append their line.
 COMMANDS: list[str] = [
+    "jaxclutter.kinematics.cli:register",
     "jaxclutter.collision.cli:register",
     "jaxclutter.workspace.cli:register",
     "jaxclutter.dynamics.cli:register",

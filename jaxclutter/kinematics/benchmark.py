@@ -504,18 +504,22 @@ def run(cfg: BenchConfig, out: str | os.PathLike, host_devices: int = 0, log: Ca
 
     Args:
       cfg: the settings. out: the JSON path, or a folder for ``<folder>/bench_kinematics.json``.
-      host_devices: > 1 splits each batch over that many XLA host devices (after :func:`set_host_devices`).
+      host_devices: > 1 splits each batch over that many XLA host devices (after :func:`set_host_devices`);
+        ignored where JAX's default backend is not the CPU.
       log: called with one status line per row.
 
     Returns:
       {"fk_jacobian": rows, "clik": rows, "path": the JSON written, ...}.
     """
+    import jax
     import jax.numpy as jnp
 
     from jaxclutter import robots
 
     path = result_path(out, "bench_kinematics")
     mesh = None
+    if jax.default_backend() != "cpu":
+        host_devices = 0  # the split is over CPU cores: nothing to split on an accelerator
     if host_devices > 1:
         from jaxclutter.parallel import make_mesh
 
