@@ -4,14 +4,15 @@ Pure, unjitted, single-instance functions; batch with ``jax.vmap`` and compile w
 the call site. For large batches on a GPU, ``position_and_jacobian_batch`` and ``clik_rollout_batch``
 run hand-written Pallas kernels where they were measured faster (and ``vmap`` elsewhere). See :mod:`jaxclutter.robot` for the project-wide conventions.
 
-The subpackages ``jc.dynamics``, ``jc.collision`` and ``jc.workspace`` (thesis ch. 5) are attributes
-of the package from the start but are imported on first access (PEP 562), so that
-``import jaxclutter`` stays light.
+The chapter subpackages ``jc.dynamics``, ``jc.identification``, ``jc.planning``, ``jc.collision`` and
+``jc.workspace`` and the training layer ``jc.learn`` are attributes of the package from the start but
+are imported on first access (PEP 562), so that ``import jaxclutter`` stays light; ``jc.kinematics``
+and ``jc.ik`` are imported with it.
 """
 
 import importlib
 
-from jaxclutter import robots
+from jaxclutter import ik, kinematics, robots
 from jaxclutter.ik import CLIKConfig, Rollout, clik_rollout, clik_rollout_batch, clik_step
 from jaxclutter.kinematics import (
     damped_pinv,
@@ -38,10 +39,10 @@ __all__ = [
     "manipulability", "joint_limit_distance", "damped_pinv", "null_space_projector",
     "quat_error", "quat_to_rotation", "rotation_to_quat", "CLIKConfig", "Rollout",
     "clik_rollout", "clik_step", "position_and_jacobian", "position_and_jacobian_batch", "clik_rollout_batch",
-    "dynamics", "collision", "workspace",
+    "kinematics", "ik", "dynamics", "identification", "planning", "collision", "workspace", "learn",
 ]
 
-_LAZY_SUBPACKAGES = ("dynamics", "collision", "workspace")
+_LAZY_SUBPACKAGES = ("dynamics", "identification", "planning", "collision", "workspace", "learn")
 
 
 def __getattr__(name):

@@ -8,7 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-LAZY = ("dynamics", "collision", "workspace")
+LAZY = ("dynamics", "identification", "planning", "collision", "workspace", "learn")
 TOL = 1e-5  # float32 round-off of a 3-link chain (unit-scale lengths)
 
 
@@ -25,6 +25,8 @@ def test_lazy_subpackages_not_imported_until_touched():
         "    assert mod is sys.modules['jaxclutter.' + n], n\n"
         "assert callable(jc.dynamics.rnea) and callable(jc.collision.generate)\n"
         "assert callable(jc.workspace.label_pairs)\n"
+        "assert callable(jc.planning.load_scenario) and callable(jc.learn.fit)\n"
+        "assert callable(jc.identification.run_identification)\n"
         "print('ok')\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
@@ -62,3 +64,22 @@ def test_position_and_jacobian_exported_beside_its_batch_form():
     np.testing.assert_allclose(np.asarray(R), np.asarray(T[:3, :3]), atol=TOL)
     np.testing.assert_allclose(np.asarray(J[:3]), np.asarray(J_lin), atol=TOL)
     np.testing.assert_allclose(np.asarray(J), np.asarray(jc.jacobian(robot, q)), atol=TOL)
+
+
+@pytest.mark.parametrize("package", ["kinematics", "ik", "dynamics"])
+def test_chapter_faces_resolve_every_name_in_all(package):
+    """Every name a chapter's ``__all__`` lists is an attribute, and its experiment/config are reachable."""
+    import importlib
+
+    mod = importlib.import_module(f"jaxclutter.{package}")
+    missing = [name for name in mod.__all__ if not hasattr(mod, name)]
+    assert not missing, missing
+    assert len(set(mod.__all__)) == len(mod.__all__)
+
+
+def test_chapter_configs_have_quick_variants():
+    import jaxclutter as jc
+
+    for cfg in (jc.ik.KinematicsConfig, jc.dynamics.DynamicsConfig, jc.kinematics.BenchConfig):
+        full, quick = cfg(), cfg.quick()
+        assert type(quick) is cfg and quick != full

@@ -1,15 +1,15 @@
-"""The kinematics chapter of ``jaxclutter reproduce`` and the CLI's error handling."""
+"""The kinematics and dynamics chapters of ``jaxclutter reproduce`` and the CLI's error handling."""
 
 import json
 
 import pytest
 
 from jaxclutter.cli import main
-from jaxclutter.ik.experiment import ExperimentConfig, run
+from jaxclutter.ik.experiment import KinematicsConfig, run
 
 
 def test_kinematics_chapter_writes_metrics_and_figures(tmp_path):
-    cfg = ExperimentConfig(n_planar=64, n_jaco=16, n_unreachable=32, horizon=300, seed=1)
+    cfg = KinematicsConfig(n_planar=64, n_jaco=16, n_unreachable=32, horizon=300, seed=1)
     m = run(cfg, tmp_path)
     saved = json.loads((tmp_path / "metrics.json").read_text())
     assert saved["planar3"]["none"]["success_rate"] == m["planar3"]["none"]["success_rate"]
@@ -24,6 +24,24 @@ def test_kinematics_chapter_writes_metrics_and_figures(tmp_path):
     assert m["planar3"]["manipulability"]["w_m_final_mean"] > m["planar3"]["none"]["w_m_final_mean"]
     assert (tmp_path / "clik_convergence.png").stat().st_size > 0
     assert (tmp_path / "planar3_example.png").stat().st_size > 0
+    assert "| jaco2 | pose | none |" in (tmp_path / "report.md").read_text()
+
+
+def test_dynamics_chapter_writes_metrics_and_tables(tmp_path):
+    """planar3 (3 revolute joints, z-axes parallel to gravity): n_b = 3 n - 2 = 7; Y pi equals rnea."""
+    from jaxclutter.dynamics.experiment import DynamicsConfig, run as run_dynamics
+
+    cfg = DynamicsConfig(robot="planar3", samples=200, n_check=20, n_stack=50)
+    m = run_dynamics(cfg, tmp_path)
+    saved = json.loads((tmp_path / "metrics.json").read_text())
+    assert saved["planar3"]["n_b"] == m["planar3"]["n_b"] == 7
+    assert saved["config"]["samples"] == 200
+    assert m["regressor_check"]["max_abs_Ypi_minus_rnea_Nm"] < 1e-9 * max(1.0, m["regressor_check"]["max_abs_tau_Nm"])
+    assert "n_b = 7" in (tmp_path / "base_parameters_planar3.md").read_text()
+    assert "Regressor check" in (tmp_path / "report.md").read_text()
+    with pytest.raises(ValueError, match="robot must be one of"):
+        run_dynamics(DynamicsConfig(robot="ur5"), tmp_path / "bad")
+    assert not (tmp_path / "bad").exists()
 
 
 def test_cli_rejects_unknown_chapter(tmp_path, capsys):

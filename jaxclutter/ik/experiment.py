@@ -1,9 +1,13 @@
-"""Kinematics chapter of the reproduction: batched CLIK with and without null-space objectives.
+"""Kinematics chapter: batched CLIK with and without null-space objectives.
 
 Thesis ch. 2.1.1 / Eq. (2.26)-(2.27) on the 3-link planar arm (position task) and the Jaco2
 (pose task), vmapped over random start/goal pairs. Goals are FK images of random joint vectors within
 the limits (so they are reachable), plus a set of unreachable planar goals (|goal| > 3 m) that must
 be reported as failures.
+
+:class:`KinematicsConfig` holds the sizes (``KinematicsConfig.quick()`` for ``--quick``);
+:func:`run` runs the chapter into a folder (``jaxclutter kinematics run``) and :func:`reproduce` is
+its entry in ``jaxclutter reproduce``.
 """
 
 from __future__ import annotations
@@ -23,11 +27,11 @@ from jaxclutter.kinematics.orientation import rotation_to_quat
 from jaxclutter.kinematics.redundancy import joint_limit_distance
 from jaxclutter.robot import Robot
 from jaxclutter.utils.bench import compile_time, machine, median_time
-from jaxclutter.utils.io import atomic_write_json
+from jaxclutter.utils.io import atomic_write_json, atomic_write_text
 
 
 @dataclasses.dataclass(frozen=True)
-class ExperimentConfig:
+class KinematicsConfig:
     """Sizes of the kinematics chapter.
 
     Attributes:
@@ -42,9 +46,10 @@ class ExperimentConfig:
     horizon: int = 300
     seed: int = 0
 
-    @staticmethod
-    def quick() -> "ExperimentConfig":
-        return ExperimentConfig(n_planar=2_000, n_jaco=1_000, n_unreachable=500, horizon=300)
+    @classmethod
+    def quick(cls) -> "KinematicsConfig":
+        """The small sizes of ``--quick`` and ``reproduce --quick``."""
+        return cls(n_planar=2_000, n_jaco=1_000, n_unreachable=500, horizon=300)
 
 
 def sample_within_limits(key: jax.Array, robot: Robot, batch: int) -> jax.Array:
@@ -113,8 +118,8 @@ def _run_secondaries(robot: Robot, task: str, q0, goal, horizon: int, metrics: d
         say(f"{robot.name} CLIK secondary={sec}: success {s['success_rate']:.3f}, {s['iterations_per_s']:.3g} it/s")
 
 
-def run(cfg: ExperimentConfig, outdir: Path, progress: Callable[[str], None] | None = None) -> dict:
-    """Runs the chapter, writes metrics.json and figures into ``outdir``, returns the metrics."""
+def run(cfg: KinematicsConfig, outdir: Path, progress: Callable[[str], None] | None = None) -> dict:
+    """Runs the chapter, writes metrics.json, figures and report.md into ``outdir``, returns the metrics."""
     say = progress or (lambda s: None)
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
@@ -147,6 +152,7 @@ def run(cfg: ExperimentConfig, outdir: Path, progress: Callable[[str], None] | N
     _plot_curves(curves, outdir / "clik_convergence.png")
     _plot_planar_example(planar, outdir / "planar3_example.png")
     atomic_write_json(outdir / "metrics.json", metrics)
+    atomic_write_text(outdir / "report.md", f"# {TITLE}\n\n" + _markdown(cfg, metrics, ""))
     return metrics
 
 
@@ -196,12 +202,8 @@ def _plot_planar_example(robot: Robot, path: Path) -> None:
     plt.close(fig)
 
 
-def reproduce(outdir: Path, quick: bool = True, progress=None):
-    """Chapter entry of ``jaxclutter reproduce``."""
-    from jaxclutter.reproduce import ChapterResult
-
-    cfg = ExperimentConfig.quick() if quick else ExperimentConfig()
-    m = run(cfg, outdir, progress)
+def _markdown(cfg: KinematicsConfig, m: dict, figures: str) -> str:
+    """The chapter's section: the table of success rates and the figures (paths prefixed by ``figures``)."""
     rows = ["| robot | task | secondary | success | median steps | final w_m | final w_jl | it/s |",
             "|---|---|---|---|---|---|---|---|"]
     for name, task in (("planar3", "position (x, y)"), ("jaco2", "pose")):
@@ -211,14 +213,26 @@ def reproduce(outdir: Path, quick: bool = True, progress=None):
                 f"| {name} | {task} | {sec} | {s['success_rate']:.3f} | {s['median_steps_to_tolerance']} "
                 f"| {s['w_m_final_mean']:.3f} | {s['w_jl_final_mean']:.4f} | {s['iterations_per_s']:.3g} |"
             )
-    md = (
+    return (
         f"{cfg.n_planar} planar and {cfg.n_jaco} Jaco2 start/goal pairs, horizon {cfg.horizon}, "
         "dt 0.01 s, K = 10/s, damping 0.01. Success = final position error <= 1 mm (and orientation "
         "<= 1 mrad for the pose task).\n\n" + "\n".join(rows) + "\n\n"
         f"Unreachable planar goals (3.2-4 m) reported as failures: "
         f"{m['planar3']['unreachable_reported_failed_rate']:.3f}.\n\n"
-        f"![convergence]({outdir.name}/clik_convergence.png)\n\n![planar]({outdir.name}/planar3_example.png)\n"
+        f"![convergence]({figures}clik_convergence.png)\n\n![planar]({figures}planar3_example.png)\n"
     )
+
+
+TITLE = "Kinematics and CLIK (thesis ch. 2.1.1, Eq. 2.26-2.27)"
+
+
+def reproduce(outdir: Path, quick: bool = True, progress=None):
+    """Chapter entry of ``jaxclutter reproduce``: :func:`run` with ``KinematicsConfig.quick()`` or the defaults."""
+    from jaxclutter.reproduce import ChapterResult
+
+    outdir = Path(outdir)
+    cfg = KinematicsConfig.quick() if quick else KinematicsConfig()
+    m = run(cfg, outdir, progress)
     summary = [
         f"planar3 CLIK success {m['planar3']['none']['success_rate']:.3f} (none), "
         f"{m['planar3']['manipulability']['success_rate']:.3f} (manip), "
@@ -226,4 +240,4 @@ def reproduce(outdir: Path, quick: bool = True, progress=None):
         f"jaco2 pose CLIK success {m['jaco2']['none']['success_rate']:.3f}; "
         f"{m['jaco2']['none']['iterations_per_s']:.3g} it/s",
     ]
-    return ChapterResult("Kinematics and CLIK (thesis ch. 2.1.1, Eq. 2.26-2.27)", md, summary, m)
+    return ChapterResult(TITLE, _markdown(cfg, m, f"{outdir.name}/"), summary, m)
