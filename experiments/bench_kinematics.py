@@ -2,7 +2,7 @@
 
 Usage::
 
-    .venv/bin/python experiments/bench_kinematics.py --out results/bench_kinematics.json   # CPU, all rows
+    .venv/bin/python experiments/bench_kinematics.py --out results/kinematics/throughput_fk_clik_cpu.json   # CPU, all rows
     .venv/bin/python experiments/bench_kinematics.py --out runs/bench --quick              # small sizes
     python3 experiments/bench_kinematics.py --gpu-only --out $OUT/bench_kinematics_gpu.json  # GPU machine
 
