@@ -1,4 +1,4 @@
-"""GPU run for issue 2: batched FK + Jacobian and CLIK, Pallas kernels against ``vmap``, one process.
+"""GPU run of the kinematics benchmark: batched FK + Jacobian and CLIK, Pallas kernels against ``vmap``, one process.
 
     PYTHONUNBUFFERED=1 python3 experiments/gpu_kinematics.py --out $OUT/gpu_kinematics.json   # one GPU
     # pytorch-kinematics on the GPU: carry its wheels (.whl_kin: pytorch-kinematics 0.10.0,
@@ -35,7 +35,8 @@ from jaxclutter.ik.batched import clik_rollout_batch
 from jaxclutter.kinematics import position_and_jacobian
 from jaxclutter.kinematics.batched import position_and_jacobian_batch
 from jaxclutter.kinematics.benchmark import clik_inputs
-from jaxclutter.utils.bench import compile_time, jax_time, machine, median_time, result_path, timed, write_result
+from jaxclutter.utils.bench import compile_time, jax_time, machine, median_time, result_path, timed
+from jaxclutter.utils.report import write_metrics
 
 
 def _time(compiled, args, repeats):
@@ -77,7 +78,7 @@ def fk_rows(robot, sizes, kernels, repeats, interpret, log):
 
 def competitor_rows(robot, sizes, repeats, interpret, log):
     """pytorch-kinematics (compiled and plain, on CUDA when available) and NumPy on the host, beside
-    jaxclutter's vmap and batch-last kernel, same inputs, with ratios (the issue's GPU benchmark row)."""
+    jaxclutter's vmap and batch-last kernel, same inputs, with ratios (the GPU row of the kinematics benchmark)."""
     import torch
     import pytorch_kinematics as pk
     from jaxclutter.kinematics import numpy_fk
@@ -198,14 +199,14 @@ def main(argv=None) -> int:
     path = result_path(args.out, "gpu_kinematics")
     if "fk" in args.parts:
         res["fk_jacobian"] = fk_rows(robots.jaco2(jnp.float32), sizes, fk_k, reps, args.smoke, log)
-        write_result(path, res)
+        write_metrics(path, res)
     if "pk" in args.parts:
         res["competitors"] = competitor_rows(robots.jaco2(jnp.float32), (1_000, 2_000) if args.smoke else
                                              (100_000, 1_000_000, 4_194_304), reps, args.smoke, log)
-        write_result(path, res)
+        write_metrics(path, res)
     if "clik" in args.parts:
         res["clik"] = clik_rows(cases, cb, ch, clik_k, max(3, reps // 2), args.smoke, log)
-        write_result(path, res)
+        write_metrics(path, res)
     log(f"wrote {path}")
     return 0
 
