@@ -108,6 +108,9 @@ def test_kinematics_chapter_writes_metrics_and_figures(tmp_path):
     assert (tmp_path / "clik_convergence.png").stat().st_size > 0
     assert (tmp_path / "planar3_example.png").stat().st_size > 0
     assert "| jaco2 | pose | none |" in (tmp_path / "report.md").read_text()
+    images, _ = _embedded_images(tmp_path / "report.html")  # the chapter's own page, figures embedded
+    assert set(images) == {(tmp_path / n).read_bytes() for n in ("clik_convergence.png", "planar3_example.png")}
+    assert saved["config"]["n_planar"] == 64 and "backend" in saved["machine"] and "meta" not in saved
 
 
 def test_dynamics_chapter_writes_metrics_and_tables(tmp_path):
@@ -122,6 +125,8 @@ def test_dynamics_chapter_writes_metrics_and_tables(tmp_path):
     assert m["regressor_check"]["max_abs_Ypi_minus_rnea_Nm"] < 1e-9 * max(1.0, m["regressor_check"]["max_abs_tau_Nm"])
     assert "n_b = 7" in (tmp_path / "base_parameters_planar3.md").read_text()
     assert "Regressor check" in (tmp_path / "report.md").read_text()
+    assert "<td>beta_1</td>" in (tmp_path / "report.html").read_text()  # the table rendered on the page
+    assert "backend" in saved["machine"] and "meta" not in saved
     with pytest.raises(ValueError, match="robot must be one of"):
         run_dynamics(DynamicsConfig(robot="ur5"), tmp_path / "bad")
     assert not (tmp_path / "bad").exists()

@@ -31,6 +31,7 @@ import numpy as np
 from jaxclutter.dynamics.inertia import full_param_names
 from jaxclutter.dynamics.regressor import regressor
 from jaxclutter.robot import Robot
+from jaxclutter.utils.report import markdown_table
 
 NOT_IDENTIFIABLE, ALONE, COMBINATION = 0, 1, 2
 GROUP_NAMES = {NOT_IDENTIFIABLE: "not identifiable", ALONE: "identifiable alone",
@@ -265,14 +266,11 @@ def identifiability_table(bp: BaseParameters, n: int) -> str:
     from jaxclutter.dynamics.inertia import PARAM_NAMES
 
     g = bp.groups.reshape(n, 10)
-    lines = ["| param | " + " | ".join(str(i + 1) for i in range(n)) + " |", "|---" * (n + 1) + "|"]
-    for k, pname in enumerate(PARAM_NAMES):
-        lines.append(f"| {pname} | " + " | ".join(sym[int(g[i, k])] for i in range(n)) + " |")
+    table = markdown_table(["param", *(str(i + 1) for i in range(n))],
+                           [[pname, *(sym[int(g[i, k])] for i in range(n))] for k, pname in enumerate(PARAM_NAMES)])
     counts = {name: int(np.sum(bp.groups == code)) for code, name in GROUP_NAMES.items()}
-    lines.append("")
-    lines.append("I = identifiable alone, C = identifiable in linear combination, - = not identifiable. "
-                 + ", ".join(f"{v} {k}" for k, v in counts.items()) + ".")
-    return "\n".join(lines)
+    return (table + "\n\nI = identifiable alone, C = identifiable in linear combination, - = not identifiable. "
+            + ", ".join(f"{v} {k}" for k, v in counts.items()) + ".")
 
 
 def combinations_table(bp: BaseParameters, values: np.ndarray | None = None) -> str:
@@ -281,12 +279,10 @@ def combinations_table(bp: BaseParameters, values: np.ndarray | None = None) -> 
     Args:
       bp: the base parameters. values: optional (n_b,) values of ``pi_b`` (e.g. of the CAD model).
     """
-    head = "| base parameter | combination | with numbers |" + (" value |" if values is not None else "")
-    lines = [head, "|---|---|---|" + ("---|" if values is not None else "")]
-    for k, (lab, s, v) in enumerate(zip(bp.labels, bp.symbolic, bp.numeric)):
-        row = f"| {lab} | {s} | {v} |"
-        if values is not None:
-            v_k = 0.0 if abs(values[k]) < VALUE_ZERO else values[k]  # rounding noise of the frame change
-            row += f" {v_k:.6g} |"
-        lines.append(row)
-    return "\n".join(lines)
+    header = ["base parameter", "combination", "with numbers"]
+    rows = [[lab, s, v] for lab, s, v in zip(bp.labels, bp.symbolic, bp.numeric)]
+    if values is not None:
+        header.append("value")
+        for k, row in enumerate(rows):
+            row.append(0.0 if abs(values[k]) < VALUE_ZERO else float(values[k]))  # rounding noise of the frame change
+    return markdown_table(header, rows, fmt=[str, str, str, ".6g"][:len(header)])

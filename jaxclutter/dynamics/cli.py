@@ -36,9 +36,11 @@ def _cmd_base_params(args: argparse.Namespace) -> int:
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from jaxclutter.dynamics.experiment import run
+    from jaxclutter.utils.report import tqdm_progress
 
     cfg = _config(args)
-    m = run(cfg, args.out, progress=lambda s: print(s, flush=True))
+    with tqdm_progress() as progress:
+        m = run(cfg, args.out, progress)
     print(f"metrics written to {args.out}/metrics.json (n_b = {m[cfg.robot]['n_b']})")
     return 0
 

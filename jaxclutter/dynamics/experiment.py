@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
-from typing import Callable
 
 import jax
 import jax.numpy as jnp
@@ -26,8 +25,9 @@ from jaxclutter.dynamics.regressor import regressor
 from jaxclutter.dynamics.rnea import rnea
 from jaxclutter.kinematics.files import load_robot
 from jaxclutter.robot import Robot
-from jaxclutter.utils.bench import compile_time, jax_time, machine
-from jaxclutter.utils.io import atomic_write_json, atomic_write_text
+from jaxclutter.utils.bench import compile_time, jax_time
+from jaxclutter.utils.io import atomic_write_text
+from jaxclutter.utils.report import Progress, silent, write_metrics, write_report
 
 TITLE = "Dynamics, regressor and base parameters (thesis 2.1.2-2.1.7)"
 
@@ -127,8 +127,8 @@ def _markdown(text: str, check: dict) -> str:
     )
 
 
-def _run(cfg: DynamicsConfig, outdir: Path, progress: Callable[[str], None] | None) -> tuple[dict, str]:
-    say = progress or (lambda s: None)
+def _run(cfg: DynamicsConfig, outdir: Path, progress: Progress) -> tuple[dict, str]:
+    say = silent if progress is None else progress
     with jax.enable_x64(True):
         robot = load_robot(cfg.robot, jnp.float64)
     if robot.inertial is None:
@@ -140,8 +140,6 @@ def _run(cfg: DynamicsConfig, outdir: Path, progress: Callable[[str], None] | No
     check = _regressor_check(cfg.robot, bp, cfg.n_check, cfg.n_stack)
     say(f"stacked regressor of {cfg.n_stack:,} samples: {check['stack_seconds_float32_median']:.3f} s (float32)")
     metrics = {
-        "config": dataclasses.asdict(cfg),
-        "meta": machine(),
         cfg.robot: {"n_b": bp.n_b, "n_combinations": bp.n_combinations, "rtol": bp.rtol, "tol": bp.tol,
                     "r_diag_last_kept": float(bp.r_diag[bp.n_b - 1]),
                     "r_diag_first_dropped": float(bp.r_diag[bp.n_b]) if bp.n_b < bp.r_diag.size else None,
@@ -149,14 +147,15 @@ def _run(cfg: DynamicsConfig, outdir: Path, progress: Callable[[str], None] | No
         "regressor_check": check,
     }
     md = _markdown(text, check)
-    atomic_write_json(outdir / "metrics.json", metrics)
+    write_metrics(outdir / "metrics.json", metrics, config=cfg)
     atomic_write_text(outdir / f"base_parameters_{cfg.robot}.md", text + "\n")
-    atomic_write_text(outdir / "report.md", f"# {TITLE}\n\n{md}")
+    write_report(outdir, TITLE, md)
     return metrics, md
 
 
-def run(cfg: DynamicsConfig, outdir: Path, progress: Callable[[str], None] | None = None) -> dict:
-    """Runs the chapter into ``outdir`` (metrics.json, base_parameters_<robot>.md, report.md); returns the metrics.
+def run(cfg: DynamicsConfig, outdir: Path, progress: Progress = silent) -> dict:
+    """Runs the chapter into ``outdir`` (metrics.json via ``write_metrics``, base_parameters_<robot>.md,
+    report.md / report.html via ``write_report``); returns the metrics.
 
     Raises:
       ValueError: for a robot that is not bundled or has no inertial parameters.
@@ -164,7 +163,7 @@ def run(cfg: DynamicsConfig, outdir: Path, progress: Callable[[str], None] | Non
     return _run(cfg, outdir, progress)[0]
 
 
-def reproduce(outdir: Path, quick: bool = True, progress=None):
+def reproduce(outdir: Path, quick: bool = True, progress: Progress = silent):
     """Chapter entry of ``jaxclutter reproduce``: :func:`run` with ``DynamicsConfig.quick()`` or the defaults."""
     from jaxclutter.reproduce import ChapterResult
 

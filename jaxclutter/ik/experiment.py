@@ -14,20 +14,21 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
-from typing import Callable
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from jaxclutter import robots
-from jaxclutter.ik.clik import CLIKConfig, clik_rollout
-from jaxclutter.kinematics.forward import fk
+from jaxclutter.ik.clik import SECONDARY, CLIKConfig, clik_rollout
+from jaxclutter.kinematics.forward import fk, link_poses
 from jaxclutter.kinematics.orientation import rotation_to_quat
 from jaxclutter.kinematics.redundancy import joint_limit_distance
 from jaxclutter.robot import Robot
-from jaxclutter.utils.bench import compile_time, machine, median_time
-from jaxclutter.utils.io import atomic_write_json, atomic_write_text
+from jaxclutter.utils.bench import compile_time, median_time
+from jaxclutter.utils.report import Progress, figure, markdown_table, save_figure, silent, write_metrics, write_report
+
+TITLE = "Kinematics and CLIK (thesis ch. 2.1.1, Eq. 2.26-2.27)"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -106,31 +107,44 @@ def _timed(f, *args, repeats: int = 3):
     return out, median_time(lambda: compiled(*args), repeats, 0.0, jax.block_until_ready, warmup=0)
 
 
-def _run_secondaries(robot: Robot, task: str, q0, goal, horizon: int, metrics: dict, curves: dict, say) -> None:
+def _run_secondaries(robot: Robot, task: str, q0, goal, horizon: int, metrics: dict, curves: dict,
+                     progress: Progress) -> None:
     """Times and summarises the batched rollout for each secondary objective into ``metrics[robot.name]``."""
-    for sec in ("none", "manipulability", "joint_limits"):
+    stage = f"{robot.name} CLIK"
+    for k, sec in enumerate(SECONDARY):
+        progress(stage, k, len(SECONDARY))
         ccfg = CLIKConfig(task=task, secondary=sec, horizon=horizon)
         res, dt = _timed(_batched_rollout(robot, ccfg), q0, goal)
         s = _summarise(res, horizon)
         s["iterations_per_s"] = q0.shape[0] * horizon / dt
         metrics[robot.name][sec] = s
         curves[(robot.name, sec)] = np.median(np.asarray(res["pos_err"]), axis=0)
-        say(f"{robot.name} CLIK secondary={sec}: success {s['success_rate']:.3f}, {s['iterations_per_s']:.3g} it/s")
+        progress(f"{robot.name} CLIK secondary={sec}: success {s['success_rate']:.3f}, "
+                 f"{s['iterations_per_s']:.3g} it/s")
+    progress(stage, len(SECONDARY), len(SECONDARY))
 
 
-def run(cfg: KinematicsConfig, outdir: Path, progress: Callable[[str], None] | None = None) -> dict:
-    """Runs the chapter, writes metrics.json, figures and report.md into ``outdir``, returns the metrics."""
-    say = progress or (lambda s: None)
+def run(cfg: KinematicsConfig, outdir: Path, progress: Progress = silent) -> dict:
+    """Runs the chapter into ``outdir``: metrics.json (``write_metrics``), the figures and the chapter's
+    report.md / report.html (``write_report``).
+
+    Args:
+      cfg: the sizes. outdir: the run folder (created). progress: one counted stage per robot, status lines.
+
+    Returns:
+      the metrics: {"planar3": {secondary: summary, "unreachable_reported_failed_rate": ...}, "jaco2": {...}}.
+    """
+    progress = silent if progress is None else progress
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
     k_pq, k_pg, k_jq, k_jg, k_ur, k_ua = jax.random.split(jax.random.PRNGKey(cfg.seed), 6)
-    metrics: dict = {"config": dataclasses.asdict(cfg), "meta": machine(), "planar3": {}, "jaco2": {}}
+    metrics: dict = {"planar3": {}, "jaco2": {}}
     curves = {}
 
     planar = robots.planar3()
     q0 = sample_within_limits(k_pq, planar, cfg.n_planar)
     goal = jax.vmap(lambda q: fk(planar, q)[:2, 3])(sample_within_limits(k_pg, planar, cfg.n_planar))
-    _run_secondaries(planar, "position2d", q0, goal, cfg.horizon, metrics, curves, say)
+    _run_secondaries(planar, "position2d", q0, goal, cfg.horizon, metrics, curves, progress)
 
     # Unreachable goals: 3.2-4 m from the base (the arm reaches 3 m).
     radius = jax.random.uniform(k_ur, (cfg.n_unreachable,), minval=3.2, maxval=4.0)
@@ -147,24 +161,19 @@ def run(cfg: KinematicsConfig, outdir: Path, progress: Callable[[str], None] | N
                       jnp.where(jnp.isfinite(jaco.lower), jaco.lower, -10.0),
                       jnp.where(jnp.isfinite(jaco.upper), jaco.upper, 10.0))
     goal = jax.vmap(lambda q: pose_goal(jaco, q))(q_goal)
-    _run_secondaries(jaco, "pose", q0, goal, cfg.horizon, metrics, curves, say)
+    _run_secondaries(jaco, "pose", q0, goal, cfg.horizon, metrics, curves, progress)
 
     _plot_curves(curves, outdir / "clik_convergence.png")
     _plot_planar_example(planar, outdir / "planar3_example.png")
-    atomic_write_json(outdir / "metrics.json", metrics)
-    atomic_write_text(outdir / "report.md", f"# {TITLE}\n\n" + _markdown(cfg, metrics, ""))
+    write_metrics(outdir / "metrics.json", metrics, config=cfg)
+    write_report(outdir, TITLE, _markdown(cfg, metrics))
     return metrics
 
 
 def _plot_curves(curves: dict, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
+    fig, axes = figure(1, 2, figsize=(10, 3.6))
     for ax, name in zip(axes, ("planar3", "jaco2")):
-        for sec in ("none", "manipulability", "joint_limits"):
+        for sec in SECONDARY:
             ax.semilogy(np.maximum(curves[(name, sec)], 1e-12), label=sec)
         ax.set_title(f"{name}: median position error")
         ax.set_xlabel("CLIK step")
@@ -172,61 +181,47 @@ def _plot_curves(curves: dict, path: Path) -> None:
         ax.grid(True, which="both", alpha=0.3)
         ax.legend()
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path, dpi=120)
 
 
 def _plot_planar_example(robot: Robot, path: Path) -> None:
     import matplotlib
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from jaxclutter.kinematics.forward import link_poses
-
     q0 = jnp.array([jnp.pi / 4, jnp.pi / 3, jnp.pi / 3], robot.a.dtype)
     goal = jnp.array([1.5, 1.5], robot.a.dtype)
-    fig, axes = plt.subplots(1, 3, figsize=(12, 4), sharey=True)
-    for ax, sec in zip(axes, ("none", "manipulability", "joint_limits")):
+    fig, axes = figure(1, 3, figsize=(12, 4), sharey=True)
+    for ax, sec in zip(axes, SECONDARY):
         r = clik_rollout(robot, q0, goal, CLIKConfig(task="position2d", secondary=sec, horizon=300))
         for k in list(range(0, 300, 30)) + [300]:
             P = np.asarray(link_poses(robot, r.q[k]))[:, :2, 3]
-            ax.plot(P[:, 0], P[:, 1], "-o", color=plt.cm.viridis(k / 300), ms=3, lw=1.5)
+            ax.plot(P[:, 0], P[:, 1], "-o", color=matplotlib.colormaps["viridis"](k / 300), ms=3, lw=1.5)
         ax.plot(*np.asarray(goal), "r*", ms=12)
         ax.set_title(f"{sec}: w_m final {float(r.w_m[-1]):.2f}")
         ax.set_aspect("equal")
         ax.set_xlim(-1, 3.2)
         ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path, dpi=120)
 
 
-def _markdown(cfg: KinematicsConfig, m: dict, figures: str) -> str:
-    """The chapter's section: the table of success rates and the figures (paths prefixed by ``figures``)."""
-    rows = ["| robot | task | secondary | success | median steps | final w_m | final w_jl | it/s |",
-            "|---|---|---|---|---|---|---|---|"]
-    for name, task in (("planar3", "position (x, y)"), ("jaco2", "pose")):
-        for sec in ("none", "manipulability", "joint_limits"):
-            s = m[name][sec]
-            rows.append(
-                f"| {name} | {task} | {sec} | {s['success_rate']:.3f} | {s['median_steps_to_tolerance']} "
-                f"| {s['w_m_final_mean']:.3f} | {s['w_jl_final_mean']:.4f} | {s['iterations_per_s']:.3g} |"
-            )
+def _markdown(cfg: KinematicsConfig, m: dict) -> str:
+    """The chapter's section: the table of success rates and the figures (links relative to the run folder)."""
+    header = ["robot", "task", "secondary", "success", "median steps", "final w_m", "final w_jl", "it/s"]
+    rows = [[name, task, sec, m[name][sec]["success_rate"], m[name][sec]["median_steps_to_tolerance"],
+             m[name][sec]["w_m_final_mean"], m[name][sec]["w_jl_final_mean"], m[name][sec]["iterations_per_s"]]
+            for name, task in (("planar3", "position (x, y)"), ("jaco2", "pose")) for sec in SECONDARY]
+    table = markdown_table(header, rows, fmt=[None, None, None, ".3f", None, ".3f", ".4f", ".3g"])
     return (
         f"{cfg.n_planar} planar and {cfg.n_jaco} Jaco2 start/goal pairs, horizon {cfg.horizon}, "
         "dt 0.01 s, K = 10/s, damping 0.01. Success = final position error <= 1 mm (and orientation "
-        "<= 1 mrad for the pose task).\n\n" + "\n".join(rows) + "\n\n"
+        "<= 1 mrad for the pose task).\n\n" + table + "\n\n"
         f"Unreachable planar goals (3.2-4 m) reported as failures: "
         f"{m['planar3']['unreachable_reported_failed_rate']:.3f}.\n\n"
-        f"![convergence]({figures}clik_convergence.png)\n\n![planar]({figures}planar3_example.png)\n"
+        "![convergence](clik_convergence.png)\n\n![planar](planar3_example.png)\n"
     )
 
 
-TITLE = "Kinematics and CLIK (thesis ch. 2.1.1, Eq. 2.26-2.27)"
-
-
-def reproduce(outdir: Path, quick: bool = True, progress=None):
+def reproduce(outdir: Path, quick: bool = True, progress: Progress = silent):
     """Chapter entry of ``jaxclutter reproduce``: :func:`run` with ``KinematicsConfig.quick()`` or the defaults."""
     from jaxclutter.reproduce import ChapterResult
 
@@ -240,4 +235,4 @@ def reproduce(outdir: Path, quick: bool = True, progress=None):
         f"jaco2 pose CLIK success {m['jaco2']['none']['success_rate']:.3f}; "
         f"{m['jaco2']['none']['iterations_per_s']:.3g} it/s",
     ]
-    return ChapterResult(TITLE, _markdown(cfg, m, f"{outdir.name}/"), summary, m)
+    return ChapterResult(TITLE, _markdown(cfg, m), summary, m)
