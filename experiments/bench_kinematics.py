@@ -62,7 +62,7 @@ def main(argv: list[str] | None = None) -> int:
     cfg, args = parse_args(argv)
     if args.host_devices > 1:  # before JAX initialises its CPU backend
         set_host_devices(args.host_devices)
-    result, secs = timed(run, cfg, args.out, args.host_devices, log=lambda s: print(s, flush=True))
+    result, secs = timed(run, cfg, args.out, args.host_devices, progress=lambda s, done=0, total=0: print(s, flush=True))
     print(f"\nwrote {result['path']} and .md in {secs:.0f} s")
     print(Path(result["path"]).with_suffix(".md").read_text())
     return 0

@@ -218,3 +218,33 @@ def test_dynamics_base_params_writes_its_table(tmp_path, capsys):
     assert "n_b = 7" in text and text.strip() in capsys.readouterr().out
     assert cli.main(["dynamics", "base-params", "--robot", "ur5"]) == 2
     assert "robot must be one of" in _one_error_line(capsys, "dynamics")
+
+
+def test_kinematics_bench_quick_writes_json_markdown_and_report(tmp_path, capsys, monkeypatch):
+    """The CLI runs the package's benchmark (sizes shrunk here to keep the test short) into --out."""
+    import json
+
+    from jaxclutter.kinematics import benchmark
+
+    for key, value in dict(sizes=(4,), robots=("planar3",), repeats=1, rounds=1, min_sample_s=0.0, clik_batch=8,
+                           clik_horizon=3, numpy_clik_batch=8).items():
+        monkeypatch.setitem(benchmark.QUICK, key, value)
+    out = tmp_path / "bench"
+    assert cli.main(["kinematics", "bench", "--quick", "--skip-competitors", "--host-devices", "1",
+                     "--out", str(out)]) == 0
+    result = json.loads((out / "bench_kinematics.json").read_text())
+    assert result["config"]["sizes"] == [4] and result["config"]["competitors"] is False
+    assert [r["batch"] for r in result["fk_jacobian"]] == [4] and result["fk_jacobian"][0]["numpy_maxdiff"] < 1e-5
+    assert {(r["robot"], r["secondary"]) for r in result["clik"]} == {("planar3", "none"), ("planar3", "manipulability")}
+    assert "| planar3 | 4 |" in (out / "bench_kinematics.md").read_text()
+    assert "Kinematics benchmark" in (out / "report.html").read_text()
+    assert f"wrote {out / 'bench_kinematics.json'}" in capsys.readouterr().out
+
+
+def test_kinematics_bench_host_devices_after_jax_started_is_one_line(tmp_path, capsys):
+    import jax
+
+    jax.devices()  # the backend is up: the CPU can no longer be split
+    assert cli.main(["kinematics", "bench", "--quick", "--host-devices", "2", "--out", str(tmp_path)]) == 2
+    assert "JAX has already started" in _one_error_line(capsys, "kinematics")
+    assert not (tmp_path / "bench_kinematics.json").exists()

@@ -39,12 +39,13 @@ from __future__ import annotations
 import dataclasses
 import os
 import sys
+from pathlib import Path
 from typing import Any, Callable
 
 from jaxclutter.kinematics import numpy_fk
 from jaxclutter.utils.bench import compile_time, interleaved, machine, median_time, result_path, throughput, timed
 from jaxclutter.utils.io import atomic_write_text
-from jaxclutter.utils.report import markdown_table, write_metrics
+from jaxclutter.utils.report import Progress, markdown_table, silent, write_metrics, write_report
 
 
 @dataclasses.dataclass(frozen=True)
@@ -95,6 +96,9 @@ GPU = dict(sizes=(1, 64, 1_000, 10_000, 100_000, 1_000_000, 4_194_304, 16_777_21
            clik_gpu_batches=(1_048_576,), numpy_clik_batch=1_000, numpy_max_batch=100_000,
            variants=True)
 """The settings of a GPU machine (``experiments/bench_kinematics.py --gpu-only``)."""
+
+
+TITLE = "Kinematics benchmark"
 
 
 # --- table helpers ----------------------------------------------------------------------------------
@@ -498,16 +502,16 @@ def set_host_devices(count: int) -> None:
         raise ValueError(f"cannot split the CPU into {count} host devices: JAX has already started ({err})") from None
 
 
-def run(cfg: BenchConfig, out: str | os.PathLike, host_devices: int = 0, log: Callable[[str], None] = lambda s: None
-        ) -> dict[str, Any]:
+def run(cfg: BenchConfig, out: str | os.PathLike, host_devices: int = 0, progress: Progress = silent) -> dict[str, Any]:
     """Runs the benchmark; writes its JSON (``utils.report.write_metrics``) to ``result_path(out)``
-    and a Markdown table beside it (same name, ``.md``) after every section.
+    and a Markdown table beside it (same name, ``.md``) after every section; when ``out`` is a folder,
+    also its ``report.md`` / ``report.html`` (``write_report``) at the end.
 
     Args:
       cfg: the settings. out: the JSON path, or a folder for ``<folder>/bench_kinematics.json``.
       host_devices: > 1 splits each batch over that many XLA host devices (after :func:`set_host_devices`);
         ignored where JAX's default backend is not the CPU.
-      log: called with one status line per row.
+      progress: status lines, one per row (:class:`jaxclutter.utils.report.Progress`).
 
     Returns:
       {"fk_jacobian": rows, "clik": rows, "path": the JSON written, ...}.
@@ -517,6 +521,7 @@ def run(cfg: BenchConfig, out: str | os.PathLike, host_devices: int = 0, log: Ca
 
     from jaxclutter import robots
 
+    log = silent if progress is None else progress
     path = result_path(out, "bench_kinematics")
     mesh = None
     if jax.default_backend() != "cpu":
@@ -534,7 +539,7 @@ def run(cfg: BenchConfig, out: str | os.PathLike, host_devices: int = 0, log: Ca
 
     def save():  # after every section, so a run cut short still leaves its rows
         write_metrics(path, result, config=cfg)
-        atomic_write_text(path.with_suffix(".md"), render_markdown(result, machine()))
+        atomic_write_text(path.with_suffix(".md"), f"# {TITLE}\n\n" + render_markdown(result, machine()))
 
     for name, robot in rb.items():
         log(f"FK + Jacobian, {name} (n = {robot.n}):")
@@ -543,12 +548,15 @@ def run(cfg: BenchConfig, out: str | os.PathLike, host_devices: int = 0, log: Ca
     log("CLIK:")
     bench_clik(cfg, rb, log, mesh, save, rows=result["clik"])
     save()
+    if Path(out).suffix != ".json":  # a run folder of its own: its report page too
+        write_report(path.parent, TITLE, render_markdown(result, machine()))
     result["path"] = str(path)
     return result
 
 
 def render_markdown(result: dict[str, Any], mach: dict[str, Any]) -> str:
-    """The Markdown tables of a :func:`run` result, headed by the machine ``mach`` (``utils.bench.machine()``)."""
+    """The Markdown body (no title) of a :func:`run` result: the machine ``mach`` (``utils.bench.machine()``)
+    and the tables."""
     fk_cols = [c for c in ("robot", "batch", "jaxclutter", "jaxclutter-soa", "python-unrolled",
                            "python-unrolled-soa", "scan-rolled", "scan-rolled-soa", "jaxclutter-soa-tuple", "pk-compiled",
                            "pk-compiled_threads", "pk-plain", "pinocchio", "numpy", "x_pk-compiled", "x_pk-plain", "x_pinocchio",
@@ -560,7 +568,7 @@ def render_markdown(result: dict[str, Any], mach: dict[str, Any]) -> str:
                  "numpy_maxdiff_q"]
     d = mach
     return "\n\n".join([
-        f"# Kinematics benchmark\n\nDevice: {d['device_kind']} ({d['backend']}, {len(d['devices'])} device(s)), "
+        f"Device: {d['device_kind']} ({d['backend']}, {len(d['devices'])} device(s)), "
         f"jax {d['versions']['jax']}, {d['cpu_count']} CPU cores ({d['cpu']}), batch split over "
         f"{max(1, result['host_devices'])} XLA device(s), load average {result['loadavg_start']} -> {d['loadavg']}.\n"
         f"Command: `{result['command']}`",

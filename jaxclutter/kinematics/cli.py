@@ -78,6 +78,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     import os
 
     from jaxclutter.kinematics import benchmark
+    from jaxclutter.utils.report import tqdm_progress
 
     host_devices = (os.cpu_count() or 1) if args.host_devices is None else args.host_devices
     if host_devices > 1:
@@ -85,19 +86,22 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     cfg = benchmark.BenchConfig.quick() if args.quick else benchmark.BenchConfig()
     if args.skip_competitors:
         cfg = dataclasses.replace(cfg, competitors=False)
-    result = benchmark.run(cfg, args.out, host_devices, log=lambda s: print(s, flush=True))
+    with tqdm_progress() as progress:
+        result = benchmark.run(cfg, args.out, host_devices, progress)
     print(f"wrote {result['path']} and its .md")
     return 0
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from jaxclutter.ik.experiment import KinematicsConfig, run
+    from jaxclutter.utils.report import tqdm_progress
 
     cfg = KinematicsConfig.quick() if args.quick else KinematicsConfig()
     if args.seed is not None:
         cfg = dataclasses.replace(cfg, seed=args.seed)
-    run(cfg, args.out, progress=lambda s: print(s, flush=True))
-    print(f"metrics and figures written to {args.out}")
+    with tqdm_progress() as progress:
+        run(cfg, args.out, progress)
+    print(f"metrics, figures and report written to {args.out}")
     return 0
 
 
