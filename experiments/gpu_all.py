@@ -114,14 +114,14 @@ def ik_rows(B: int, max_iters: int, chunk: int, interpret: bool, with_pk: bool, 
     import jax
     import jax.numpy as jnp
     import numpy as np
-    from bench_kinematics import _clik_inputs
+    from jaxclutter.kinematics.benchmark import clik_inputs
 
     from jaxclutter import robots
     from jaxclutter.ik.solve import BatchSolveConfig, make_ik_solver, newton_config, solve_ik
     from jaxclutter.utils.bench import compile_time, median_time
 
     robot = robots.jaco2(jnp.float32)
-    q0, goal = _clik_inputs(robot, "pose", B, 0)
+    q0, goal = clik_inputs(robot, "pose", B, 0)
     cfg = newton_config(chunk=chunk)
     rows = []
 
