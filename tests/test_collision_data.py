@@ -19,7 +19,7 @@ from jaxclutter.collision import (
     GenerationConfig,
     MeshRaycaster,
     SampleConfig,
-    Scene,
+    BinScene,
     SceneContext,
     backproject,
     compose_depth,
@@ -27,11 +27,11 @@ from jaxclutter.collision import (
     depth_to_points,
     generate,
     generate_shard,
-    load_dataset,
+    load_collision_dataset,
     metres_to_raw,
     make_gripper,
     make_sample,
-    make_scene,
+    make_bin_scene,
     pixel_rays,
     read_shard,
     sample_pose,
@@ -57,12 +57,12 @@ def gripper():
 @pytest.fixture(scope="module")
 def ctx(cam, gripper):
     rng = np.random.default_rng(123)
-    return SceneContext(make_scene(rng, TRAIN_FAMILIES, n_objects=10, duration=1.0), cam, gripper)
+    return SceneContext(make_bin_scene(rng, TRAIN_FAMILIES, n_objects=10, duration=1.0), cam, gripper)
 
 
 def _box_scene(center, extents):
     box = trimesh.creation.box(extents, trimesh.transformations.translation_matrix(center))
-    return Scene(objects=(box,), families=("box",), poses=np.eye(4)[None], static=make_bin())
+    return BinScene(objects=(box,), families=("box",), poses=np.eye(4)[None], static=make_bin())
 
 
 def _top_down(p):
@@ -232,7 +232,7 @@ def test_manifest_resume_and_corrupt_shards(tmp_path):
     man = generate(cfg, out)
     assert man["complete"] and man["counts"]["samples"] == 6 and man["shards_done"] == 2
     assert man["camera"]["fx"] == 390.0
-    data = load_dataset(out)
+    data = load_collision_dataset(out)
     assert man["counts"]["free"] == int((data["collision"] == 0).sum())
     assert man["shards"][0]["sha256"] == hashlib.sha256((out / "shard_00000.npz").read_bytes()).hexdigest()
     assert data["I_c"].shape == (6, 156, 156) and data["pc"].shape == (6, 256, 4)
@@ -281,7 +281,7 @@ def test_bad_inputs_raise_clear_errors(ctx, cam, gripper):
     with pytest.raises(ValueError, match="depth_scale"):
         Camera(depth_scale=float("nan"))
     with pytest.raises(ValueError, match="scene is empty"):
-        SceneContext(Scene(objects=(), families=(), poses=np.zeros((0, 4, 4)), static=()), cam, gripper)
+        SceneContext(BinScene(objects=(), families=(), poses=np.zeros((0, 4, 4)), static=()), cam, gripper)
     bad = np.eye(4)
     bad[0, 3] = np.nan
     with pytest.raises(ValueError, match="T_w_g.*NaN"):
@@ -289,7 +289,7 @@ def test_bad_inputs_raise_clear_errors(ctx, cam, gripper):
     with pytest.raises(ValueError, match="T_c_g"):
         crop_window(cam, np.eye(4)[:3], gripper)
     with pytest.raises(ValueError, match="families"):
-        make_scene(np.random.default_rng(0), ("teapot",))
+        make_bin_scene(np.random.default_rng(0), ("teapot",))
     with pytest.raises(ValueError, match="split"):
         GenerationConfig(split="val")
 
@@ -297,7 +297,7 @@ def test_bad_inputs_raise_clear_errors(ctx, cam, gripper):
 def test_settled_objects_rest_inside_the_bin():
     from jaxclutter.collision.scene import BIN_HEIGHT, BIN_INNER, FAMILIES
 
-    scene = make_scene(np.random.default_rng(7), FAMILIES, n_objects=12, duration=1.5)
+    scene = make_bin_scene(np.random.default_rng(7), FAMILIES, n_objects=12, duration=1.5)
     assert len(scene.objects) >= 10  # at most a couple may leave the bin over a wall
     for m in scene.objects:
         lo, hi = m.bounds
@@ -322,7 +322,7 @@ def test_depth_noise_model_and_quantisation():
 
 
 def _planted(cam, gripper, obj, family="box"):
-    return SceneContext(Scene(objects=(obj,), families=(family,), poses=np.eye(4)[None], static=make_bin()),
+    return SceneContext(BinScene(objects=(obj,), families=(family,), poses=np.eye(4)[None], static=make_bin()),
                         cam, gripper)
 
 

@@ -8,7 +8,7 @@ import pytest
 from flax import nnx
 
 from jaxclutter.collision import CATEGORIES, TRAIN_FAMILIES, Camera, SampleConfig, SceneContext, make_gripper, make_sample
-from jaxclutter.collision import make_scene, sample_pose
+from jaxclutter.collision import make_bin_scene, sample_pose
 from jaxclutter.collision.baseline import heightfield_scorer
 from jaxclutter.collision.models import make_model
 from jaxclutter.collision.residuals import camera_intrinsics, depth_residuals, gripper_surface_points, heightfield_scores
@@ -92,7 +92,7 @@ def test_heightfield_on_a_flat_scene_is_the_deepest_point_minus_the_floor():
 @pytest.mark.slow
 def test_heightfield_agrees_with_fcl_labels_on_real_samples():
     rng = np.random.default_rng(5)
-    ctx = SceneContext(make_scene(rng, TRAIN_FAMILIES, n_objects=10, duration=1.0), CAM, make_gripper())
+    ctx = SceneContext(make_bin_scene(rng, TRAIN_FAMILIES, n_objects=10, duration=1.0), CAM, make_gripper())
     scfg = SampleConfig()
     rows = []
     for k in range(48):

@@ -86,10 +86,10 @@ def evaluate_baseline(data_dir, n: int = 50, seed: int = 0) -> dict:
     """Alg. 4.1 on n random samples of a dataset folder: accuracy vs the true labels and times."""
     from jaxclutter.collision.camera import Camera
     from jaxclutter.collision.checkers import evaluate_scores
-    from jaxclutter.collision.dataset import load_dataset
+    from jaxclutter.collision.dataset import load_collision_dataset
     from jaxclutter.collision.gripper import make_gripper
 
-    a = load_dataset(data_dir, keys=("I_s", "crop_uv", "T_c_g", "collision", "category"))
+    a = load_collision_dataset(data_dir, keys=("I_s", "crop_uv", "T_c_g", "collision", "category"))
     idx = np.sort(np.random.default_rng(seed).choice(len(a["collision"]), min(n, len(a["collision"])), replace=False))
     cam, g = Camera.d455(), make_gripper()
     rows = [check(cam, g, a["I_s"][i], a["crop_uv"][i], a["T_c_g"][i]) for i in idx]

@@ -61,9 +61,9 @@ def scene_split(scene_index: np.ndarray, fractions=(0.8, 0.1, 0.1), seed: int = 
 
 def load_arrays(data_dir: str | Path, keys: tuple[str, ...]) -> dict[str, np.ndarray]:
     """The arrays ``keys`` + collision, category, scene_index of every shard of a dataset folder."""
-    from jaxclutter.collision.dataset import load_dataset
+    from jaxclutter.collision.dataset import load_collision_dataset
 
-    return load_dataset(data_dir, keys=tuple(dict.fromkeys(tuple(keys) + (LABEL, "category", "scene_index"))))
+    return load_collision_dataset(data_dir, keys=tuple(dict.fromkeys(tuple(keys) + (LABEL, "category", "scene_index"))))
 
 
 def point_subset(n_total: int, n: int | None, seed: int = 0) -> np.ndarray | None:

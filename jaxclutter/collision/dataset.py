@@ -28,7 +28,7 @@ from jaxclutter.collision.camera import Camera
 from jaxclutter.collision.gripper import PART_NAMES, make_gripper
 from jaxclutter.collision.render import MeshRaycaster
 from jaxclutter.collision.samples import CATEGORIES, SampleConfig, SceneContext, make_sample, sample_pose
-from jaxclutter.collision.scene import SPLITS, make_scene
+from jaxclutter.collision.scene import SPLITS, make_bin_scene
 from jaxclutter.utils import shards
 
 FORMAT = "jaxclutter.collision/1"
@@ -116,7 +116,7 @@ def generate_shard(cfg: GenerationConfig, i: int) -> dict[str, np.ndarray]:
         if k <= 0:
             break
         rng = np.random.default_rng(ss)
-        scene = make_scene(rng, SPLITS[cfg.split], min_objects=cfg.min_objects, max_objects=cfg.max_objects,
+        scene = make_bin_scene(rng, SPLITS[cfg.split], min_objects=cfg.min_objects, max_objects=cfg.max_objects,
                            duration=cfg.settle_time)
         ctx = SceneContext(scene, cam, gripper, caster, rng)
         fams.append(list(scene.families))
@@ -197,7 +197,7 @@ def generate(cfg: GenerationConfig, out: str | Path, workers: int = 1,
     return shards.fill(writer, functools.partial(shard_content, cfg), workers=workers, progress=say)
 
 
-def load_dataset(out: str | Path, keys: tuple[str, ...] | None = None) -> dict[str, np.ndarray]:
+def load_collision_dataset(out: str | Path, keys: tuple[str, ...] | None = None) -> dict[str, np.ndarray]:
     """Loads every shard of a complete dataset (verifying checksums) into concatenated arrays
     (only ``keys`` if given: a model reads a few of them)."""
     return shards.ShardReader(out, kind=FORMAT).load(keys)

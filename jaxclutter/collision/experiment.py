@@ -19,7 +19,7 @@ from jaxclutter.collision.camera import Camera
 from jaxclutter.collision.dataset import GenerationConfig, generate
 from jaxclutter.collision.gripper import make_gripper
 from jaxclutter.collision.samples import SampleConfig, SceneContext, make_sample, sample_pose
-from jaxclutter.collision.scene import SPLITS, make_scene
+from jaxclutter.collision.scene import SPLITS, make_bin_scene
 from jaxclutter.utils.bench import machine, timed
 from jaxclutter.utils.io import atomic_write_json
 
@@ -47,7 +47,7 @@ def plot_samples(path: Path, seed: int = 1, n: int = 4) -> list[dict]:
 
     rng = np.random.default_rng(seed)
     cam, g = Camera.d455(), make_gripper()
-    ctx = SceneContext(make_scene(rng, SPLITS["train"], n_objects=20), cam, g)
+    ctx = SceneContext(make_bin_scene(rng, SPLITS["train"], n_objects=20), cam, g)
     cfg = SampleConfig()
     cats = ("colliding", "graze", "just_clear", "free_far")[:n]
     samples = []

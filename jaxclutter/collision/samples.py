@@ -25,7 +25,7 @@ import trimesh
 from jaxclutter.collision.camera import Camera, array_module, depth_to_points, metres_to_raw, pixel_rays, project
 from jaxclutter.collision.gripper import TIP_BITS, Gripper
 from jaxclutter.collision.render import MeshRaycaster, check_pose
-from jaxclutter.collision.scene import BIN_INNER, UNSEEN_FAMILIES, Scene
+from jaxclutter.collision.scene import BIN_INNER, UNSEEN_FAMILIES, BinScene
 
 CROP = 156
 #: pose categories (Alg. 4.2's balanced sampling with the thesis's hard cases)
@@ -115,7 +115,7 @@ class SceneContext:
       rng: optional generator for the camera noise model applied to I_s.
     """
 
-    def __init__(self, scene: Scene, cam: Camera, gripper: Gripper, g_caster: MeshRaycaster | None = None,
+    def __init__(self, scene: BinScene, cam: Camera, gripper: Gripper, g_caster: MeshRaycaster | None = None,
                  rng: np.random.Generator | None = None):
         if scene is None or len(scene.meshes) == 0 or sum(len(m.faces) for m in scene.meshes) == 0:
             raise ValueError("scene is empty: it needs at least one mesh with triangles")

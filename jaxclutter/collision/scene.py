@@ -40,8 +40,8 @@ class Shape:
 
 
 @dataclasses.dataclass(frozen=True)
-class Scene:
-    """A settled bin.
+class BinScene:
+    """A settled bin of objects (the collision chapter's scene; not :class:`jaxclutter.planning.Scene`).
 
     Attributes:
       objects: settled object meshes in the world frame.
@@ -237,8 +237,8 @@ def settle(shapes: list[Shape], rng: np.random.Generator, duration: float = 1.5,
     return poses
 
 
-def make_scene(rng: np.random.Generator, families=TRAIN_FAMILIES, n_objects: int | None = None,
-               min_objects: int = 1, max_objects: int = 30, duration: float = 1.5) -> Scene:
+def make_bin_scene(rng: np.random.Generator, families=TRAIN_FAMILIES, n_objects: int | None = None,
+                   min_objects: int = 1, max_objects: int = 30, duration: float = 1.5) -> BinScene:
     """Random settled bin with objects from ``families``.
 
     Args:
@@ -247,7 +247,7 @@ def make_scene(rng: np.random.Generator, families=TRAIN_FAMILIES, n_objects: int
       duration: settling time [s].
 
     Returns:
-      Scene; objects that left the bin during settling are dropped.
+      BinScene; objects that left the bin during settling are dropped.
     """
     families = tuple(families)
     bad = [f for f in families if f not in FAMILIES]
@@ -265,5 +265,5 @@ def make_scene(rng: np.random.Generator, families=TRAIN_FAMILIES, n_objects: int
             if abs(poses[i, 0, 3]) < BIN_INNER[0] / 2 + 0.01 and abs(poses[i, 1, 3]) < BIN_INNER[1] / 2 + 0.01
             and -0.01 < poses[i, 2, 3] < BIN_HEIGHT + 0.3]
     objs = tuple(shapes[i].mesh.copy().apply_transform(poses[i]) for i in keep)
-    return Scene(objects=objs, families=tuple(shapes[i].family for i in keep), poses=poses[keep],
+    return BinScene(objects=objs, families=tuple(shapes[i].family for i in keep), poses=poses[keep],
                  static=make_bin())

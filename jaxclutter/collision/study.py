@@ -118,10 +118,10 @@ def timing_queries(n: int, seed: int, points: int | None = None):
     from jaxclutter.collision.camera import Camera
     from jaxclutter.collision.gripper import make_gripper
     from jaxclutter.collision.samples import CATEGORIES, SampleConfig, SceneContext, make_sample, sample_pose
-    from jaxclutter.collision.scene import TRAIN_FAMILIES, make_scene
+    from jaxclutter.collision.scene import TRAIN_FAMILIES, make_bin_scene
 
     rng = np.random.default_rng(seed)
-    ctx = SceneContext(make_scene(rng, TRAIN_FAMILIES, n_objects=20), Camera.d455(), make_gripper())
+    ctx = SceneContext(make_bin_scene(rng, TRAIN_FAMILIES, n_objects=20), Camera.d455(), make_gripper())
     scfg = SampleConfig()
     poses, rows = [], []
     for k in range(n):
