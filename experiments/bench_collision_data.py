@@ -29,12 +29,12 @@ from jaxclutter.utils.bench import compile_time, jax_time, result_path, throughp
 
 def bench_stages(seed: int = 0) -> dict:
     from jaxclutter.collision import Camera, CATEGORIES, SampleConfig, SceneContext, make_gripper, make_sample, \
-        make_scene, sample_pose
+        make_bin_scene, sample_pose
     from jaxclutter.collision.scene import TRAIN_FAMILIES
 
     rng = np.random.default_rng(seed)
     cam, g = Camera.d455(), make_gripper()
-    scene, t_settle = timed(make_scene, rng, TRAIN_FAMILIES, n_objects=30)
+    scene, t_settle = timed(make_bin_scene, rng, TRAIN_FAMILIES, n_objects=30)
     ctx, t_ctx = timed(SceneContext, scene, cam, g)
     cfg = SampleConfig()
     tp = ts = 0.0
@@ -86,13 +86,13 @@ def bench_jax(batch: int = 256, seed: int = 0, full_image: bool = True) -> dict:
     import jax.numpy as jnp
 
     from jaxclutter.collision import CATEGORIES, Camera, MeshRaycaster, SampleConfig, SceneContext, make_gripper, \
-        make_scene, pixel_rays, sample_pose
+        make_bin_scene, pixel_rays, sample_pose
     from jaxclutter.collision.render import render_depth_jax, transform_triangles
     from jaxclutter.collision.scene import TRAIN_FAMILIES
 
     rng = np.random.default_rng(seed)
     cam, g = Camera.d455(), make_gripper()
-    ctx = SceneContext(make_scene(rng, TRAIN_FAMILIES, n_objects=30), cam, g)
+    ctx = SceneContext(make_bin_scene(rng, TRAIN_FAMILIES, n_objects=30), cam, g)
     mesh = ctx.scene.combined()
     tris = jnp.asarray(transform_triangles(ctx.T_c_w, mesh.triangles), jnp.float32)
     dirs = jnp.asarray(pixel_rays(cam), jnp.float32)
