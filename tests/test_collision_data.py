@@ -3,6 +3,7 @@ trimesh's own collision manager."""
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import os
@@ -16,6 +17,7 @@ from jaxclutter.collision import (
     UNSEEN_FAMILIES,
     TRAIN_FAMILIES,
     Camera,
+    DataConfig,
     GenerationConfig,
     MeshRaycaster,
     SampleConfig,
@@ -269,8 +271,25 @@ def test_cli_generate(tmp_path, capsys):
     assert rc == 0
     man = json.loads((tmp_path / "q" / "manifest.json").read_text())
     assert man["counts"]["samples"] == 3 and man["split"] == "test_unseen"
+    # --quick is the quick chapter's DataConfig (the same seed and sharding as reproduce --quick)
+    want = DataConfig.quick().generation("test_unseen", samples=3)
+    assert man["config"] == dataclasses.asdict(want) and man["seed"] == DataConfig().unseen_seed
+    assert (tmp_path / "q" / "report.html").is_file()
     assert main(["collision", "generate", "--samples", "0", "--out", str(tmp_path / "z")]) == 2
     assert "samples" in capsys.readouterr().err
+
+
+def test_data_config_full_size_is_the_generators_default_and_quick_is_small():
+    full = DataConfig()
+    assert full.generation("train") == GenerationConfig()  # the datasets of `collision generate` at defaults
+    assert full.generation("test_unseen") == GenerationConfig(samples=10_000, split="test_unseen", seed=1)
+    q = DataConfig.quick().generation("train", seed=7)
+    assert q.seed == 7 and q.samples < 5_000 and q.samples % q.samples_per_scene == 0
+    assert DataConfig.quick(samples_per_scene=5_000).generation("train").samples_per_scene == q.samples
+    with pytest.raises(ValueError, match="train_samples must be a positive integer"):
+        DataConfig(train_samples=0)
+    with pytest.raises(ValueError, match="split must be 'train' or 'test_unseen'"):
+        full.generation("val")
 
 
 def test_bad_inputs_raise_clear_errors(ctx, cam, gripper):

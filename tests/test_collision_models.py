@@ -1,9 +1,12 @@
 """Tests of the learned collision checkers (thesis ch. 4.4-4.5): shapes, point-order invariance,
-bad inputs, learning on a separable set through jaxclutter.learn, splits, metrics, load_checker."""
+bad inputs, learning on a separable set through jaxclutter.learn, splits, metrics, load_checker (from a
+checkpoint folder or a moved metrics JSON), the mesh baseline and the CLI."""
 
 from __future__ import annotations
 
 import json
+import shutil
+import sys
 
 import jax
 import numpy as np
@@ -12,14 +15,17 @@ from flax import nnx
 
 from jaxclutter.collision.checkers import (
     CheckerConfig,
+    evaluate_checker,
     evaluate_scores,
     inputs_of,
     load_checker,
+    probabilities,
     safe_threshold,
     scene_split,
     train_checker,
 )
 from jaxclutter.collision.models import MODELS, THESIS_MODELS, make_model
+from jaxclutter.utils.report import write_metrics
 
 B = 2
 # float32 max pooling is exactly order-independent; the sums inside batch norm (eval mode: none)
@@ -97,7 +103,34 @@ def test_training_reduces_loss_and_load_checker_round_trip(tmp_path):
     fn = load_checker(tmp_path / "ck")
     p = fn(arrays)
     assert p.shape == (64,) and np.all((p >= 0) & (p <= 1)) and fn.model == "fast_pointnet"
+    assert fn.inputs == ("pc",) and fn.config == cfg
     assert evaluate_scores(arrays["collision"], p)["accuracy"] >= 0.9  # separable by construction
+    assert evaluate_checker(fn, arrays)["accuracy"] == evaluate_scores(arrays["collision"], p)["accuracy"]
+    # "best" is the best validation epoch's module, "latest" the last epoch's
+    np.testing.assert_allclose(p, probabilities(res.best_model, inputs_of(arrays, "fast_pointnet")), atol=1e-6)
+    np.testing.assert_allclose(load_checker(tmp_path / "ck", "latest")(arrays),
+                               probabilities(res.model, inputs_of(arrays, "fast_pointnet")), atol=1e-6)
+    with pytest.raises(ValueError, match="which must be 'best' or 'latest'"):
+        load_checker(tmp_path / "ck", "newest")
+    with pytest.raises(ValueError, match="holds model 'fast_pointnet', not 'pointnet'"):
+        load_checker(tmp_path / "ck", model="pointnet")
+    with pytest.raises(FileNotFoundError, match="no checkpoint"):
+        load_checker(tmp_path / "nothing")
+
+    # a metrics JSON names the checkpoint relative to its own folder, so the run folder can move
+    run = tmp_path / "run"
+    shutil.copytree(tmp_path / "ck", run / "checkpoints" / "fast_pointnet")
+    write_metrics(run / "metrics.json", {"checkpoints": {"fast_pointnet": run / "checkpoints" / "fast_pointnet"}})
+    assert json.loads((run / "metrics.json").read_text())["checkpoints"] == {"fast_pointnet": "checkpoints/fast_pointnet"}
+    moved = tmp_path / "elsewhere" / "run"
+    shutil.move(str(run), str(moved))
+    np.testing.assert_allclose(load_checker(moved / "metrics.json")(arrays), p, atol=1e-6)
+    np.testing.assert_allclose(load_checker(moved / "metrics.json", model="fast_pointnet")(arrays), p, atol=1e-6)
+    with pytest.raises(ValueError, match=r"holds checkpoints of \['fast_pointnet'\]; not of model 'mixnet'"):
+        load_checker(moved / "metrics.json", model="mixnet")
+    (moved / "plain.json").write_text(json.dumps({"accuracy": 1.0}))
+    with pytest.raises(ValueError, match="not a metrics JSON with a 'checkpoints' table"):
+        load_checker(moved / "plain.json")
 
 
 def test_scene_split_never_straddles():
@@ -137,7 +170,7 @@ def test_inputs_subset_keeps_gripper_points_and_names_missing_keys():
                     reason="Open3D (extra collision-baseline) not installed")
 def test_mesh_baseline_on_a_flat_surface():
     from jaxclutter.collision import Camera, make_gripper
-    from jaxclutter.collision.baseline import check
+    from jaxclutter.collision.baseline import mesh_check as check
 
     cam, g = Camera.d455(), make_gripper()
     u0, v0 = 290, 210  # a 60 x 60 window at the image centre: a 0.14 m square of a plane 0.9 m away
@@ -151,19 +184,33 @@ def test_mesh_baseline_on_a_flat_surface():
     assert check(cam, g, I_s, (u0, v0), T)["collision"]
 
 
+def test_mesh_baseline_without_open3d_says_how_to_install_it(monkeypatch):
+    from jaxclutter.collision.baseline import open3d_available, reconstruct_mesh
+
+    monkeypatch.setitem(sys.modules, "open3d", None)  # "import open3d" now raises ImportError
+    assert not open3d_available()
+    with pytest.raises(ImportError, match=r"needs Open3D: pip install 'jaxclutter\[collision-baseline\]'"):
+        reconstruct_mesh(np.random.default_rng(0).normal(size=(10, 3)))
+
+
 @pytest.mark.slow
 def test_cli_train_and_evaluate_on_a_generated_dataset(tmp_path):
     from jaxclutter.cli import main
-    from jaxclutter.collision import GenerationConfig, generate
+    from jaxclutter.collision import GenerationConfig, StudyConfig, checker_config_of, generate
 
     generate(GenerationConfig(samples=24, samples_per_scene=4, scenes_per_shard=3, max_objects=4, settle_time=0.5),
              tmp_path / "d")
     assert main(["collision", "train", "--model", "fast_pointnet", "--data", str(tmp_path / "d"), "--quick",
                  "--epochs", "2", "--out", str(tmp_path / "ck")]) == 0
-    assert main(["collision", "evaluate", "--model", "fast_pointnet", "--checkpoint", str(tmp_path / "ck"),
+    # --quick is the quick chapter's checker config (with the epochs given)
+    assert checker_config_of(tmp_path / "ck") == StudyConfig.quick(epochs=2).checker("fast_pointnet")
+    assert (tmp_path / "ck" / "report.html").is_file()
+    assert main(["collision", "evaluate", "--checkpoint", str(tmp_path / "ck"), "--which", "latest",
                  "--data", str(tmp_path / "d"), "--out", str(tmp_path / "ev")]) == 0
     m = json.loads((tmp_path / "ev" / "metrics.json").read_text())
     assert m["n"] == 24 and all(isinstance(m[k], (int, float)) for k in ("accuracy", "n"))
+    assert m["model"] == "fast_pointnet" and m["checkpoint"] == "../ck" and m["data"] == "../d"
+    assert "machine" in m and (tmp_path / "ev" / "report.html").is_file()
     assert main(["collision", "evaluate", "--model", "mixnet", "--checkpoint", str(tmp_path / "ck"),
                  "--data", str(tmp_path / "d"), "--out", str(tmp_path / "ev")]) == 2  # wrong model: one line
 

@@ -3,6 +3,8 @@ residual_pointnet model: a NumPy loop reference, closed forms on a flat scene, F
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 from flax import nnx
@@ -127,21 +129,30 @@ def test_residual_pointnet_shapes_and_bad_inputs():
 
 @pytest.mark.slow
 def test_study_runs_end_to_end_with_the_heightfield_baseline(tmp_path):
-    from jaxclutter.collision.study import StudyConfig, run, summary
+    from jaxclutter.collision import DataConfig, StudyConfig, load_checker
+    from jaxclutter.collision.experiment import run
 
-    cfg = StudyConfig(models=("residual_pointnet",), train_samples=120, unseen_samples=40, samples_per_scene=20,
-                      quick=True, epochs=1, width=0.125, batches=(1, 8), timing_queries=8, workers=1,
-                      heightfield_points=1024)
-    res = run(cfg, tmp_path)
+    data = DataConfig(train_samples=120, unseen_samples=40, samples_per_scene=20, scenes_per_shard=4, workers=1)
+    cfg = StudyConfig(models=("residual_pointnet",), data=data, checker_sizes="quick", epochs=1, width=0.125,
+                      batches=(1, 8), timing_queries=8, heightfield_points=1024)
+    m = run(cfg, tmp_path)
+    res = json.loads((tmp_path / "study.json").read_text())
     h = res["heightfield"]
     assert set(h["splits"]) == {"train", "val", "test", "test_unseen"}
     assert -0.005 <= h["tolerance_m"] <= 0.005 and h["timing"]["us_per_query_best"] > 0
     # the geometric check beats the majority class on the held-out families (measured 0.98 at 1,000 samples)
     assert h["splits"]["test_unseen"]["accuracy"] > h["splits"]["test_unseen"]["majority_floor"] + 0.15
     assert h["safe"]["val"]["recall"] >= 0.99
-    m = summary(res)
     assert set(m["models"]) == {"residual_pointnet"} and "heightfield" in m["baselines"]
-    assert (tmp_path / "checkpoints" / "residual_pointnet").is_dir()
+    # folders in the JSON are relative to it; the checker loads from the chapter's metrics.json
+    on_disk = json.loads((tmp_path / "metrics.json").read_text())
+    assert on_disk["checkpoints"] == res["checkpoints"] == {"residual_pointnet": "checkpoints/residual_pointnet"}
+    assert res["datasets"] == {"train": "data/train", "test_unseen": "data/test_unseen"}
+    assert on_disk["config"]["data"]["train_samples"] == 120 and "machine" in on_disk
+    assert load_checker(tmp_path / "metrics.json").model == "residual_pointnet"
+    assert (tmp_path / "report.html").is_file() and "residual_pointnet" in (tmp_path / "report.md").read_text()
+    with pytest.raises(ValueError, match="config must be a DataConfig or a StudyConfig"):
+        run(data.generation("train"), tmp_path)
 
 
 def test_camera_intrinsics_of_the_dataset_camera_and_a_custom_one():

@@ -19,6 +19,7 @@ HEIGHTFIELD_POINTS = 8192
 
 
 def open3d_available() -> bool:
+    """Whether Open3D (the optional extra ``collision-baseline``) imports here."""
     try:
         import open3d  # noqa: F401
     except (ImportError, OSError):
@@ -26,7 +27,17 @@ def open3d_available() -> bool:
     return True
 
 
-def reconstruct(points_c: np.ndarray, radii=(0.004, 0.008, 0.016), voxel: float | None = 0.003):
+def _open3d():
+    """The Open3D module, or one ImportError that says how to install it."""
+    try:
+        import open3d
+    except (ImportError, OSError) as e:
+        raise ImportError("the Alg. 4.1 mesh baseline needs Open3D: pip install 'jaxclutter[collision-baseline]' "
+                          f"(on Debian also apt-get install libusb-1.0-0); importing it failed with: {e}") from None
+    return open3d
+
+
+def reconstruct_mesh(points_c: np.ndarray, radii=(0.004, 0.008, 0.016), voxel: float | None = 0.003):
     """Ball-pivoting mesh (trimesh.Trimesh) of a camera-frame point cloud (M, 3) [m].
 
     Args:
@@ -37,12 +48,12 @@ def reconstruct(points_c: np.ndarray, radii=(0.004, 0.008, 0.016), voxel: float 
       ImportError: without Open3D (the optional extra ``collision-baseline``).
       ValueError: for fewer than 3 points or a wrong shape.
     """
-    import open3d as o3d
     import trimesh
 
     points_c = np.asarray(points_c, np.float64)
     if points_c.ndim != 2 or points_c.shape[1] != 3 or len(points_c) < 3:
         raise ValueError(f"points_c must be (M >= 3, 3), got shape {points_c.shape}")
+    o3d = _open3d()
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points_c))
     if voxel:
         pcd = pcd.voxel_down_sample(voxel)
@@ -52,14 +63,14 @@ def reconstruct(points_c: np.ndarray, radii=(0.004, 0.008, 0.016), voxel: float 
     return trimesh.Trimesh(np.asarray(mesh.vertices), np.asarray(mesh.triangles), process=False)
 
 
-def check(cam, gripper, I_s: np.ndarray, crop_uv, T_c_g: np.ndarray, **kw) -> dict:
+def mesh_check(cam, gripper, I_s: np.ndarray, crop_uv, T_c_g: np.ndarray, **kw) -> dict:
     """Alg. 4.1 for one sample: returns collision, d_min [m], reconstruct_s, check_s [s], faces."""
     import fcl
 
     from jaxclutter.collision.camera import depth_to_points
 
     t0 = time.perf_counter()
-    mesh = reconstruct(depth_to_points(cam, I_s, int(crop_uv[0]), int(crop_uv[1])), **kw)
+    mesh = reconstruct_mesh(depth_to_points(cam, I_s, int(crop_uv[0]), int(crop_uv[1])), **kw)
     t1 = time.perf_counter()
     if len(mesh.faces) == 0:
         return {"collision": False, "min_distance": float("inf"), "reconstruct_s": t1 - t0, "check_s": 0.0, "faces": 0}
@@ -82,7 +93,7 @@ def check(cam, gripper, I_s: np.ndarray, crop_uv, T_c_g: np.ndarray, **kw) -> di
             "check_s": time.perf_counter() - t1, "faces": int(len(mesh.faces))}
 
 
-def evaluate_baseline(data_dir, n: int = 50, seed: int = 0) -> dict:
+def evaluate_mesh_baseline(data_dir, n: int = 50, seed: int = 0) -> dict:
     """Alg. 4.1 on n random samples of a dataset folder: accuracy vs the true labels and times."""
     from jaxclutter.collision.camera import Camera
     from jaxclutter.collision.checkers import evaluate_scores
@@ -92,7 +103,7 @@ def evaluate_baseline(data_dir, n: int = 50, seed: int = 0) -> dict:
     a = load_collision_dataset(data_dir, keys=("I_s", "crop_uv", "T_c_g", "collision", "category"))
     idx = np.sort(np.random.default_rng(seed).choice(len(a["collision"]), min(n, len(a["collision"])), replace=False))
     cam, g = Camera.d455(), make_gripper()
-    rows = [check(cam, g, a["I_s"][i], a["crop_uv"][i], a["T_c_g"][i]) for i in idx]
+    rows = [mesh_check(cam, g, a["I_s"][i], a["crop_uv"][i], a["T_c_g"][i]) for i in idx]
     pred = np.array([r["collision"] for r in rows], float)
     m = evaluate_scores(a["collision"][idx], pred, a["category"][idx])
     m.update(reconstruct_s_median=float(np.median([r["reconstruct_s"] for r in rows])),

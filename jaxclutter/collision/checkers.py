@@ -9,7 +9,8 @@ Host-edge code over :mod:`jaxclutter.learn` (the one training engine) and the co
 * :func:`evaluate_checker`: accuracy / precision / recall / F1 of the "colliding" class, accuracy
   per pose category (free far / just clear / graze / colliding) and the majority-class floor.
 * :func:`safe_threshold`: the conservative operating point, recall >= 0.99 on validation.
-* :func:`load_checker`: ``checkpoint -> fn(batch) -> (B,) collision probabilities`` for planners.
+* :func:`load_checker`: ``load_checker(path, which="best") -> Checker``, ``checker(batch) -> (B,)
+  collision probabilities`` (for planners, the CLI's ``evaluate`` and the experiments).
 """
 
 from __future__ import annotations
@@ -187,6 +188,20 @@ def evaluate_scores(y: np.ndarray, p: np.ndarray, category: np.ndarray | None = 
     return out
 
 
+def evaluate_checker(checker: Callable[[dict], np.ndarray], arrays: dict, threshold: float = 0.5) -> dict[str, Any]:
+    """:func:`evaluate_scores` of a checker (e.g. :func:`load_checker`'s) on dataset arrays.
+
+    Args:
+      checker: ``fn(batch) -> (B,) collision probabilities``. arrays: dataset arrays with the
+        checker's inputs, ``collision`` and ``category`` (:func:`load_arrays`). threshold: the
+        probability called colliding.
+    """
+    for k in (LABEL, "category"):
+        if k not in arrays:
+            raise ValueError(f"arrays must hold {k!r} (load them with load_arrays), got keys {sorted(arrays)}")
+    return evaluate_scores(arrays[LABEL], checker(arrays), arrays["category"], threshold)
+
+
 def safe_threshold(y_val: np.ndarray, p_val: np.ndarray, recall: float = 0.99) -> float:
     """The largest probability threshold reaching ``recall`` of the colliding class on validation."""
     from jaxclutter.learn import threshold_for_recall
@@ -206,37 +221,88 @@ def checker_config_of(checkpoint: str | Path) -> CheckerConfig:
     return CheckerConfig(**c)
 
 
-def load_trained(checkpoint: str | Path, model: str | None = None):
-    """(module in eval mode, its CheckerConfig) of a checkpoint; ``model`` must match if given."""
-    from jaxclutter.learn import load_model
+class Checker:
+    """A trained collision checker: ``checker(batch) -> (B,) collision probabilities``.
 
-    cfg = checker_config_of(checkpoint)
-    if model is not None and model != cfg.model:
-        raise ValueError(f"checkpoint {checkpoint} holds model {cfg.model!r}, not --model {model!r}")
-    return load_model(checkpoint, cfg.builder()), cfg
+    ``batch`` is a dict with (at least) the model's input keys (:attr:`inputs`; dataset arrays with
+    leading axis B). Built by :func:`load_checker`.
+
+    Attributes:
+      module: the Flax NNX model in eval mode. config: its :class:`CheckerConfig`. model: its name in
+      MODELS. inputs: the dataset keys it reads. batch_size: largest chunk sent to the device at once.
+      path: the checkpoint folder it was loaded from.
+    """
+
+    def __init__(self, module, config: CheckerConfig, path: Path, batch_size: int = 1024):
+        self.module, self.config, self.path, self.batch_size = module, config, Path(path), int(batch_size)
+        self.model = config.model
+        self.inputs = model_spec(config.model).inputs
+
+    def __call__(self, batch: dict) -> np.ndarray:
+        return probabilities(self.module, inputs_of(batch, self.model, points=self.config.points), self.batch_size)
+
+    def __repr__(self) -> str:
+        return f"Checker(model={self.model!r}, path={str(self.path)!r})"
 
 
-def load_checker(checkpoint: str | Path, batch_size: int = 1024) -> Callable[[dict], np.ndarray]:
-    """A planner's collision checker: ``fn(batch) -> (B,) collision probabilities``.
+def checkpoint_of(path: str | Path, model: str | None = None) -> Path:
+    """The checkpoint folder named by ``path``: the folder itself, or an entry of a metrics JSON.
 
     Args:
-      checkpoint: a folder written by :func:`train_checker` (``jaxclutter collision train``).
+      path: a checkpoint folder of :func:`train_checker`, or a ``.json`` file holding
+        ``"checkpoints": {model: folder}`` (the ``metrics.json`` / ``study.json`` of the
+        ``collision_models`` chapter), whose folders are resolved against the JSON file's folder.
+      model: which entry of the JSON (may be left out when it holds one).
+
+    Raises:
+      ValueError: the JSON has no such entry (the message lists them) or is not a metrics JSON.
+      FileNotFoundError: ``path`` does not exist.
+    """
+    path = Path(path)
+    if path.is_dir() or path.suffix != ".json":
+        if not path.exists():
+            raise FileNotFoundError(f"no checkpoint folder {path}")
+        return path
+    if not path.is_file():
+        raise FileNotFoundError(f"no such file {path}")
+    try:
+        table = json.loads(path.read_text())["checkpoints"]
+        table = {str(k): str(v) for k, v in dict(table).items()}
+    except (json.JSONDecodeError, KeyError, TypeError, ValueError) as e:
+        raise ValueError(f"{path} is not a metrics JSON with a 'checkpoints' table ({type(e).__name__}: {e})") from None
+    if model is None and len(table) == 1:
+        model = next(iter(table))
+    if model not in table:
+        raise ValueError(f"{path} holds checkpoints of {sorted(table)}; "
+                         f"{'name one with model' if model is None else f'not of model {model!r}'}")
+    return path.parent / table[model]
+
+
+def load_checker(path: str | Path, which: str = "best", *, model: str | None = None,
+                 batch_size: int = 1024) -> Checker:
+    """A trained checker of a checkpoint (for planners, evaluation and the CLI).
+
+    Args:
+      path: a checkpoint folder written by :func:`train_checker` (``jaxclutter collision train``), or
+        a metrics JSON naming checkpoints (see :func:`checkpoint_of`; relative folders are resolved
+        against the JSON file's folder).
+      which: "best" (the best validation epoch) or "latest".
+      model: the model the checkpoint must hold (it also picks the entry of a JSON); None: any.
       batch_size: largest chunk sent to the device at once.
 
     Returns:
-      fn taking a dict with the model's input keys (``fn.inputs``; dataset arrays, leading axis B).
+      :class:`Checker`, ``checker(batch) -> (B,) collision probabilities``.
+
+    Raises:
+      ValueError: not a collision-checker checkpoint, another model than ``model``, a bad ``which``.
+      FileNotFoundError: no checkpoint there.
     """
-    module, cfg = load_trained(checkpoint)
+    from jaxclutter.learn import load_model
 
-    def fn(batch: dict) -> np.ndarray:
-        return probabilities(module, inputs_of(batch, cfg.model, points=cfg.points), batch_size)
-
-    fn.inputs = model_spec(cfg.model).inputs
-    fn.model = cfg.model
-    return fn
-
-
-def write_metrics(path: str | Path, metrics: dict) -> None:
-    from jaxclutter.utils.io import atomic_write_json
-
-    atomic_write_json(Path(path), json.loads(json.dumps(metrics)))
+    if model is not None:
+        model_spec(model)
+    ckpt = checkpoint_of(path, model)
+    cfg = checker_config_of(ckpt)
+    if model is not None and model != cfg.model:
+        raise ValueError(f"checkpoint {ckpt} holds model {cfg.model!r}, not {model!r}")
+    return Checker(load_model(ckpt, cfg.builder(), which=which), cfg, ckpt, batch_size)

@@ -20,8 +20,6 @@ import dataclasses
 import functools
 import json
 from pathlib import Path
-from typing import Callable
-
 import numpy as np
 
 from jaxclutter.collision.camera import Camera
@@ -30,6 +28,7 @@ from jaxclutter.collision.render import MeshRaycaster
 from jaxclutter.collision.samples import CATEGORIES, SampleConfig, SceneContext, make_sample, sample_pose
 from jaxclutter.collision.scene import SPLITS, make_bin_scene
 from jaxclutter.utils import shards
+from jaxclutter.utils.report import Progress, silent
 
 FORMAT = "jaxclutter.collision/1"
 """The dataset kind in the shared shard format's manifest and shard ``meta``."""
@@ -72,12 +71,6 @@ class GenerationConfig:
         for name in ("samples_per_scene", "scenes_per_shard", "n_points", "n_points_gripper", "crop"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)!r}")
-
-    @staticmethod
-    def quick(**kw) -> "GenerationConfig":
-        base = dict(samples=2_000, samples_per_scene=50, scenes_per_shard=4)
-        base.update(kw)
-        return GenerationConfig(**base)
 
     @property
     def shard_size(self) -> int:
@@ -179,13 +172,12 @@ def _class_balance(counts: dict) -> dict:
     return {"class_balance": {"colliding_fraction": counts.get("colliding", 0) / n if n else None}}
 
 
-def generate(cfg: GenerationConfig, out: str | Path, workers: int = 1,
-             progress: Callable[[int, int], None] | None = None) -> dict:
+def generate(cfg: GenerationConfig, out: str | Path, workers: int = 1, progress: Progress = silent) -> dict:
     """Writes (or resumes) a dataset into ``out`` and returns its manifest.
 
     Args:
       cfg: generation config. out: output folder. workers: processes (1 = in this process).
-      progress: called as progress(samples_done, samples_total) after each shard.
+      progress: called as ``progress("collision <split>", samples_done, samples_total)`` after each shard.
 
     Raises:
       ValueError: the folder holds a dataset of another config, or a corrupt/mismatched shard.
@@ -193,11 +185,39 @@ def generate(cfg: GenerationConfig, out: str | Path, workers: int = 1,
     cam = Camera.d455(noise_std_1m=cfg.noise_std_1m)
     writer = shards.ShardWriter(out, FORMAT, dataclasses.asdict(cfg), n_shards=cfg.n_shards, info=_info(cfg, cam),
                                 summary=_class_balance)
-    say = None if progress is None else (lambda rows, _done: progress(rows, cfg.samples))
-    return shards.fill(writer, functools.partial(shard_content, cfg), workers=workers, progress=say)
+    stage = f"collision {cfg.split}"
+    return shards.fill(writer, functools.partial(shard_content, cfg), workers=workers,
+                       progress=lambda rows, _shards: progress(stage, rows, cfg.samples))
 
 
-def load_collision_dataset(out: str | Path, keys: tuple[str, ...] | None = None) -> dict[str, np.ndarray]:
-    """Loads every shard of a complete dataset (verifying checksums) into concatenated arrays
-    (only ``keys`` if given: a model reads a few of them)."""
-    return shards.ShardReader(out, kind=FORMAT).load(keys)
+def generate_splits(data, out: str | Path, progress: Progress = silent) -> dict[str, dict]:
+    """Generates (or resumes) both datasets of a :class:`~jaxclutter.collision.config.DataConfig`.
+
+    Args:
+      data: the DataConfig (sizes, seeds, sharding, workers). out: the folder of ``train/`` and
+        ``test_unseen/``. progress: as in :func:`generate`.
+
+    Returns:
+      dict "train" / "test_unseen" -> {"path": folder, "manifest": manifest, "seconds": wall time [s]}.
+    """
+    from jaxclutter.utils.bench import timed
+
+    res = {}
+    for split in ("train", "test_unseen"):
+        man, dt = timed(generate, data.generation(split), Path(out) / split, data.workers, progress)
+        res[split] = {"path": Path(out) / split, "manifest": man, "seconds": dt}
+    return res
+
+
+def load_collision_dataset(path: str | Path, keys: tuple[str, ...] | None = None) -> dict[str, np.ndarray]:
+    """Loads every shard of a complete collision dataset (verifying checksums) into concatenated arrays.
+
+    Args:
+      path: a dataset folder of :func:`generate`. keys: only these arrays (a model reads a few of
+        them); None: all.
+
+    Raises:
+      FileNotFoundError: no manifest in ``path``.
+      ValueError: an incomplete, corrupt or foreign dataset, or a key it does not hold.
+    """
+    return shards.ShardReader(path, kind=FORMAT).load(keys)

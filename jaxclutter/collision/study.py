@@ -10,11 +10,8 @@ same queries in the same process.
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from pathlib import Path
-from typing import Callable
-
 import numpy as np
 
 from jaxclutter.collision.checkers import (
@@ -27,61 +24,21 @@ from jaxclutter.collision.checkers import (
     scene_split,
     train_checker,
 )
+from jaxclutter.collision.config import DataConfig, StudyConfig
 from jaxclutter.collision.models import model_spec
+from jaxclutter.utils.report import Progress, silent
 
 SAFE_RECALL = 0.99
 
 
-@dataclasses.dataclass(frozen=True)
-class StudyConfig:
-    """What the study runs.
-
-    Attributes:
-      models: names in MODELS. train_samples / unseen_samples / samples_per_scene: dataset sizes.
-      seed: dataset seed (test_unseen uses seed + 1) and training seed. workers: generator processes.
-      quick: CheckerConfig.quick sizes (else full). epochs: override (None: the config's).
-      budget_s: wall-time budget per model's training [s] (stops after the epoch that passes it).
-      batches: batch sizes timed per query. timing_queries: fresh queries timed against FCL.
-      width, points: override the checkers' width and point count (None: the config's).
-      heightfield: also evaluate and time the geometric height-field checker (baseline.heightfield_study)
-        on heightfield_points gripper surface points.
-    """
-
-    models: tuple = ("fast_pointnet", "mixnet")
-    train_samples: int = 60_000
-    unseen_samples: int = 10_000
-    samples_per_scene: int = 200
-    seed: int = 0
-    workers: int = 2
-    quick: bool = False
-    epochs: int | None = None
-    budget_s: float | None = None
-    batches: tuple = (1, 256, 4096)
-    timing_queries: int = 64
-    width: float | None = None
-    points: int | None = None
-    heightfield: bool = True
-    heightfield_points: int = 8192
-
-    def checker(self, name: str) -> CheckerConfig:
-        cfg = CheckerConfig.quick(name, seed=self.seed) if self.quick else CheckerConfig(model=name, seed=self.seed)
-        over = {k: v for k, v in (("epochs", self.epochs), ("width", self.width), ("points", self.points))
-                if v is not None}
-        return dataclasses.replace(cfg, **over)
-
-
-def make_datasets(cfg: StudyConfig, data_dir: Path, progress: Callable[[str], None]) -> dict[str, Path]:
+def make_datasets(data: DataConfig, data_dir: Path, progress: Progress = silent) -> dict[str, Path]:
     """Generates (or resumes) the train and test_unseen datasets under data_dir; their folders."""
-    from jaxclutter.collision.dataset import GenerationConfig, generate
+    from jaxclutter.collision.dataset import generate_splits
 
     out = {}
-    for split, n, seed in (("train", cfg.train_samples, cfg.seed), ("test_unseen", cfg.unseen_samples, cfg.seed + 1)):
-        g = GenerationConfig(samples=n, split=split, seed=seed, samples_per_scene=min(cfg.samples_per_scene, n),
-                             scenes_per_shard=4)
-        t0 = time.perf_counter()
-        man = generate(g, data_dir / split, workers=cfg.workers)
-        progress(f"collision_models: {split} {man['counts']['samples']} samples in {time.perf_counter() - t0:.1f} s")
-        out[split] = data_dir / split
+    for split, r in generate_splits(data, data_dir, progress).items():
+        progress(f"collision_models: {split} {r['manifest']['counts']['samples']} samples in {r['seconds']:.1f} s")
+        out[split] = r["path"]
     return out
 
 
@@ -89,20 +46,20 @@ class _Budget(Exception):
     pass
 
 
-def _train_within(ck: CheckerConfig, arrays, split, ckpt: Path, budget_s: float | None, say):
+def _train_within(ck: CheckerConfig, arrays, split, ckpt: Path, budget_s: float | None, progress: Progress):
     """train_checker, stopped after the epoch that passes budget_s; returns (best module, stats)."""
     from jaxclutter.learn import checkpoint_info, load_model
 
     t0 = time.perf_counter()
 
-    def progress(e):
-        say(f"  {ck.model} epoch {e.epoch}: loss {e.loss:.4f} val_loss {e.val_loss:.4f} "
-            f"val_acc {e.val_accuracy:.4f} ({e.seconds:.1f} s)")
+    def on_epoch(e):
+        progress(f"  {ck.model} epoch {e.epoch}: loss {e.loss:.4f} val_loss {e.val_loss:.4f} "
+                 f"val_acc {e.val_accuracy:.4f} ({e.seconds:.1f} s)")
         if budget_s is not None and time.perf_counter() - t0 > budget_s:
             raise _Budget
 
     try:
-        res = train_checker(ck, arrays, split, ckpt, progress)
+        res = train_checker(ck, arrays, split, ckpt, on_epoch)
         info = {"epochs_run": res.epochs_run, "best_epoch": res.best_epoch, "stopped": "early" if res.stopped_early
                 else "epochs"}
     except _Budget:
@@ -160,31 +117,32 @@ def time_model(module, batch: dict, batches: tuple) -> dict:
     return time_per_query(fwd, (state,), batch, batches)
 
 
-def run(cfg: StudyConfig, outdir: Path, data: dict[str, Path] | None = None,
-        progress: Callable[[str], None] | None = None) -> dict:
+def run(cfg: StudyConfig, outdir: Path, data: dict[str, Path] | None = None, progress: Progress = silent) -> dict:
     """Runs the study into outdir (datasets under outdir/data unless ``data`` names them).
 
+    Writes ``outdir/study.json`` (:func:`jaxclutter.utils.report.write_metrics`, after every model:
+    the folders in it are relative to outdir) and the checkpoints under ``outdir/checkpoints/<model>``.
+
     Returns:
-      dict models -> {name: metrics per split, safe operating point, timing}, checkpoints, datasets,
-      fcl timing, seconds per stage.
+      dict models -> {name: metrics per split, safe operating point, timing}, checkpoints and
+      datasets (Paths), fcl timing, seconds per stage.
     """
     import jax
 
-    from jaxclutter.collision.checkers import write_metrics
+    from jaxclutter.utils.report import write_metrics
 
-    say = progress or (lambda s: None)
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
     stages = {}
     t0 = time.perf_counter()
-    data = data or make_datasets(cfg, outdir / "data", say)
+    data = data or make_datasets(cfg.data, outdir / "data", progress)
     stages["datasets_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     ctx, poses, qbatch = timing_queries(cfg.timing_queries, cfg.seed + 100)
     fcl_s = time_fcl(ctx, poses)
     stages["timing_queries_s"] = time.perf_counter() - t0
-    result = {"config": dataclasses.asdict(cfg), "backend": jax.default_backend(),
-              "fcl_us_per_query": 1e6 * fcl_s, "models": {}, "checkpoints": {}, "datasets": {k: str(v) for k, v in data.items()}}
+    result = {"backend": jax.default_backend(), "fcl_us_per_query": 1e6 * fcl_s, "models": {}, "checkpoints": {},
+              "datasets": {k: Path(v) for k, v in data.items()}}
     hf_keys = ("I_s", "T_c_g", "crop_uv") if cfg.heightfield else ()
     keys = tuple(dict.fromkeys([k for name in cfg.models for k in model_spec(name).inputs] + list(hf_keys)))
     t0 = time.perf_counter()
@@ -202,15 +160,15 @@ def run(cfg: StudyConfig, outdir: Path, data: dict[str, Path] | None = None,
         result["heightfield"]["fcl_us_per_query"] = 1e6 * fcl_s
         stages["heightfield_s"] = time.perf_counter() - t0
         h = result["heightfield"]
-        say(f"collision_models: height-field checker test acc {h['splits']['test']['accuracy']:.4f} unseen "
-            f"{h['splits']['test_unseen']['accuracy']:.4f} (tolerance {1e3 * h['tolerance_m']:.2f} mm)")
-        write_metrics(outdir / "study.json", result)
+        progress(f"collision_models: height-field checker test acc {h['splits']['test']['accuracy']:.4f} unseen "
+                 f"{h['splits']['test_unseen']['accuracy']:.4f} (tolerance {1e3 * h['tolerance_m']:.2f} mm)")
+        write_metrics(outdir / "study.json", result, config=cfg)
     for name in cfg.models:
         t0 = time.perf_counter()
         ck = cfg.checker(name)
         split = scene_split(arrays["scene_index"], ck.fractions, ck.seed)
         ckpt = outdir / "checkpoints" / name
-        module, info = _train_within(ck, arrays, split, ckpt, cfg.budget_s, say)
+        module, info = _train_within(ck, arrays, split, ckpt, cfg.budget_s, progress)
         m = {"train": info, "splits": {}}
         probs = {}
         for s in ("train", "val", "test"):
@@ -229,13 +187,13 @@ def run(cfg: StudyConfig, outdir: Path, data: dict[str, Path] | None = None,
         m["timing_queries"] = evaluate_scores(qbatch["collision"], p_q, qbatch["category"])
         m["seconds"] = time.perf_counter() - t0
         result["models"][name] = m
-        result["checkpoints"][name] = str(ckpt)
-        say(f"collision_models: {name} test acc {m['splits']['test']['accuracy']:.4f} unseen "
-            f"{m['splits']['test_unseen']['accuracy']:.4f}, {m['timing']['us_per_query_best']:.1f} us/query "
-            f"(FCL {1e6 * fcl_s:.1f}) in {m['seconds']:.1f} s")
-        write_metrics(outdir / "study.json", result)
+        result["checkpoints"][name] = ckpt
+        progress(f"collision_models: {name} test acc {m['splits']['test']['accuracy']:.4f} unseen "
+                 f"{m['splits']['test_unseen']['accuracy']:.4f}, {m['timing']['us_per_query_best']:.1f} us/query "
+                 f"(FCL {1e6 * fcl_s:.1f}) in {m['seconds']:.1f} s")
+        write_metrics(outdir / "study.json", result, config=cfg)
     result["stages"] = stages
-    write_metrics(outdir / "study.json", result)
+    write_metrics(outdir / "study.json", result, config=cfg)
     return result
 
 
