@@ -7,6 +7,8 @@ import dataclasses
 import hashlib
 import json
 import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -290,6 +292,26 @@ def test_data_config_full_size_is_the_generators_default_and_quick_is_small():
         DataConfig(train_samples=0)
     with pytest.raises(ValueError, match="split must be 'train' or 'test_unseen'"):
         full.generation("val")
+
+
+def test_package_face_is_complete_and_light():
+    """A fresh interpreter: ``import jaxclutter.collision`` loads neither Flax, Open3D, torch nor
+    matplotlib; every name of ``__all__`` resolves, the Flax-dependent ones on first access."""
+    code = """if True:
+        import sys, jaxclutter.collision as c
+        heavy = [m for m in ("flax", "open3d", "torch", "matplotlib") if m in sys.modules]
+        assert not heavy, heavy
+        assert callable(c.load_checker) and "flax" in sys.modules
+        assert set(c.THESIS_MODELS) < set(c.MODELS) and c.models.MODELS is c.MODELS
+        missing = [n for n in c.__all__ if not hasattr(c, n)]
+        assert not missing, missing
+    """
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
+    assert out.returncode == 0, out.stderr
+    import jaxclutter.collision as c
+
+    with pytest.raises(AttributeError, match="no attribute 'Scene'"):
+        c.Scene  # noqa: B018
 
 
 def test_bad_inputs_raise_clear_errors(ctx, cam, gripper):
