@@ -253,7 +253,7 @@ def evaluate(path: str | Path, data: str | Path, out: str | Path, *, model: str 
     m = evaluate_checker(checker, load_arrays(data, checker.inputs), threshold)
     m.update(model=checker.model, which=which, checkpoint=Path(checker.path), data=Path(data))
     out = Path(out)
-    write_metrics(out / "metrics.json", m)
+    write_metrics(out / "metrics.json", m, config=checker.config)
     cats = [(k, v) for k, v in m["accuracy_by_category"].items()]
     write_report(out, f"Collision checker {checker.model} on {Path(data).name}", (
         markdown_table(("accuracy", "precision", "recall", "F1", "majority floor", "threshold", "n"),
