@@ -1,4 +1,4 @@
-"""Benchmark of the planning oracle (issue 12).
+"""Benchmark of the planning oracle.
 
 1. Trajectory feasibility checks per second: one batched MJX call against sequential CPU MuJoCo.
 2. The CPU oracle's median query time on the 15-obstacle scenario.
@@ -6,7 +6,7 @@
 
     python experiments/bench_planning.py --smoke --out /tmp/bench_planning_smoke.json  # ~1-2 min on 2 CPU cores (MJX compile)
     python experiments/bench_planning.py --out $OUT/bench_planning.json                   # GPU, < 5 min
-    python experiments/bench_planning.py --cpu-oracle --out results/bench_planning_cpu.json # parts 2-3 only
+    python experiments/bench_planning.py --cpu-oracle --out results/planning/oracle_and_rrt_vs_ompl_cpu_thesis15.json # parts 2-3 only
 """
 
 import argparse
@@ -16,7 +16,8 @@ import numpy as np
 import jaxclutter as jc
 from jaxclutter.planning import compare, load_scenario
 from jaxclutter.planning.scene import wall_scene
-from jaxclutter.utils.bench import machine, write_result
+from jaxclutter.utils.bench import machine, result_path
+from jaxclutter.utils.report import write_metrics
 
 
 def main():
@@ -53,7 +54,7 @@ def main():
                        "ompl_median_s": float(np.median([r["t_ompl_s"] for r in rows]))}
     except ImportError as err:
         out["ompl"] = {"skipped": f"ompl not installed ({err}); pip install 'jaxclutter[planning-ompl]'"}
-    write_result(args.out, out, config=vars(args))
+    write_metrics(result_path(args.out, "bench_planning"), out, config=vars(args))
     summary = {k: {kk: vv for kk, vv in v.items() if kk not in ("rows", "per_scene")} for k, v in out.items()
                if isinstance(v, dict)}
     print(machine()["device_kind"], summary)

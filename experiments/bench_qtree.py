@@ -1,9 +1,9 @@
 """Chapter-3 planning benchmark: Q-Tree variants, the fixed method, baselines, random scenes (thesis Tables 3.1-3.6).
 
-    python experiments/bench_qtree.py --out results/qtree_synthetic.json [--sections default,variants,baselines,
-        random,sweep] [--scenes synthetic-5,...] [--real --scenes thesis_5,...] [--runs 50] [--smoke]
+    python experiments/bench_qtree.py --out results/planning/qtree_synthetic_50runs_and_baselines.json
+        [--sections default,variants,baselines,random,sweep] [--scenes synthetic-5,...] [--real --scenes thesis_5,...] [--runs 50] [--smoke]
 
-Writes one JSON per call with ``jaxclutter.utils.bench.write_result`` (re-written after every section,
+Writes one JSON per call with ``jaxclutter.utils.report.write_metrics`` (re-written after every section,
 so a cut-off run keeps what it finished) and the Markdown tables beside it (``.md``).
 """
 
@@ -15,13 +15,13 @@ from pathlib import Path
 
 from jaxclutter.planning import benchmark as b
 from jaxclutter.planning import synthetic
-from jaxclutter.utils.bench import write_result
 from jaxclutter.utils.io import atomic_write_text
+from jaxclutter.utils.report import write_metrics
 
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--out", default="results/qtree_synthetic.json")
+    p.add_argument("--out", default="results/planning/qtree_synthetic_50runs_and_baselines.json")
     p.add_argument("--sections", default="default,variants,baselines,random,sweep")
     p.add_argument("--scenes", default="synthetic-5,synthetic-10,synthetic-15")
     p.add_argument("--runs", type=int, default=50)
@@ -53,7 +53,7 @@ def main() -> None:
 
     def save():
         payload["wall_s_total"] = time.perf_counter() - t_start
-        write_result(out, payload, config=vars(a))
+        write_metrics(out, payload, config=vars(a))
         atomic_write_text(out.with_suffix(".md"), "\n\n".join(md) + "\n")
 
     opts = {}

@@ -1,4 +1,4 @@
-"""One GPU run for chapter 5 (second edition, issue 16), a single call on one H100 (about 5 minutes):
+"""One GPU run for chapter 5 (second edition), a single call on one H100 (about 5 minutes):
 
 * ``bench``: planar3 ``label_pairs`` throughput on 1 M pairs against the NumPy loop (bench_workspace);
 * ``planar``: the full-size held-out evaluation (5.8 M training pairs, validation, clean enriched test,
@@ -9,9 +9,10 @@
 
     python experiments/gpu_workspace.py --out $OUT/ws16            # the GPU run
     python experiments/gpu_workspace.py --smoke --out /tmp/ws16    # tiny sizes: a CPU check (compilation-bound)
-    python experiments/gpu_workspace.py --cpu-extras --parts jaco2,margins,gains --out results/ws16_cpu
+    python experiments/gpu_workspace.py --cpu-extras --parts jaco2,margins,gains --out runs/ws_extras_cpu
+        # (its gpu_workspace.json is results/workspace/jaco2_margins_gains_cpu.json)
 
-Writes ``<out>/gpu_workspace.json`` (``jaxclutter.utils.bench.write_result``; rewritten after each
+Writes ``<out>/gpu_workspace.json`` (``jaxclutter.utils.report.write_metrics``; rewritten after each
 part, so a run cut short keeps what finished) and the figures beside it.
 """
 
@@ -26,7 +27,7 @@ from pathlib import Path
 
 from bench_workspace import bench
 
-from jaxclutter.utils.bench import write_result
+from jaxclutter.utils.report import write_metrics
 from jaxclutter.workspace.dataset import DatasetConfig
 from jaxclutter.workspace.evaluation import Candidate, EvalConfig
 from jaxclutter.workspace.experiment import FULL_CANDIDATES, ExperimentConfig, run
@@ -90,7 +91,7 @@ def main(argv=None) -> int:
 
     def save():
         payload["wall_s"] = time.perf_counter() - t0
-        write_result(out / "gpu_workspace.json", payload, cfg.to_json())
+        write_metrics(out / "gpu_workspace.json", payload, config=cfg.to_json())
 
     if "bench" in parts:
         payload["bench"] = bench(2_000 if args.smoke else 1_000_000, np_pairs=5 if args.smoke else 30, repeats=3)
