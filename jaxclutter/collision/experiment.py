@@ -119,14 +119,14 @@ def _run_data(cfg: DataConfig, out: Path, progress: Progress) -> dict:
     return metrics
 
 
-def _data_markdown(m: dict, folder: str = "") -> str:
+def _data_markdown(m: dict) -> str:
     rows = [(k, v["samples"], v["samples_per_s"], v["colliding_fraction"], v["fingertip_only_fraction"],
              ", ".join(v["families"])) for k, v in m["splits"].items()]
     table = markdown_table(("split", "samples", "samples/s", "colliding", "fingertip-only", "shape families"), rows,
                            fmt=(None, None, ".1f", ".3f", ".3f", None))
     return ("Simulated bin-picking cell (MuJoCo-settled bin, RealSense-D455-like virtual camera) standing in "
             "for the thesis's KUKA cell and real camera. Labels: python-fcl on the true meshes (bin included).\n\n"
-            f"{table}\n\n![samples]({folder}{FIGURE})\n")
+            f"{table}\n\n![samples]({FIGURE})\n")
 
 
 def _run_models(cfg: StudyConfig, out: Path, progress: Progress) -> dict:
@@ -165,11 +165,10 @@ def reproduce(out: str | Path, quick: bool, progress: Progress = silent):
     """Chapter ``collision_data``: :func:`run` of ``DataConfig.quick()`` or ``DataConfig()``."""
     from jaxclutter.reproduce import ChapterResult
 
-    out = Path(out)
     m = run(DataConfig.quick() if quick else DataConfig(), out, progress)
     summary = [f"{k}: {v['samples']} samples at {v['samples_per_s']:.1f}/s, colliding {v['colliding_fraction']:.3f}"
                for k, v in m["splits"].items()]
-    return ChapterResult(title=DATA_TITLE, markdown=_data_markdown(m, f"{out.name}/"), summary=summary, metrics=m)
+    return ChapterResult(title=DATA_TITLE, markdown=_data_markdown(m), summary=summary, metrics=m)
 
 
 def reproduce_models(out: str | Path, quick: bool, progress: Progress = silent):
