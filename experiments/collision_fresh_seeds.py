@@ -19,8 +19,9 @@ from pathlib import Path
 import numpy as np
 
 from jaxclutter.collision.baseline import heightfield_scorer
-from jaxclutter.collision.checkers import evaluate_scores, inputs_of, load_arrays, load_trained, model_spec, probabilities
-from jaxclutter.collision.dataset import GenerationConfig, generate
+from jaxclutter.collision.checkers import evaluate_checker, evaluate_scores, load_arrays, load_checker, model_spec
+from jaxclutter.collision.config import DataConfig
+from jaxclutter.collision.dataset import generate
 from jaxclutter.utils.bench import result_path
 from jaxclutter.utils.report import write_metrics
 
@@ -42,19 +43,18 @@ def main(argv=None) -> int:
         raise SystemExit(f"{study_path} not found: --chapter must be a collision_models chapter folder")
     study = json.loads(study_path.read_text())
     seeds = [int(s) for s in args.seeds.split(",") if s]
-    trained = {name: load_trained(ckpt, name) for name, ckpt in study["checkpoints"].items()}
+    trained = {name: load_checker(study_path, model=name) for name in study["checkpoints"]}
     hf = study.get("heightfield")
     scores = heightfield_scorer(hf["n_surface"])[0] if hf else None
     keys = [k for n in study["models"] for k in model_spec(n).inputs] + (["I_s", "T_c_g", "crop_uv"] if hf else [])
     rows = {}
     for seed in seeds:
         data = Path(args.data_root) / f"seed{seed}"
-        generate(GenerationConfig.quick(samples=args.samples, seed=seed), data, workers=args.workers)
+        generate(DataConfig.quick().generation("train", samples=args.samples, seed=seed), data, workers=args.workers)
         arrays = load_arrays(data, tuple(dict.fromkeys(keys)))
         per = {}
-        for name, (module, cfg) in trained.items():
-            p = probabilities(module, inputs_of(arrays, name, points=cfg.points))
-            per[name] = evaluate_scores(arrays["collision"], p, arrays["category"])
+        for name, checker in trained.items():
+            per[name] = evaluate_checker(checker, arrays)
         if hf:
             per["heightfield"] = evaluate_scores(arrays["collision"], (scores(arrays) > hf["tolerance_m"]).astype(float),
                                                  arrays["category"])

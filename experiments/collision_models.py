@@ -8,7 +8,7 @@ apart) beside python-fcl on prebuilt BVHs for the same fresh queries. Writes
 ``--out/collision_models.json`` (utils.report.write_metrics) and the checkpoints under ``--out/run``.
 
   python experiments/collision_models.py --smoke --out runs/cm_smoke          # seconds-minutes, CPU
-  python experiments/collision_models.py --out $OUT/cm --workers 16 --budget 150  # one H100 (RESULTS.md: two calls)
+  python experiments/collision_models.py --out $OUT/cm --workers 16 --budget 150  # one H100
 """
 
 from __future__ import annotations
@@ -18,9 +18,10 @@ import os
 import time
 from pathlib import Path
 
+from jaxclutter.collision.config import DataConfig, StudyConfig
 from jaxclutter.collision.models import MODELS
-from jaxclutter.collision.study import StudyConfig, run
-from jaxclutter.utils.report import write_metrics
+from jaxclutter.collision.study import run
+from jaxclutter.utils.report import tqdm_progress, write_metrics
 
 
 def main(argv=None) -> int:
@@ -45,23 +46,25 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     models = tuple(m for m in args.models.split(",") if m)
     if args.smoke:
-        cfg = StudyConfig(models=models, train_samples=120, unseen_samples=40, samples_per_scene=20, quick=True,
-                          epochs=1, width=0.125, points=128, batches=(1, 8), timing_queries=8,
-                          workers=min(args.workers, 2))
+        sizes = DataConfig(train_samples=120, unseen_samples=40, samples_per_scene=20, scenes_per_shard=4,
+                           workers=min(args.workers, 2))
+        cfg = StudyConfig(models=models, data=sizes, checker_sizes="quick", epochs=1, width=0.125, points=128,
+                          batches=(1, 8), timing_queries=8)
     else:
-        cfg = StudyConfig(models=models, train_samples=args.train_samples, unseen_samples=args.unseen_samples,
-                          samples_per_scene=200, workers=args.workers, budget_s=args.budget, epochs=args.epochs,
+        sizes = DataConfig(train_samples=args.train_samples, unseen_samples=args.unseen_samples, workers=args.workers)
+        cfg = StudyConfig(models=models, data=sizes, budget_s=args.budget, epochs=args.epochs,
                           batches=tuple(int(b) for b in args.batches.split(",")), timing_queries=256,
                           width=args.width, points=args.points)
     out = Path(args.out)
     data = None if args.data is None else {"train": Path(args.data) / "train",
                                            "test_unseen": Path(args.data) / "test_unseen"}
     t0 = time.perf_counter()
-    res = run(cfg, out / "run", data=data, progress=lambda s: print(s, flush=True))
+    with tqdm_progress() as progress:
+        res = run(cfg, out / "run", data=data, progress=progress)
     if args.baseline:
-        from jaxclutter.collision.baseline import evaluate_baseline, open3d_available
+        from jaxclutter.collision.baseline import evaluate_mesh_baseline, open3d_available
 
-        res["baseline"] = (evaluate_baseline(Path(res["datasets"]["test_unseen"]), n=args.baseline)
+        res["baseline"] = (evaluate_mesh_baseline(res["datasets"]["test_unseen"], n=args.baseline)
                            if open3d_available() else "not run: Open3D not installed")
         print(f"mesh baseline (Alg. 4.1): {res['baseline']}")
     res["total_s"] = time.perf_counter() - t0
