@@ -106,6 +106,8 @@ def test_training_reduces_loss_and_load_checker_round_trip(tmp_path):
     assert fn.inputs == ("pc",) and fn.config == cfg
     assert evaluate_scores(arrays["collision"], p)["accuracy"] >= 0.9  # separable by construction
     assert evaluate_checker(fn, arrays)["accuracy"] == evaluate_scores(arrays["collision"], p)["accuracy"]
+    with pytest.raises(ValueError, match="arrays must hold 'collision'"):
+        evaluate_checker(fn, {"pc": arrays["pc"]})
     # "best" is the best validation epoch's module, "latest" the last epoch's
     np.testing.assert_allclose(p, probabilities(res.best_model, inputs_of(arrays, "fast_pointnet")), atol=1e-6)
     np.testing.assert_allclose(load_checker(tmp_path / "ck", "latest")(arrays),
@@ -131,6 +133,21 @@ def test_training_reduces_loss_and_load_checker_round_trip(tmp_path):
     (moved / "plain.json").write_text(json.dumps({"accuracy": 1.0}))
     with pytest.raises(ValueError, match="not a metrics JSON with a 'checkpoints' table"):
         load_checker(moved / "plain.json")
+
+
+def test_study_config_quick_trains_the_quick_checkers_and_rejects_bad_fields():
+    from jaxclutter.collision import DataConfig, GenerationConfig, StudyConfig
+
+    q = StudyConfig.quick()
+    assert q.checker("fast_pointnet") == CheckerConfig.quick("fast_pointnet")
+    assert StudyConfig(seed=3, epochs=2).checker("mixnet") == CheckerConfig(model="mixnet", seed=3, epochs=2)
+    assert q.data.train_samples < DataConfig().train_samples and set(q.models) <= set(MODELS)
+    with pytest.raises(ValueError, match="checker_sizes must be 'full' or 'quick'"):
+        StudyConfig(checker_sizes="tiny")
+    with pytest.raises(ValueError, match="model must be one of"):
+        StudyConfig(models=("teapot",))
+    with pytest.raises(ValueError, match="data must be a DataConfig, got GenerationConfig"):
+        StudyConfig(data=GenerationConfig())
 
 
 def test_scene_split_never_straddles():
