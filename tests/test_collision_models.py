@@ -96,7 +96,9 @@ def test_training_reduces_loss_and_load_checker_round_trip(tmp_path):
     arrays = _separable()
     split = scene_split(arrays["scene_index"], (0.75, 0.25, 0.0))
     cfg = CheckerConfig(model="fast_pointnet", width=0.125, epochs=8, batch_size=16, learning_rate=3e-3,
-                        patience=None)
+                        patience=None, eval_batch_size=8)
+    # validation in chunks smaller than the validation split (a full-width model's memory needs it)
+    assert cfg.train_config().eval_batch_size == 8 < len(split["val"])
     res = train_checker(cfg, arrays, split, tmp_path / "ck")
     losses = [e.loss for e in res.history]
     assert losses[-1] < 0.7 * losses[0]

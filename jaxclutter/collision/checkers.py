@@ -101,6 +101,10 @@ class CheckerConfig:
       seed: parameters, dropout, shuffling and the scene split. fractions: scene split shares.
       points: use a fixed random subset of this many rows of PC_c (a quarter of it of PC_g);
         None: all (the quick path uses fewer to fit the CPU budget).
+      eval_batch_size: samples per validation call during training. The engine's default (65,536) suits
+        small inputs; a full-width point model's activations for that many clouds of 2,048 points need
+        about 94 GiB, more than one GPU has, so checkers validate in chunks of this size (as
+        :func:`probabilities` predicts in chunks of 1,024).
     """
 
     model: str
@@ -112,6 +116,7 @@ class CheckerConfig:
     seed: int = 0
     fractions: tuple = (0.8, 0.1, 0.1)
     points: int | None = None
+    eval_batch_size: int = 1024
 
     def __post_init__(self):
         model_spec(self.model)
@@ -132,7 +137,8 @@ class CheckerConfig:
         from jaxclutter.learn import TrainConfig
 
         return TrainConfig(epochs=self.epochs, batch_size=self.batch_size, learning_rate=self.learning_rate,
-                           loss="sigmoid_bce", monitor="val_loss", patience=self.patience, seed=self.seed)
+                           loss="sigmoid_bce", monitor="val_loss", patience=self.patience, seed=self.seed,
+                           eval_batch_size=self.eval_batch_size)
 
 
 def train_checker(cfg: CheckerConfig, arrays: dict, split: dict, ckpt_dir: str | Path | None,
