@@ -1,6 +1,6 @@
 """Benchmark: rollouts/s of ``label_pairs`` (its batch labeller ``labels.make_jitted_labeller``: lane-wise on the CPU,
 vmap on a GPU; 3 CLIK rollouts per pair) against the plain NumPy loop implementation of the same three
-rollouts (``numpy_reference``), same inputs; ``vmap`` of ``label_pair`` is timed beside it.
+rollouts (``jaxclutter.testing.numpy_reference``), same inputs; ``vmap`` of ``label_pair`` is timed beside it.
 
     .venv/bin/python experiments/bench_workspace.py --pairs 20000 --np-pairs 30 --repeats 5 --out results/bench_workspace.json
 
@@ -23,7 +23,7 @@ from jaxclutter import robots
 from jaxclutter.workspace.dataset import sample_uniform
 from jaxclutter.backends import auto_backend
 from jaxclutter.workspace.labels import LabelConfig, jitted_vmap_labeller, make_jitted_labeller
-from jaxclutter.workspace.numpy_reference import label_pairs_np
+from jaxclutter.testing.numpy_reference import label_pairs_np
 from jaxclutter.utils.bench import compile_time, median_time, result_path, throughput, timed, write_result
 
 

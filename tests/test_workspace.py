@@ -1,7 +1,7 @@
 """Tests of jaxclutter.workspace (thesis ch. 5): labelling, dataset, classifier, maps, CLI.
 
 References: a plain NumPy loop implementation with closed-form planar kinematics and a
-finite-difference manipulability gradient (``jaxclutter.workspace.numpy_reference``), hand-worked
+finite-difference manipulability gradient (``jaxclutter.testing.numpy_reference``), hand-worked
 class tables and area counts. Sizes are tiny; the whole file runs in about a minute on 2 CPU cores.
 """
 
@@ -17,7 +17,7 @@ from jaxclutter.workspace import CLASS_TABLE, LabelConfig, classes_from_zeta, la
 from jaxclutter.workspace.dataset import DatasetConfig, features, generate_dataset, load_dataset
 from jaxclutter.workspace.maps import REGIONS, areas, grid_goals, label_map
 from jaxclutter.workspace.model import TrainConfig, classification_report, load_classifier, predict_classes, train
-from jaxclutter.workspace.numpy_reference import label_pairs_np, planar_ee_and_jacobian
+from jaxclutter.testing.numpy_reference import label_pairs_np, planar_ee_and_jacobian
 
 LIMIT = np.deg2rad(120.0)
 N_REF = 240

@@ -1,6 +1,6 @@
 """Chapter 5 on the 7-DoF Jaco2 (jaxclutter.workspace.jaco2 and label_pairs(robot=...)).
 
-Reference: ``numpy_reference.label_pairs_dh_np``, a NumPy implementation with 4x4 DH matrices,
+Reference: ``jaxclutter.testing.numpy_reference.label_pairs_dh_np``, a NumPy implementation with 4x4 DH matrices,
 cross-product Jacobians and a finite-difference manipulability gradient in float64, sharing no
 code with the lane-wise JAX rollouts.
 """
@@ -12,7 +12,7 @@ from jaxclutter import robots
 from jaxclutter.workspace import label_pairs
 from jaxclutter.workspace.jaco2 import (Q0_MAPS, REACH, SHOULDER, W_MIN, jaco2_label_config, sample_uniform,
                                         sampling_box, slice_goals, volume_fractions)
-from jaxclutter.workspace.numpy_reference import dh_position_and_jacobian, label_pairs_dh_np
+from jaxclutter.testing.numpy_reference import dh_position_and_jacobian, label_pairs_dh_np
 
 N_REF = 300
 """Pairs checked against the NumPy reference (about 10 s of NumPy, 25 s of compilation)."""
