@@ -23,6 +23,24 @@ def test_margin_signs_equal_labels_planar3():
     assert m.max() <= 1.0  # every term is at most 1 (joint at the centre, saturated w_m and goal terms)
 
 
+def test_margin_signs_equal_the_single_instance_rule_float64():
+    """The lane-wise labeller takes the margins' signs; vmap of rollout_ok (boolean flags, no margins) is
+    the independent rule they must reproduce, here in float64 (the test above runs float32)."""
+    import functools
+
+    import jax.numpy as jnp
+
+    from jaxclutter.workspace.labels import LabelConfig, jitted_vmap_labeller
+
+    rng = np.random.default_rng(13)
+    q0, goal = (x.astype(np.float64) for x in sample_uniform(rng, 400))
+    vmap_classes = functools.partial(jitted_vmap_labeller(LabelConfig()), robots.planar3(jnp.float64))(q0, goal)
+    m = margin_pairs(q0, goal)
+    assert m.dtype == np.float64 and len(np.unique(vmap_classes)) >= 4
+    np.testing.assert_array_equal(classes_from_margins(m), np.asarray(vmap_classes))
+    np.testing.assert_array_equal(label_pairs(q0, goal), np.asarray(vmap_classes))
+
+
 @pytest.mark.slow
 def test_margin_signs_equal_labels_jaco2():
     j = robots.jaco2()

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 from typing import Any, Callable
 
 import jax
@@ -240,57 +241,76 @@ def jitted_vmap_labeller(config: LabelConfig) -> Callable[[Robot, Array, Array],
     return jax.jit(jax.vmap(lambda r, q, g: label_pair(r, q, g, config), in_axes=(None, 0, 0)))
 
 
-def lane_rollout_setup(robot: Robot, q0: Array, goal: Array, cfgs: tuple[CLIKConfig, ...], caller: str):
-    """What every lane-wise rollout of k algorithms side by side starts from (labels and margins).
+def rollout_margins_lanes(robot: Robot, q0: Array, goal: Array, cfgs: tuple[CLIKConfig, ...],
+                          w_min: float) -> Array:
+    """The batched rollout scan: signed margins (B, k) of k CLIK algorithms run side by side, lane-wise.
 
-    Returns:
-      (horizon, DH constants, finfo of q0's dtype, concrete gains per config, goal lanes (m lists of (B,)),
-      a (B,) array to broadcast constants like). ValueError when the configs' horizons differ.
-    """
-    horizon = cfgs[0].horizon
-    if any(c.horizon != horizon for c in cfgs):
-        raise ValueError(f"{caller}: all CLIK configs must share one horizon")
-    return (horizon, ln.dh_constants(robot), jnp.finfo(q0.dtype), [concrete_gains(c) for c in cfgs],
-            [goal[:, i] for i in range(goal.shape[1])], q0[:, 0])
+    Labels and margins both come from this one scan: ``zeta = margins >= 0`` (:func:`rollout_ok_lanes`,
+    the labeller of :func:`label_pairs`), and the margins themselves are
+    :func:`jaxclutter.workspace.margins.margin_pairs` (definition in :mod:`jaxclutter.workspace.margins`):
+    per algorithm the minimum over q_0 ... q_T of the joint term (distance to the nearer limit over
+    half the range, limited joints only) and the manipulability term ``clip((w_m - w_min) / w_min, -1, 1)``,
+    and the goal term ``clip((tol_pos - e_T) / tol_pos, -1, 1)``. Each term is a difference ``a - b`` of a
+    comparison ``a >= b`` of the success rule of :func:`rollout_ok` divided by a positive scale, so it
+    is >= 0 exactly when that clause holds (NaN anywhere makes the margin NaN, a failure), and the
+    sign of the margin is the label of :func:`rollout_ok`.
 
-
-def rollout_ok_lanes(robot: Robot, q0: Array, goal: Array, cfgs: tuple[CLIKConfig, ...], w_min: float) -> Array:
-    """:func:`rollout_ok` for a batch, written lane-wise (:func:`jaxclutter.ik.batched.lane_step`).
-
-    Every scalar of the three rollouts is a (B,) array and the robot's DH constants and limits are
-    compiled in (no tiny batched matmuls; speed against ``vmap`` of :func:`rollout_ok`: RESULTS.md,
-    "Throughput of ``label_pairs``"); same formulas and the same success rule, held to
-    :func:`rollout_ok` by tests/test_workspace.py (``test_lanes_labeller_equals_vmap_labeller``).
+    Every scalar of the k rollouts is a (B,) array and the robot's DH constants and limits are
+    compiled in (:func:`jaxclutter.ik.batched.lane_step`: no tiny batched matmuls); same formulas as
+    :func:`rollout_ok`.
 
     Args:
       robot: the concrete chain. q0: (B, n) starts [rad]. goal: (B, m) [m] (m = 2 or 3, as the
-        task of ``cfgs``). cfgs, w_min: as rollout_ok.
+        task of ``cfgs``). cfgs: k CLIK settings with one horizon. w_min: manipulability threshold.
+
+    Returns:
+      margins: (B, k) in q0's dtype, at most 1.
+    """
+    horizon = cfgs[0].horizon
+    if any(c.horizon != horizon for c in cfgs):
+        raise ValueError("rollout_margins_lanes: all CLIK configs must share one horizon")
+    dh, fi, gains = ln.dh_constants(robot), jnp.finfo(q0.dtype), [concrete_gains(c) for c in cfgs]
+    gl, like = [goal[:, i] for i in range(goal.shape[1])], q0[:, 0]
+    lim = [(j, lo, hi) for j, (lo, hi) in enumerate(zip(dh.lower, dh.upper)) if math.isfinite(lo) and math.isfinite(hi)]
+    w_scale = w_min if w_min > 0 else 1.0
+
+    def term(q, w_m):
+        t = jnp.clip((ln.full(w_m, like) - w_min) / w_scale, -1.0, 1.0)
+        for j, lo, hi in lim:
+            t = jnp.minimum(t, jnp.minimum(q[j] - lo, hi - q[j]) / (0.5 * (hi - lo)))
+        return t
+
+    def body(carry, _):
+        qs, mins, _ = carry
+        new_q, new_m, errs = [], [], []
+        for i, cfg in enumerate(cfgs):
+            q = list(qs[i])
+            q_next, info = lane_step(dh, q, gl, cfg.task, cfg.secondary, gains[i], float(fi.eps), float(fi.tiny))
+            new_q.append(tuple(ln.full(x, like) for x in q_next))
+            new_m.append(jnp.minimum(mins[i], term(q, info.w_m)))
+            errs.append(ln.full(info.pos_err, like))
+        return (tuple(new_q), tuple(new_m), tuple(errs)), None
+
+    q_init = tuple(q0[:, j] for j in range(robot.n))
+    init = (tuple(q_init for _ in cfgs), tuple(jnp.ones_like(like) for _ in cfgs),
+            tuple(jnp.zeros_like(like) for _ in cfgs))
+    (_, mins, err), _ = lax.scan(body, init, None, length=horizon + 1)  # as rollout_ok: q_0 ... q_T checked
+    return jnp.stack([jnp.minimum(m, jnp.clip((c.tol_pos - e) / c.tol_pos, -1.0, 1.0))
+                      for m, e, c in zip(mins, err, cfgs)], axis=1)
+
+
+def rollout_ok_lanes(robot: Robot, q0: Array, goal: Array, cfgs: tuple[CLIKConfig, ...], w_min: float) -> Array:
+    """:func:`rollout_ok` for a batch: the signs of :func:`rollout_margins_lanes`.
+
+    Held to :func:`rollout_ok` by tests/test_twins.py and tests/test_workspace.py.
+
+    Args:
+      robot: the concrete chain. q0: (B, n) starts [rad]. goal: (B, m) [m]. cfgs, w_min: as rollout_ok.
 
     Returns:
       zeta: (B, k) bool.
     """
-    horizon, dh, fi, gains, gl, like = lane_rollout_setup(robot, q0, goal, cfgs, "rollout_ok_lanes")
-    lim = [(lo, hi) for lo, hi in zip(dh.lower, dh.upper)]
-
-    def body(carry, _):
-        qs, ok, _ = carry
-        new_q, new_ok, errs = [], [], []
-        for i, cfg in enumerate(cfgs):
-            q = list(qs[i])
-            q_next, info = lane_step(dh, q, gl, cfg.task, cfg.secondary, gains[i], float(fi.eps), float(fi.tiny))
-            inside = ln.full(info.w_m, like) >= w_min
-            for j, (lo, hi) in enumerate(lim):
-                inside = inside & (q[j] >= lo) & (q[j] <= hi)
-            new_q.append(tuple(ln.full(x, like) for x in q_next))
-            new_ok.append(ok[i] & inside)
-            errs.append(ln.full(info.pos_err, like))
-        return (tuple(new_q), tuple(new_ok), tuple(errs)), None
-
-    q_init = tuple(q0[:, j] for j in range(robot.n))
-    init = (tuple(q_init for _ in cfgs), tuple(jnp.ones_like(like, bool) for _ in cfgs),
-            tuple(jnp.zeros_like(like) for _ in cfgs))
-    (_, ok, err), _ = lax.scan(body, init, None, length=horizon + 1)  # as rollout_ok: q_0 ... q_T checked
-    return jnp.stack([o & (e <= c.tol_pos) for o, e, c in zip(ok, err, cfgs)], axis=1)
+    return rollout_margins_lanes(robot, q0, goal, cfgs, w_min) >= 0
 
 
 def jitted_lanes_labeller(config: LabelConfig, dtype: Any, robot: Robot | None = None) -> Callable[[Array, Array], Array]:

@@ -1,5 +1,5 @@
 """A signed reachability margin per algorithm instead of the 0/1 label (thesis conclusion: "introduction
-of a metric instead of the binary classification"; issue 16, part 3).
+of a metric instead of the binary classification").
 
 Definition (per algorithm F_k, along its rollout q_0 ... q_T of :func:`~jaxclutter.workspace.labels.label_pair`)::
 
@@ -18,8 +18,10 @@ signs, :func:`classes_from_margins`), and the magnitude says how close the rollo
 violating (or to satisfying) the rule. Margins are at most 1; they go below -1 only when a
 rollout drives a joint beyond its limit by more than half its range (the rollouts are not clamped).
 
-:func:`margin_pairs` is the batched edge (lane-wise scan as :func:`labels.rollout_ok_lanes`); the
-regression network is :class:`jaxclutter.workspace.networks.Net` with 3 outputs, trained with
+:func:`margin_pairs` is the batched edge; its scan,
+:func:`~jaxclutter.workspace.labels.rollout_margins_lanes`, is the one that labels too: the lane-wise labeller of
+:func:`~jaxclutter.workspace.labels.label_pairs` takes the margins' signs, and its vmap labeller
+(:func:`~jaxclutter.workspace.labels.rollout_ok`) gives the same classes (tests). The regression network is :class:`jaxclutter.workspace.networks.Net` with 3 outputs, trained with
 :func:`margin_loss` by :func:`jaxclutter.learn.fit`; :func:`calibration` compares predicted and true
 margins.
 """
@@ -27,60 +29,19 @@ margins.
 from __future__ import annotations
 
 import functools
-import math
 from typing import Any, Callable
 
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jax import lax
 
 from jaxclutter import robots
-from jaxclutter.ik.batched import lane_step
-from jaxclutter.ik.clik import CLIKConfig
 from jaxclutter.core import lanes as ln
 from jaxclutter.parallel import map_batched
 from jaxclutter.robot import Array, Robot
 from jaxclutter.workspace.labels import (
-    LabelConfig, check_pairs, classes_from_zeta, goal_width, lane_rollout_setup, task_of,
+    LabelConfig, check_pairs, classes_from_zeta, goal_width, rollout_margins_lanes, task_of,
 )
-
-
-def rollout_margins_lanes(robot: Robot, q0: Array, goal: Array, cfgs: tuple[CLIKConfig, ...],
-                          w_min: float) -> Array:
-    """Margins (B, k) of k algorithms run side by side (module docstring), lane-wise.
-
-    Args:
-      robot: the concrete chain. q0: (B, n) starts [rad]. goal: (B, m) goals [m] (task of ``cfgs``).
-      cfgs: k CLIK settings with one horizon. w_min: manipulability threshold.
-    """
-    horizon, dh, fi, gains, gl, like = lane_rollout_setup(robot, q0, goal, cfgs, "rollout_margins_lanes")
-    lim = [(j, lo, hi) for j, (lo, hi) in enumerate(zip(dh.lower, dh.upper)) if math.isfinite(lo) and math.isfinite(hi)]
-    w_scale = w_min if w_min > 0 else 1.0
-
-    def term(q, w_m):
-        t = jnp.clip((ln.full(w_m, like) - w_min) / w_scale, -1.0, 1.0)
-        for j, lo, hi in lim:
-            t = jnp.minimum(t, jnp.minimum(q[j] - lo, hi - q[j]) / (0.5 * (hi - lo)))
-        return t
-
-    def body(carry, _):
-        qs, mins, _ = carry
-        new_q, new_m, errs = [], [], []
-        for i, cfg in enumerate(cfgs):
-            q = list(qs[i])
-            q_next, info = lane_step(dh, q, gl, cfg.task, cfg.secondary, gains[i], float(fi.eps), float(fi.tiny))
-            new_q.append(tuple(ln.full(x, like) for x in q_next))
-            new_m.append(jnp.minimum(mins[i], term(q, info.w_m)))
-            errs.append(ln.full(info.pos_err, like))
-        return (tuple(new_q), tuple(new_m), tuple(errs)), None
-
-    q_init = tuple(q0[:, j] for j in range(robot.n))
-    init = (tuple(q_init for _ in cfgs), tuple(jnp.ones_like(like) for _ in cfgs),
-            tuple(jnp.zeros_like(like) for _ in cfgs))
-    (_, mins, err), _ = lax.scan(body, init, None, length=horizon + 1)  # q_0 ... q_T, as rollout_ok_lanes
-    return jnp.stack([jnp.minimum(m, jnp.clip((c.tol_pos - e) / c.tol_pos, -1.0, 1.0)) for m, e, c in zip(mins, err, cfgs)],
-                     axis=1)
 
 
 @functools.lru_cache(maxsize=16)
