@@ -20,7 +20,7 @@ import numpy as np
 from jaxclutter.parallel import make_mesh
 from jaxclutter.utils.bench import median_time, result_path, throughput, write_result
 from jaxclutter.workspace import label_pairs
-from jaxclutter.workspace.model import TrainConfig, train
+from jaxclutter.workspace.evaluation import Candidate, train_classifier
 
 
 def main() -> None:
@@ -47,8 +47,8 @@ def main() -> None:
         # label_pairs returns host arrays, so a call is finished when it returns (no sync needed)
         t_label = median_time(lambda: label_pairs(q0, goal, mesh=mesh), args.repeats, min_sample_s=0.0)
         # Epoch 1 includes compilation; the steady-state epoch time is the median of the later ones.
-        cfg = TrainConfig(batch_size=args.batch, epochs=1 + args.repeats, hidden=(256, 256, 256))
-        hist = train(cfg, X, y, X[:0], y[:0], mesh=mesh).history
+        cfg = Candidate("scaling", "kinematic", (256, 256, 256), batch_size=args.batch, epochs=1 + args.repeats)
+        hist = train_classifier(cfg, X, y, mesh=mesh).history
         t_epoch = float(np.median(np.diff([h.seconds for h in hist])))
         rows.append({"devices": k, "label_s": t_label, "rollouts_per_s": throughput(3 * args.pairs, t_label),
                      "epoch_s": t_epoch, "train_samples_per_s": throughput(len(X), t_epoch)})

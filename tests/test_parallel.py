@@ -67,7 +67,7 @@ WORKER = textwrap.dedent(
     # Chapter 5 entry points with a mesh: label_pairs (float64 inputs) and data-parallel training.
     from jaxclutter.workspace import label_pairs
     from jaxclutter.workspace.labels import LabelConfig
-    from jaxclutter.workspace.model import TrainConfig, train
+    from jaxclutter.workspace.evaluation import Candidate, train_classifier
 
     lcfg = LabelConfig(horizon=60)
     kq, kg = jax.random.split(jax.random.PRNGKey(2))
@@ -78,9 +78,9 @@ WORKER = textwrap.dedent(
     c8 = label_pairs(qq, gg, lcfg, chunk=64, mesh=make_mesh(8))
     assert np.array_equal(c1, c8), (c1 != c8).sum()
     X = np.concatenate([qq, gg], 1).astype(np.float32)
-    tcfg = TrainConfig(batch_size=64, epochs=2, hidden=(16, 16, 16))
-    r1 = train(tcfg, X, c1, X[:32], c1[:32])
-    r8 = train(tcfg, X, c1, X[:32], c1[:32], mesh=make_mesh(8))
+    tcfg = Candidate(encoding="kinematic", batch_size=64, epochs=2, hidden=(16, 16, 16))
+    r1 = train_classifier(tcfg, X, c1, X[:32], c1[:32])
+    r8 = train_classifier(tcfg, X, c1, X[:32], c1[:32], mesh=make_mesh(8))
     from flax import nnx
 
     l1 = jax.tree_util.tree_leaves(nnx.state(r1.model, nnx.Param))

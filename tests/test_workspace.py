@@ -1,4 +1,4 @@
-"""Tests of jaxclutter.workspace (thesis ch. 5): labelling, dataset, classifier, maps, CLI.
+"""Tests of jaxclutter.workspace (thesis ch. 5): labelling, dataset, classifier training, maps, CLI.
 
 References: a plain NumPy loop implementation with closed-form planar kinematics and a
 finite-difference manipulability gradient (``jaxclutter.testing.numpy_reference``), hand-worked
@@ -16,7 +16,7 @@ from jaxclutter.cli import main as cli_main
 from jaxclutter.workspace import CLASS_TABLE, LabelConfig, classes_from_zeta, label_pairs, zeta_from_classes
 from jaxclutter.workspace.dataset import DatasetConfig, features, generate_dataset, load_dataset
 from jaxclutter.workspace.maps import REGIONS, areas, grid_goals, label_map
-from jaxclutter.workspace.model import TrainConfig, classification_report, load_classifier, predict_classes, train
+from jaxclutter.workspace.evaluation import Candidate, load_predictor, predict_u, report, train_classifier
 from jaxclutter.testing.numpy_reference import label_pairs_np, planar_ee_and_jacobian
 
 LIMIT = np.deg2rad(120.0)
@@ -117,9 +117,13 @@ def test_label_config_and_classes_bad_inputs():
     with pytest.raises(ValueError, match="classes must be"):
         areas(np.array([0, 3]))
     with pytest.raises(ValueError, match="optimizer"):
-        TrainConfig(optimizer="rmsprop")
-    with pytest.raises(ValueError, match="3 hidden widths"):
-        TrainConfig(hidden=(16, 16))
+        Candidate(optimizer="rmsprop")
+    with pytest.raises(ValueError, match="3 positive hidden widths"):
+        Candidate(hidden=(16, 16))
+    with pytest.raises(ValueError, match="encoding"):
+        Candidate(encoding="polar")
+    with pytest.raises(ValueError, match="epochs"):
+        Candidate(epochs=0)
 
 
 def test_single_instance_label_pair_equals_batched():
@@ -205,12 +209,12 @@ def _tiny_xy(tiny_dataset):
 def test_training_reduces_the_loss(tiny_dataset):
     X, y = _tiny_xy(tiny_dataset)
     for opt, lr in (("adam", 3e-3), ("sgd", 0.1)):
-        r = train(TrainConfig(optimizer=opt, learning_rate=lr, epochs=12, batch_size=64, hidden=(32, 32, 32)),
-                  X, y, X[:50], y[:50])
+        c = Candidate("t", "kinematic", (32, 32, 32), opt, lr, epochs=12, batch_size=64)
+        r = train_classifier(c, X, y, X[:50], y[:50])
         losses = [h.loss for h in r.history]
         assert len(losses) == 12
         assert losses[-1] < 0.8 * losses[0], (opt, losses)
-    pred = predict_classes(r.model, X)
+    pred = predict_u(r.model, X)
     assert pred.shape == y.shape and pred.min() >= 1 and pred.max() <= 8
 
 
@@ -220,16 +224,16 @@ class _Crash(Exception):
 
 def test_checkpoint_resume_matches_uninterrupted_run(tiny_dataset, tmp_path):
     X, y = _tiny_xy(tiny_dataset)
-    cfg = TrainConfig(epochs=4, batch_size=64, hidden=(16, 16, 16))
-    full = train(cfg, X, y, X[:20], y[:20], ckpt_dir=tmp_path / "a")
+    cfg = Candidate("r", "kinematic", (16, 16, 16), epochs=4, batch_size=64)
+    full = train_classifier(cfg, X, y, X[:20], y[:20], ckpt_dir=tmp_path / "a")
 
     def crash(row):
         if row.epoch == 2:
             raise _Crash
 
     with pytest.raises(_Crash):
-        train(cfg, X, y, X[:20], y[:20], ckpt_dir=tmp_path / "b", progress=crash)
-    resumed = train(cfg, X, y, X[:20], y[:20], ckpt_dir=tmp_path / "b")
+        train_classifier(cfg, X, y, X[:20], y[:20], ckpt_dir=tmp_path / "b", progress=crash)
+    resumed = train_classifier(cfg, X, y, X[:20], y[:20], ckpt_dir=tmp_path / "b")
     assert resumed.resumed_from == 2
     assert [h.epoch for h in resumed.history] == [1, 2, 3, 4]
     assert resumed.history[-1].loss == pytest.approx(full.history[-1].loss, rel=1e-5)
@@ -237,37 +241,41 @@ def test_checkpoint_resume_matches_uninterrupted_run(tiny_dataset, tmp_path):
 
     for pa, pb in zip(parameter_leaves(full.model), parameter_leaves(resumed.model), strict=True):
         np.testing.assert_allclose(pa, pb, rtol=1e-5, atol=1e-6)
-    # The CLI's loader rebuilds the same network from the folder (config travels as the run's meta).
-    for pa, pb in zip(parameter_leaves(full.model), parameter_leaves(load_classifier(tmp_path / "a")), strict=True):
-        np.testing.assert_array_equal(pa, pb)
+    # The loader rebuilds the same networks from the folder (the Candidate travels as the run's meta).
+    for which, model in (("latest", full.model), ("best", full.best_model)):
+        got = load_predictor(tmp_path / "a", which=which)(X[:, :3], X[:, 3:])
+        np.testing.assert_array_equal(got, predict_u(model, X))
     with pytest.raises(ValueError, match="another TrainConfig"):
-        train(TrainConfig(epochs=5, batch_size=64, hidden=(16, 16, 16)), X, y, X[:20], y[:20],
-              ckpt_dir=tmp_path / "b")
+        train_classifier(Candidate("r", "kinematic", (16, 16, 16), epochs=5, batch_size=64), X, y, X[:20], y[:20],
+                         ckpt_dir=tmp_path / "b")
 
 
 def test_train_bad_inputs(tiny_dataset):
     X, y = _tiny_xy(tiny_dataset)
-    cfg = TrainConfig(epochs=1, hidden=(8, 8, 8))
-    with pytest.raises(ValueError, match=r"X_train must be \(N, 5\)"):
-        train(cfg, X[:, :4], y, X, y)
+    cfg = Candidate(epochs=1, hidden=(8, 8, 8))
+    with pytest.raises(ValueError, match=r"u_train must be \(N, 5\)"):
+        train_classifier(cfg, X[:, :4], y, X, y)
+    with pytest.raises(ValueError, match=r"u_val must be \(N, 5\)"):
+        train_classifier(cfg, X, y, X, y[:3])
     Xn = X.copy()
     Xn[3, 1] = np.nan
     with pytest.raises(ValueError, match="NaN"):
-        train(cfg, Xn, y, X, y)
-    with pytest.raises(ValueError, match="classes 1..8"):
-        train(cfg, X, y - 1, X, y)
+        train_classifier(cfg, Xn, y, X, y)
+    with pytest.raises(ValueError, match="must be 1..8"):
+        train_classifier(cfg, X, y - 1, X, y)
 
 
-def test_classification_report_hand_example():
+def test_report_confusion_hand_example():
     y_true = np.array([1, 1, 1, 8, 8, 5])
     y_pred = np.array([1, 1, 8, 8, 5, 5])
-    rep = classification_report(y_true, y_pred)
+    rep = report(y_true, y_pred)
     assert rep["accuracy"] == pytest.approx(4 / 6)
-    assert rep["confusion"][0, 0] == 2 and rep["confusion"][0, 7] == 1 and rep["confusion"][7, 4] == 1
-    np.testing.assert_allclose(rep["confusion_row_normalised"][0, [0, 7]], [2 / 3, 1 / 3])
+    C = np.array(rep["confusion_row_normalised"])
+    np.testing.assert_allclose(C[0, [0, 7]], [2 / 3, 1 / 3], atol=1e-4)  # rounded to 4 decimals
+    assert C[7, 4] == 0.5 and C[7, 7] == 0.5 and C[4, 4] == 1.0
     assert rep["recall"][0] == pytest.approx(2 / 3) and rep["precision"][0] == pytest.approx(1.0)
     assert rep["precision"][4] == pytest.approx(0.5) and rep["recall"][4] == pytest.approx(1.0)
-    assert np.isnan(rep["recall"][1]) and rep["support"].tolist() == [3, 0, 0, 0, 1, 0, 0, 2]
+    assert rep["recall"][1] is None and rep["support"] == [3, 0, 0, 0, 1, 0, 0, 2]
     assert rep["balanced_accuracy"] == pytest.approx((2 / 3 + 1 + 0.5) / 3)
 
 

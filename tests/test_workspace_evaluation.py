@@ -1,5 +1,6 @@
 """The chapter-5 evaluation (jaxclutter.workspace.evaluation / experiment): split disjointness by
-construction, reports on hand examples, selection on validation, metrics keys, load_predictor."""
+construction, reports on hand examples, selection on validation, metrics keys, load_predictor, and the
+`jaxclutter workspace` commands training and drawing what the chapter's run does."""
 
 import json
 
@@ -7,8 +8,10 @@ import numpy as np
 import pytest
 
 from jaxclutter.workspace.dataset import DatasetConfig
-from jaxclutter.workspace.evaluation import (Candidate, EvalConfig, build_sets, load_predictor, predict_u, report,
-                                             train_candidate)
+from jaxclutter.workspace import evaluation
+from jaxclutter.workspace.evaluation import (Candidate, EvalConfig, build_sets, load_predictor, missing_sets, predict_u,
+                                             report, train_candidate, uniform_set)
+from jaxclutter.workspace.labels import LabelConfig
 
 SIGMA = 0.05
 """DatasetConfig's default resampling std (q [rad] and goal [m])."""
@@ -64,19 +67,20 @@ def test_report_hand_example():
 
 
 @pytest.mark.slow
-def test_chapter_metrics_keys_selection_and_predictor(tmp_path):
+def test_chapter_metrics_keys_selection_and_predictor_and_cli(tmp_path, monkeypatch):
+    from jaxclutter.cli import main as cli_main
     from jaxclutter.workspace.experiment import ExperimentConfig, run
 
     cfg = ExperimentConfig(evaluation=TINY, map_size=12)
-    m = run(cfg, tmp_path)
-    on_disk = json.loads((tmp_path / "metrics.json").read_text())
+    m = run(cfg, tmp_path / "run")
+    on_disk = json.loads((tmp_path / "run" / "metrics.json").read_text())
     for key in ("test_accuracy", "uniform_test_accuracy", "macro_recall", "thesis_protocol_accuracy"):
         assert 0.0 <= on_disk[key] <= 1.0, key
     assert on_disk["selected_by"] == "validation"
     cands = m["evaluation"]["candidates"]
     assert m["selected"] == max(cands, key=lambda k: cands[k]["selection_score"])
     assert on_disk["checkpoint"] == f"eval/ckpt_{m['selected']}"
-    predict = load_predictor(tmp_path / on_disk["checkpoint"])
+    predict = load_predictor(tmp_path / "run" / on_disk["checkpoint"])
     q0, goal = np.zeros((5, 3)), np.linspace(-2, 2, 10).reshape(5, 2)
     c = predict(q0, goal)
     assert c.shape == (5,) and c.dtype == np.int32 and np.all((c >= 1) & (c <= 8))
@@ -84,6 +88,50 @@ def test_chapter_metrics_keys_selection_and_predictor(tmp_path):
         predict(q0, np.zeros((5, 3)))
     with pytest.raises(ValueError, match="goal contains NaN"):
         predict(q0, np.full((5, 2), np.nan))
+
+    # `jaxclutter workspace label|train|map` on the same config trains and draws what run() did.
+    monkeypatch.setattr(ExperimentConfig, "quick", classmethod(lambda cls: cfg))
+    cli_out = tmp_path / "cli"
+    assert cli_main(["workspace", "train", "--quick", "--out", str(cli_out)]) == 2  # nothing labelled yet
+    for cmd in ("label", "train", "map"):
+        assert cli_main(["workspace", cmd, "--quick", "--out", str(cli_out)]) == 0, cmd
+    ev = json.loads((cli_out / "eval" / "evaluation.json").read_text())
+    assert ev["selected"] == m["selected"] and ev["sizes"] == m["evaluation"]["sizes"]
+    for name, cand in cands.items():
+        assert ev["candidates"][name]["selection_score"] == cand["selection_score"], name
+        assert ev["candidates"][name]["heldout"] == json.loads(json.dumps(cand["heldout"])), name
+    with np.load(tmp_path / "run" / "maps.npz") as a, np.load(cli_out / "maps.npz") as b:
+        assert sorted(a.files) == sorted(b.files) and any(k.endswith("_network") for k in a.files)
+        for k in a.files:
+            np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+
+
+def test_uniform_set_is_kept_and_read_back(tmp_path, monkeypatch):
+    label = LabelConfig(horizon=40)
+    first = uniform_set(64, 5, label, tmp_path / "u")
+    assert missing_sets(tmp_path) == ["train", "val", "test", "uniform", "uniform_b"]  # "u" is none of them
+
+    def no_labelling(*a, **k):
+        raise AssertionError("labelled again")
+
+    monkeypatch.setattr(evaluation, "label_pairs", no_labelling)
+    again = uniform_set(64, 5, label, tmp_path / "u")
+    for k in ("q0", "goal", "classes"):
+        np.testing.assert_array_equal(again[k], first[k])
+    with pytest.raises(ValueError, match="another config"):
+        uniform_set(64, 6, label, tmp_path / "u")
+
+
+def test_load_predictor_refuses_another_models_checkpoint(tmp_path):
+    from flax import nnx
+
+    from jaxclutter import learn
+
+    x, y = np.zeros((8, 5), np.float32), np.zeros(8, np.int32)
+    learn.fit(lambda rngs: nnx.Linear(5, 8, rngs=rngs), learn.ArrayData(x, y), None, learn.TrainConfig(epochs=1),
+              ckpt_dir=tmp_path / "other", meta={"network": "something.else"})
+    with pytest.raises(ValueError, match="no chapter-5 classifier"):
+        load_predictor(tmp_path / "other")
 
 
 def test_load_predictor_equals_trained_model_and_missing_folder(tiny_sets, tmp_path):

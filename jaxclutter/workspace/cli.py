@@ -1,8 +1,11 @@
-"""``jaxclutter workspace label|train|map [--quick] --out DIR`` (thesis ch. 5), with tqdm bars."""
+"""``jaxclutter workspace label|train|map [--quick] --out DIR`` (thesis ch. 5): the stages of
+:mod:`jaxclutter.workspace.experiment`, on the same :class:`~jaxclutter.workspace.experiment.ExperimentConfig`
+that ``jaxclutter reproduce`` uses, with tqdm bars."""
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 from pathlib import Path
 
 
@@ -31,66 +34,50 @@ class _Bars:
 def _config(args):
     from jaxclutter.workspace.experiment import ExperimentConfig
 
-    return ExperimentConfig.quick() if args.quick else ExperimentConfig()
+    cfg = ExperimentConfig.quick() if args.quick else ExperimentConfig()
+    if getattr(args, "size", None) is not None:
+        cfg = dataclasses.replace(cfg, map_size=args.size)
+    return cfg
 
 
 def _cmd_label(args) -> int:
-    from jaxclutter.workspace.dataset import generate_dataset
+    from jaxclutter.workspace import experiment
 
-    cfg = _config(args)
     bars = _Bars()
-    data = generate_dataset(cfg.dataset, Path(args.out) / "dataset",
-                            progress=lambda s, d, n: bars(f"label {s}", d, n))
+    sets = experiment.label(_config(args), args.out, progress=bars)
     bars.close()
-    print(f"{len(data['classes'])} pairs, class counts c1..c8 {data['counts'].tolist()} -> {args.out}/dataset")
+    sizes = ", ".join(f"{k} {len(v['classes']):,}" for k, v in sets.items())
+    print(f"labelled pairs: {sizes} -> {Path(args.out) / 'eval'}")
     return 0
 
 
 def _cmd_train(args) -> int:
-    from jaxclutter.workspace.dataset import features, load_dataset
-    from jaxclutter.workspace.model import classification_report, predict_classes, train
+    from jaxclutter.workspace import experiment
 
-    cfg = _config(args)
-    data = load_dataset(Path(args.out) / "dataset")
-    X, y, s = features(data["q0"], data["goal"]), data["classes"], data["split"]
-    for tcfg in (cfg.adam, cfg.sgd):
-        if args.optimizer not in ("both", tcfg.optimizer):
-            continue
-        bars = _Bars()
-        r = train(tcfg, X[s == 0], y[s == 0], X[s == 1], y[s == 1],
-                  ckpt_dir=Path(args.out) / f"ckpt_{tcfg.optimizer}",
-                  progress=lambda row, t=tcfg: bars(f"train {t.optimizer}", row.epoch, t.epochs))
-        bars.close()
-        rep = classification_report(y[s == 2], predict_classes(r.model, X[s == 2]))
-        resumed = f" (resumed after epoch {r.resumed_from})" if r.resumed_from else ""
-        print(f"{tcfg.optimizer}: test accuracy {rep['accuracy']:.4f}, balanced {rep['balanced_accuracy']:.4f}, "
-              f"{r.seconds:.1f} s{resumed}")
+    bars = _Bars()
+    ev, _ = experiment.train(_config(args), args.out, progress=bars, label_missing=False)
+    bars.close()
+    print(experiment.candidate_table(ev))
+    print(f"selected on validation: {ev['selected']} -> {Path(args.out) / 'eval' / ev['checkpoint']}")
     return 0
 
 
 def _cmd_map(args) -> int:
-    from jaxclutter.workspace.maps import area_table_markdown, draw_thesis_maps
-    from jaxclutter.workspace.model import load_classifier, predict_classes
-    from jaxclutter.utils.io import atomic_write_text
+    from jaxclutter.workspace import experiment
+    from jaxclutter.workspace.evaluation import load_predictor, selected_checkpoint
+    from jaxclutter.workspace.maps import area_table_markdown
 
     cfg = _config(args)
-    out = Path(args.out)
-    n = cfg.map_size if args.size is None else args.size
-    net = ckpt = None
-    names = ("adam", "sgd") if args.optimizer == "both" else (args.optimizer,)
-    found = [out / f"ckpt_{k}" for k in names if (out / f"ckpt_{k}" / "train_config.json").exists()]
-    if found:
-        ckpt = found[0]
-        model = load_classifier(ckpt)
-        net = lambda u: predict_classes(model, u)  # noqa: E731
+    ckpt = selected_checkpoint(Path(args.out) / "eval")
+    predict = net_name = None
+    if ckpt is not None:
+        net = load_predictor(ckpt)
+        predict, net_name = (lambda u: net(u[:, :3], u[:, 3:])), f"network ({ckpt.name[len('ckpt_'):]})"
     bars = _Bars()
-    rows = draw_thesis_maps(n, cfg.dataset.label, out, predict=net, net_name=f"network ({ckpt.name[5:]})"
-                            if net is not None else "network", chunk=min(n * n, 65536), progress=bars)["areas"]
+    drawn = experiment.draw_maps(cfg, args.out, predict=predict, net_name=net_name or "network", progress=bars)
     bars.close()
-    table = area_table_markdown(rows)
-    atomic_write_text(out / "areas.md", table + "\n")
-    print(table)
-    print(f"maps written to {out}/maps_*.png" + ("" if net else " (no checkpoint found: rollout maps only)"))
+    print(area_table_markdown(drawn["areas"]))
+    print(f"maps written to {args.out}/maps_*.png" + ("" if predict else " (no trained network there: rollout maps only)"))
     return 0
 
 
@@ -99,17 +86,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("workspace", help="thesis ch. 5: workspace labelling, classifier, maps")
     sub = p.add_subparsers(dest="workspace_command", required=True)
     for name, fn, help_ in (
-        ("label", _cmd_label, "generate the labelled dataset (resumable) into OUT/dataset"),
-        ("train", _cmd_train, "train the classifier(s) on OUT/dataset (resumes from OUT/ckpt_*)"),
-        ("map", _cmd_map, "workspace maps and the Table 5.2 areas for the thesis start configurations"),
+        ("label", _cmd_label, "label every data set of the evaluation (resumable) into OUT/eval"),
+        ("train", _cmd_train, "train the candidate networks on OUT/eval, select on validation, report held-out "
+                              "sets (resumes from OUT/eval/ckpt_*)"),
+        ("map", _cmd_map, "workspace maps and the Table 5.2 areas for the thesis start configurations "
+                          "(with the network `train` selected, if OUT holds one)"),
     ):
         s = sub.add_parser(name, help=help_)
         s.add_argument("--quick", action="store_true", help="small sizes (minutes on 2 CPU cores)")
         s.add_argument("--out", required=True, help="output folder")
-        if name in ("train", "map"):
-            s.add_argument("--optimizer", choices=("both", "adam", "sgd"), default="both",
-                           help="which classifier to train / draw (map: 'both' uses adam, else sgd)")
         if name == "map":
             s.add_argument("--size", type=int, default=None, help="grid points per side (default 400; quick 100)")
         s.set_defaults(func=fn)
-

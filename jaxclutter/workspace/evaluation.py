@@ -1,4 +1,4 @@
-"""An evaluation of the chapter-5 classifier a reviewer can trust (issue 16, part 1).
+"""An evaluation of the chapter-5 classifier a reviewer can trust, and its training.
 
 Every data set comes from its own seeds, so no test sample and no sibling of one (a Gaussian
 resample around it) can sit in training:
@@ -19,7 +19,9 @@ resample around it) can sit in training:
 Per test set :func:`report` gives accuracy, balanced accuracy (macro recall), per-class precision
 and recall, support and the majority-class floor; :func:`nn_probe` is the 1-nearest-neighbour
 leakage probe (a test set whose samples have near-twins of the same class in training scores high
-on it without any learning). :func:`load_predictor` turns any saved classifier into
+on it without any learning). :func:`train_classifier` trains one :class:`Candidate` through the
+project's training engine :func:`jaxclutter.learn.fit` (checkpoints every epoch, resume, the best
+validation epoch kept); :func:`load_predictor` turns a saved classifier into
 ``predict(q0, goal) -> classes``.
 """
 
@@ -35,9 +37,11 @@ import numpy as np
 from flax import nnx
 
 from jaxclutter import learn
-from jaxclutter.workspace.dataset import DatasetConfig, features, generate_dataset, sample_uniform
+from jaxclutter.utils import shards
+from jaxclutter.utils.io import atomic_write_json
+from jaxclutter.workspace.dataset import ROW_KEYS, DatasetConfig, features, generate_dataset, sample_uniform
 from jaxclutter.workspace.labels import N_CLASSES, LabelConfig, label_pairs
-from jaxclutter.workspace.networks import Net, n_parameters
+from jaxclutter.workspace.networks import ENCODINGS, INPUT_SCALE, Net, encoding_width, n_parameters
 
 NET_KIND = "jaxclutter.workspace.networks.Net"
 """``meta["network"]`` of checkpoints written by :func:`train_candidate`."""
@@ -45,7 +49,7 @@ NET_KIND = "jaxclutter.workspace.networks.Net"
 
 @dataclasses.dataclass(frozen=True)
 class Candidate:
-    """One network to train and compare on validation.
+    """One classifier to train (and compare with others on validation): its network and training settings.
 
     Attributes:
       name: label (checkpoint folder ``ckpt_<name>``).
@@ -58,7 +62,7 @@ class Candidate:
       seed: initialisation and shuffling seed.
     """
 
-    name: str
+    name: str = "classifier"
     encoding: str = "segment"
     hidden: tuple[int, int, int] = (256, 256, 256)
     optimizer: str = "adam"
@@ -66,6 +70,19 @@ class Candidate:
     epochs: int = 10
     batch_size: int = 1024
     seed: int = 0
+
+    def __post_init__(self):
+        if self.encoding not in ENCODINGS:
+            raise ValueError(f"Candidate.encoding must be one of {sorted(ENCODINGS)}, got {self.encoding!r}")
+        if len(self.hidden) != 3 or not all(isinstance(h, (int, np.integer)) and h >= 1 for h in self.hidden):
+            raise ValueError(f"Candidate.hidden must give 3 positive hidden widths (4 layers), got {self.hidden!r}")
+        if self.optimizer not in ("adam", "sgd"):
+            raise ValueError(f"Candidate.optimizer must be 'adam' or 'sgd', got {self.optimizer!r}")
+        for name in ("epochs", "batch_size"):
+            if not (isinstance(getattr(self, name), (int, np.integer)) and getattr(self, name) >= 1):
+                raise ValueError(f"Candidate.{name} must be a positive int, got {getattr(self, name)!r}")
+        if not self.learning_rate > 0:
+            raise ValueError(f"Candidate.learning_rate must be > 0, got {self.learning_rate!r}")
 
     def train_config(self) -> learn.TrainConfig:
         return learn.TrainConfig(epochs=self.epochs, batch_size=self.batch_size, optimizer=self.optimizer,
@@ -121,15 +138,50 @@ class EvalConfig:
             resample_per_round=max(1, int(self.train.resample_per_round * scale)))
 
 
-def uniform_set(n: int, seed: int, label: LabelConfig) -> dict[str, np.ndarray]:
-    """n fresh uniform pairs (own seed) with their rollout classes: q0, goal, classes."""
+UNIFORM_KIND = "jaxclutter.workspace.uniform/1"
+"""Shard-format kind of a stored uniform test set (:func:`uniform_set` with a folder)."""
+SET_NAMES = ("train", "val", "test", "uniform", "uniform_b")
+"""The data sets :func:`build_sets` keeps, one folder each."""
+SUMMARY = "evaluation.json"
+"""File of :func:`run_evaluation`'s summary in its folder (names the selected checkpoint)."""
+
+
+def uniform_set(n: int, seed: int, label: LabelConfig, folder: str | Path | None = None) -> dict[str, np.ndarray]:
+    """n fresh uniform pairs (own seed) with their rollout classes: q0, goal, classes.
+
+    With ``folder`` the set is kept there (one shard of :mod:`jaxclutter.utils.shards`, kind
+    :data:`UNIFORM_KIND`) and read back, checksum verified, by the next call with the same arguments.
+    """
+    config = {"n": int(n), "seed": int(seed), "label": dataclasses.asdict(label)}
+    writer = None if folder is None else shards.ShardWriter(folder, UNIFORM_KIND, config, n_shards=1)
+    if writer is not None and writer.has(0):
+        return writer.read(0, ROW_KEYS)
     q0, goal = sample_uniform(np.random.default_rng([seed, 10**6]), n)
-    return {"q0": q0, "goal": goal, "classes": label_pairs(q0, goal, label)}
+    part = {"q0": q0, "goal": goal, "classes": label_pairs(q0, goal, label)}
+    if writer is not None:
+        writer.write(0, shards.ShardContent(rows=part))
+        writer.finish()
+    return part
+
+
+def missing_sets(folder: str | Path) -> list[str]:
+    """Names of :data:`SET_NAMES` not completely labelled under ``folder`` (what :func:`build_sets` would label)."""
+    out = []
+    for name in SET_NAMES:
+        m = Path(folder) / name / shards.MANIFEST
+        try:
+            complete = m.exists() and bool(json.loads(m.read_text()).get("complete"))
+        except json.JSONDecodeError:
+            complete = False
+        if not complete:
+            out.append(name)
+    return out
 
 
 def build_sets(cfg: EvalConfig, folder: str | Path,
                progress: Callable[[str, int, int], None] | None = None) -> dict[str, dict[str, np.ndarray]]:
-    """Generates (or resumes) every data set of the module docstring under ``folder``.
+    """Generates (or resumes) every data set of the module docstring under ``folder`` (one folder each,
+    :data:`SET_NAMES`).
 
     Returns:
       {"train", "val", "test", "uniform", "uniform_b", "thesis_test"}: dicts with q0, goal, classes
@@ -143,7 +195,7 @@ def build_sets(cfg: EvalConfig, folder: str | Path,
                           progress=lambda st, d, n: say(f"label val {st}", d, n))
     te = generate_dataset(cfg.heldout_config(cfg.n_test_uniform, 2), folder / "test",
                           progress=lambda st, d, n: say(f"label test {st}", d, n))
-    keep = ("q0", "goal", "classes")
+    keep = ROW_KEYS
     sets = {
         "train": {k: tr[k][tr["split"] == 0] for k in keep},
         "thesis_test": {k: tr[k][tr["split"] == 2] for k in keep},
@@ -151,7 +203,7 @@ def build_sets(cfg: EvalConfig, folder: str | Path,
         "test": {**{k: te[k] for k in keep}, "uniform_rows": cfg.n_test_uniform},
     }
     for name, off in (("uniform", 3), ("uniform_b", 4)):
-        sets[name] = uniform_set(cfg.n_uniform_test, s + off, cfg.train.label)
+        sets[name] = uniform_set(cfg.n_uniform_test, s + off, cfg.train.label, folder / name)
         say(f"label {name}", cfg.n_uniform_test, cfg.n_uniform_test)
     return sets
 
@@ -181,14 +233,56 @@ def predict_u(model: nnx.Module, u: np.ndarray) -> np.ndarray:
     return (np.asarray(learn.predict(model, u)).argmax(-1) + 1).astype(np.int32)
 
 
+def train_classifier(c: Candidate, u_train: np.ndarray, y_train: np.ndarray, u_val: np.ndarray | None = None,
+                     y_val: np.ndarray | None = None, *, ckpt_dir: str | Path | None = None,
+                     progress: Callable[[learn.EpochStats], None] | None = None, mesh: Any = None) -> learn.TrainResult:
+    """Trains the classifier of ``c`` with :func:`jaxclutter.learn.fit`, resuming from ``ckpt_dir``.
+
+    Args:
+      c: network and training settings.
+      u_train: (N, width) inputs u = [q0; goal] [rad, m] (width 5 on planar3, 10 for a Jaco2 encoding);
+        y_train: (N,) classes 1..8. u_val, y_val: the same for validation (None: no validation, so
+        no best-epoch checkpoint).
+      ckpt_dir: checkpoint folder (layout of :mod:`jaxclutter.learn.trainer`, ``c`` stored as its
+        meta, read back by :func:`load_predictor`); a run of the same settings there resumes after its
+        last epoch. None: no checkpoints.
+      progress: called after each epoch with its :class:`jaxclutter.learn.EpochStats`.
+      mesh: optional ``jax.sharding.Mesh`` (:func:`jaxclutter.parallel.make_mesh`) for data-parallel
+        training; the minibatch size must be a multiple of the number of devices. None: one device.
+
+    Returns:
+      :class:`jaxclutter.learn.TrainResult`: ``best_model`` (best validation accuracy), ``model``
+      (last epoch), history.
+
+    Raises:
+      ValueError: inputs not (N, width) or not finite, classes outside 1..8 or not (N,).
+    """
+    width = encoding_width(c.encoding)[0]
+    data = []
+    for name, u, y in (("u_train", u_train, y_train), ("u_val", u_val, y_val)):
+        if u is None and y is None and name == "u_val":
+            data.append(None)
+            continue
+        u, y = np.asarray(u, np.float32), np.asarray(y, np.int32)
+        if u.ndim != 2 or u.shape[1] != width or y.shape != (u.shape[0],):
+            raise ValueError(f"{name} must be (N, {width}) for encoding {c.encoding!r} and its classes (N,), "
+                             f"got {u.shape} and {y.shape}")
+        if not np.isfinite(u).all():
+            raise ValueError(f"{name} contains NaN or inf")
+        if len(y) and (y.min() < 1 or y.max() > N_CLASSES):
+            raise ValueError(f"classes of {name} must be 1..{N_CLASSES}, got range {y.min()}..{y.max()}")
+        data.append(learn.ArrayData(u, y - 1))
+    return learn.fit(c.make_model, data[0], data[1], c.train_config(), ckpt_dir=ckpt_dir, mesh=mesh,
+                     progress=progress, meta=c.to_json())
+
+
 def train_candidate(c: Candidate, sets: dict, folder: Path,
                     progress: Callable[[learn.EpochStats], None] | None = None) -> tuple[nnx.Module, dict]:
     """Trains one candidate on ``sets["train"]`` with validation on ``sets["val"]``; returns the
     best-validation model and its summary (validation reports, score, history, seconds)."""
     tr, va = sets["train"], sets["val"]
-    r = learn.fit(c.make_model, learn.ArrayData(features(tr["q0"], tr["goal"]), tr["classes"] - 1),
-                  learn.ArrayData(features(va["q0"], va["goal"]), va["classes"] - 1), c.train_config(),
-                  ckpt_dir=folder / f"ckpt_{c.name}", progress=progress, meta=c.to_json())
+    r = train_classifier(c, features(tr["q0"], tr["goal"]), tr["classes"], features(va["q0"], va["goal"]),
+                         va["classes"], ckpt_dir=folder / f"ckpt_{c.name}", progress=progress)
     model = r.best_model
     pv = predict_u(model, features(va["q0"], va["goal"]))
     n_u = va["uniform_rows"]
@@ -219,8 +313,6 @@ def nn_probe(train: dict, test: dict, max_test: int = 50_000) -> dict[str, Any]:
     """
     from scipy.spatial import cKDTree
 
-    from jaxclutter.workspace.model import INPUT_SCALE
-
     Xtr = features(train["q0"], train["goal"]) / INPUT_SCALE
     Xte = features(test["q0"][:max_test], test["goal"][:max_test]) / INPUT_SCALE
     d, i = cKDTree(Xtr).query(Xte, k=1)
@@ -233,10 +325,15 @@ def run_evaluation(cfg: EvalConfig, folder: str | Path,
                    progress: Callable[[str, int, int], None] | None = None) -> dict[str, Any]:
     """Builds the sets, trains every candidate, selects on validation, reports the held-out sets.
 
+    Every step resumes from ``folder``: the data sets (:func:`build_sets`), each candidate's
+    checkpoints (``ckpt_<name>``); the summary is also written to ``folder/evaluation.json``
+    (:func:`selected_checkpoint` reads it).
+
     Returns:
       dict: ``candidates`` (per name: validation summary and held-out reports), ``selected`` (name),
       ``selected_by`` ("validation"), ``checkpoint`` (``ckpt_<name>``, relative to ``folder``),
-      ``nn_probe`` (thesis_test and test), ``class_counts`` and timings.
+      ``nn_probe`` (thesis_test and test), ``class_counts`` and timings; and, not in the file,
+      ``_models`` (name -> best-validation network) and ``_sets`` (:func:`build_sets`).
     """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
@@ -254,20 +351,29 @@ def run_evaluation(cfg: EvalConfig, folder: str | Path,
         cands[c.name], models[c.name] = summary, model
     best = max(cands, key=lambda k: cands[k]["selection_score"])
     probe = {k: nn_probe(sets["train"], sets[k]) for k in ("thesis_test", "test", "uniform")}
-    return {"candidates": cands, "selected": best, "selected_by": "validation",
-            "checkpoint": cands[best]["checkpoint"], "nn_probe": probe,
-            "sizes": {k: int(len(v["classes"])) for k, v in sets.items()},
-            "class_counts_train": np.bincount(sets["train"]["classes"], minlength=N_CLASSES + 1)[1:].tolist(),
-            "label_seconds": t_label, "seconds": time.perf_counter() - t0,
-            "_models": models, "_sets": sets}
+    summary = {"candidates": cands, "selected": best, "selected_by": "validation",
+               "checkpoint": cands[best]["checkpoint"], "nn_probe": probe,
+               "sizes": {k: int(len(v["classes"])) for k, v in sets.items()},
+               "class_counts_train": np.bincount(sets["train"]["classes"], minlength=N_CLASSES + 1)[1:].tolist(),
+               "label_seconds": t_label, "seconds": time.perf_counter() - t0}
+    atomic_write_json(folder / SUMMARY, summary)
+    return {**summary, "_models": models, "_sets": sets}
+
+
+def selected_checkpoint(folder: str | Path) -> Path | None:
+    """The checkpoint folder of the network :func:`run_evaluation` selected in ``folder`` (None: no summary there)."""
+    path = Path(folder) / SUMMARY
+    if not path.exists():
+        return None
+    return Path(folder) / json.loads(path.read_text())["checkpoint"]
 
 
 def load_predictor(checkpoint: str | Path, which: str = "best") -> Callable[[Any, Any], np.ndarray]:
-    """``predict(q0, goal) -> classes (B,) int32 in 1..8`` of any saved chapter-5 classifier.
+    """``predict(q0, goal) -> classes (B,) int32 in 1..8`` of a saved chapter-5 classifier.
 
     Args:
-      checkpoint: a checkpoint folder of :func:`train_candidate` (``ckpt_<name>``) or of
-        :func:`jaxclutter.workspace.model.train` (``ckpt_adam`` / ``ckpt_sgd``).
+      checkpoint: a checkpoint folder of :func:`train_classifier` (``ckpt_<name>`` of the chapter's
+        evaluation, of ``jaxclutter workspace train`` or of the Jaco2 classifier).
       which: "best" (best validation epoch) or "latest".
 
     The returned function checks its inputs like :func:`~jaxclutter.workspace.labels.label_pairs`:
@@ -275,6 +381,7 @@ def load_predictor(checkpoint: str | Path, which: str = "best") -> Callable[[Any
 
     Raises:
       FileNotFoundError: no checkpoint in the folder.
+      ValueError: the folder holds a checkpoint of another model, or ``which`` is neither "best" nor "latest".
     """
     from jaxclutter.workspace.labels import check_pairs
 
@@ -282,17 +389,12 @@ def load_predictor(checkpoint: str | Path, which: str = "best") -> Callable[[Any
     if not (path / "train_config.json").exists():
         raise FileNotFoundError(f"no classifier checkpoint in {path} (train_config.json missing)")
     meta = json.loads((path / "train_config.json").read_text()).get("meta") or {}
-    if isinstance(meta, dict) and meta.get("network") == NET_KIND:
-        c = Candidate.from_json(meta)
-        model = learn.load_model(path, c.make_model, which=which)
-        width = Net(c.hidden, c.encoding, rngs=nnx.Rngs(0)).width
-    else:  # a checkpoint of workspace.model.train (the Classifier of Eq. 5.2-5.5)
-        from jaxclutter.workspace.model import load_classifier
-
-        model = load_classifier(path)
-        if isinstance(model, tuple):  # (graphdef, params) of the pre-engine checkpoint format
-            model = nnx.merge(*model)
-        width = 5
+    if not (isinstance(meta, dict) and meta.get("network") == NET_KIND):
+        raise ValueError(f"{path} holds no chapter-5 classifier (its meta names no {NET_KIND}); "
+                         "checkpoints of jaxclutter.workspace.train_classifier are loaded here")
+    c = Candidate.from_json(meta)
+    model = learn.load_model(path, c.make_model, which=which)
+    width = encoding_width(c.encoding)[0]
     n, m = (3, 2) if width == 5 else (7, 3)
     name = "planar3" if width == 5 else "jaco2"
 

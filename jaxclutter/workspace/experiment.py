@@ -1,17 +1,26 @@
-"""Chapter 5 end to end (second edition, issue 16): held-out evaluation, maps, Table 5.2, and optionally
-the Jaco2, the reachability margins and the gain sweeps.
+"""Chapter 5 end to end: labelled data sets, classifiers chosen on validation and scored on held-out
+sets, workspace maps and Table 5.2, and optionally the Jaco2, the reachability margins and the gain sweeps.
 
-``run(config, outdir, progress)`` writes into ``outdir``: ``eval/`` (the data sets and one checkpoint
-folder per candidate network, :mod:`jaxclutter.workspace.evaluation`), ``maps.npz``, ``areas.md``,
-``metrics.json`` and the figures ``maps_q0_pos.png``, ``maps_q0_neg.png``, ``confusion_uniform.png``,
-``confusion_test.png`` (and, when configured, ``jaco2_*.png``, ``margins_calibration.png``,
-``gains_*.png``). ``reproduce`` is the entry of ``jaxclutter reproduce``.
+One :class:`ExperimentConfig` (``.quick()`` for 2 CPU cores) drives three stages, each resumable in its
+output folder ``out`` and each a ``jaxclutter workspace`` command:
+
+* :func:`label` (``workspace label``): every data set of the evaluation under ``out/eval``
+  (:func:`jaxclutter.workspace.evaluation.build_sets`);
+* :func:`train` (``workspace train``): every candidate network trained on them, the selection on
+  validation and the held-out reports (``out/eval/ckpt_<name>``, ``out/eval/evaluation.json``), and
+  the confusion matrices of the selected network (``confusion_test.png``, ``confusion_uniform.png``);
+* :func:`draw_maps` (``workspace map``): rollout and network maps of both thesis start configurations
+  (``maps_q0_pos.png``, ``maps_q0_neg.png``, ``maps.npz``) and their Table 5.2 areas (``areas.md``).
+
+:func:`run` runs the three (and, when configured, :func:`jaxclutter.workspace.extras.run_extras`:
+``jaco2_*.png``, ``margins_calibration.png``, ``gains_*.png``) and writes ``metrics.json``;
+:func:`reproduce` is the chapter's entry of ``jaxclutter reproduce``.
 
 ``metrics.json`` keys of the selected network (chosen on validation only): ``test_accuracy`` (the
 clean rare-class-enriched test set), ``uniform_test_accuracy`` (fresh uniform pairs) and
 ``uniform_test_accuracy_b`` (fresh uniform pairs of another seed), ``macro_recall`` (clean enriched
 test), ``thesis_protocol_accuracy`` (resample-then-split test split, the thesis's protocol),
-``selected_by`` ("validation") and ``checkpoint`` (its folder, relative to ``outdir``).
+``selected_by`` ("validation") and ``checkpoint`` (its folder, relative to ``out``).
 """
 
 from __future__ import annotations
@@ -25,8 +34,10 @@ import numpy as np
 
 from jaxclutter.utils.io import atomic_write_bytes, atomic_write_json, atomic_write_text, npz_bytes, run_metadata
 from jaxclutter.workspace.dataset import DatasetConfig
-from jaxclutter.workspace.evaluation import Candidate, EvalConfig, predict_u, run_evaluation
-from jaxclutter.workspace.model import TrainConfig
+from jaxclutter.workspace.evaluation import (
+    Candidate, EvalConfig, build_sets, missing_sets, predict_u, run_evaluation,
+)
+from jaxclutter.workspace.extras import ExtrasConfig, run_extras
 from jaxclutter.workspace.maps import MAP_Q0, THESIS_AREAS, area_table_markdown, draw_thesis_maps, plot_confusion
 
 Progress = Callable[[str, int, int], None]
@@ -49,19 +60,20 @@ QUICK_CANDIDATES = (
 )
 """Quick candidates (2 CPU cores): the feature network and the thesis's raw-input network."""
 
+MAP_CHUNK = 250_000
+"""Goals labelled per call when drawing a map (bounds memory; the classes do not depend on it)."""
+
 
 @dataclasses.dataclass(frozen=True)
 class ExperimentConfig:
-    """Sizes of the chapter-5 experiment.
+    """Sizes of the chapter-5 experiment, shared by ``jaxclutter workspace`` and ``jaxclutter reproduce``.
 
     Attributes:
       evaluation: data sets and candidate networks (:class:`~jaxclutter.workspace.evaluation.EvalConfig`).
       map_size: goals per side of each planar workspace map.
-      adam, sgd: the first edition's two classifiers, trained by ``jaxclutter workspace train``
-        (:func:`jaxclutter.workspace.model.train`; the chapter's evaluation uses ``evaluation``).
       extras: also run the Jaco2 (:mod:`~jaxclutter.workspace.jaco2`), margin
-        (:mod:`~jaxclutter.workspace.margins`) and gain (:mod:`~jaxclutter.workspace.gains`) parts
-        at these sizes (None: skip them); see :func:`jaxclutter.workspace.extras.run_extras`.
+        (:mod:`~jaxclutter.workspace.margins`) and gain-sweep parts at these sizes (None: skip them);
+        see :func:`jaxclutter.workspace.extras.run_extras`.
     """
 
     evaluation: EvalConfig = dataclasses.field(default_factory=lambda: EvalConfig(
@@ -69,57 +81,112 @@ class ExperimentConfig:
                             resample_per_round=800_000),
         n_val_uniform=400_000, n_test_uniform=400_000, n_uniform_test=400_000, candidates=FULL_CANDIDATES))
     map_size: int = 400
-    extras: Any = None
-    adam: TrainConfig = dataclasses.field(default_factory=lambda: TrainConfig(
-        optimizer="adam", learning_rate=2e-3, epochs=60, batch_size=4096, hidden=(512, 512, 512)))
-    sgd: TrainConfig = dataclasses.field(default_factory=lambda: TrainConfig(
-        optimizer="sgd", learning_rate=0.2, epochs=60, batch_size=4096, hidden=(512, 512, 512)))
+    extras: ExtrasConfig | None = None
 
-    @property
-    def dataset(self) -> DatasetConfig:
-        """The training dataset's settings (``jaxclutter workspace label`` generates it)."""
-        return self.evaluation.train
+    def __post_init__(self):
+        if not (isinstance(self.map_size, int) and self.map_size >= 1):
+            raise ValueError(f"ExperimentConfig.map_size must be a positive int, got {self.map_size!r}")
+        if self.extras is not None and not isinstance(self.extras, ExtrasConfig):
+            raise ValueError(f"ExperimentConfig.extras must be an ExtrasConfig or None, got {type(self.extras).__name__}")
 
-    @staticmethod
-    def quick() -> "ExperimentConfig":
-        """About a minute on 2 otherwise idle CPU cores (RESULTS.md gives the measured time)."""
-        return ExperimentConfig(
+    @classmethod
+    def quick(cls) -> "ExperimentConfig":
+        """Minutes on 2 otherwise idle CPU cores: 400,000 training pairs, two small candidates, 100 x 100 maps."""
+        return cls(
             evaluation=EvalConfig(
                 train=DatasetConfig(n_uniform=400_000, shard_size=200_000, min_per_class=10_000,
                                     resample_per_round=80_000, max_rounds=1),
                 n_val_uniform=20_000, n_test_uniform=20_000, n_uniform_test=40_000,
                 candidates=QUICK_CANDIDATES),
-            map_size=100,
-            adam=TrainConfig(optimizer="adam", epochs=15, batch_size=256, hidden=(128, 128, 128)),
-            sgd=TrainConfig(optimizer="sgd", learning_rate=0.1, epochs=15, batch_size=256, hidden=(128, 128, 128)))
+            map_size=100)
 
     def to_json(self) -> dict:
         return {"evaluation": self.evaluation.to_json(), "map_size": self.map_size,
                 "extras": None if self.extras is None else self.extras.to_json()}
 
 
-def run(config: ExperimentConfig, outdir: str | Path, progress: Progress | None = None) -> dict[str, Any]:
-    """Runs the whole chapter and returns the metrics (also written to ``outdir/metrics.json``)."""
-    say = progress or (lambda *a: None)
-    outdir = Path(outdir)
-    outdir.mkdir(parents=True, exist_ok=True)
+def _silent(stage: str, done: int = 0, total: int = 0) -> None:
+    return None
+
+
+def label(config: ExperimentConfig, out: str | Path, progress: Progress | None = None) -> dict[str, dict]:
+    """Labels (or resumes) every data set of the evaluation under ``out/eval``; returns them
+    (:func:`jaxclutter.workspace.evaluation.build_sets`)."""
+    return build_sets(config.evaluation, Path(out) / "eval", progress or _silent)
+
+
+def train(config: ExperimentConfig, out: str | Path, progress: Progress | None = None, *,
+          label_missing: bool = True) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Trains every candidate, selects on validation, reports the held-out sets and draws the
+    selected network's confusion matrices (Fig. 5.4) into ``out``.
+
+    Args:
+      config: the experiment. out: its folder (data sets and checkpoints under ``out/eval``; a run
+        there resumes). progress: ``(stage, done, total)``.
+      label_missing: label data sets that are not there yet (False: refuse, as ``workspace train``
+        does, so that a long labelling never starts unasked).
+
+    Returns:
+      (the evaluation summary of :func:`~jaxclutter.workspace.evaluation.run_evaluation`, also in
+      ``out/eval/evaluation.json``; name -> best-validation network).
+
+    Raises:
+      FileNotFoundError: ``label_missing`` is False and a data set is missing.
+    """
+    out = Path(out)
+    folder = out / "eval"
+    if not label_missing:
+        missing = missing_sets(folder)
+        if missing:
+            raise FileNotFoundError(f"no dataset {', '.join(missing)} in {folder}: run "
+                                    f"`jaxclutter workspace label --out {out}` (with the same --quick) first")
+    ev = run_evaluation(config.evaluation, folder, progress=progress or _silent)
+    models = ev.pop("_models")
+    ev.pop("_sets")
+    best = ev["selected"]
+    sel = ev["candidates"][best]["heldout"]
+    for name in ("test", "uniform"):
+        plot_confusion(np.asarray(sel[name]["confusion_row_normalised"]), out / f"confusion_{name}.png",
+                       f"{best} on {name}: accuracy {sel[name]['accuracy']:.3f}, macro recall "
+                       f"{sel[name]['macro_recall']:.3f}")
+    return ev, models
+
+
+def draw_maps(config: ExperimentConfig, out: str | Path, predict: Callable[[np.ndarray], np.ndarray] | None = None,
+              net_name: str = "network", progress: Progress | None = None) -> dict[str, Any]:
+    """Maps of both thesis start configurations and their Table 5.2 areas (module docstring's files).
+
+    Args:
+      config: ``map_size`` and the rollouts' ``evaluation.train.label``. out: output folder.
+      predict: (N, 5) u -> (N,) classes of a network drawn beside the rollouts (None: rollouts only).
+      net_name: the network's name in the figure titles. progress: ``(stage, done, total)`` per chunk.
+
+    Returns:
+      :func:`jaxclutter.workspace.maps.draw_thesis_maps`'s dict (maps, areas, agreement, rollout_seconds).
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    drawn = draw_thesis_maps(config.map_size, config.evaluation.train.label, out, predict=predict,
+                             net_name=net_name, chunk=min(config.map_size ** 2, MAP_CHUNK), progress=progress)
+    atomic_write_bytes(out / "maps.npz", npz_bytes(drawn["maps"], level=6))
+    atomic_write_text(out / "areas.md", area_table_markdown(drawn["areas"]) + "\n")
+    return drawn
+
+
+def run(config: ExperimentConfig, out: str | Path, progress: Progress | None = None) -> dict[str, Any]:
+    """Runs the whole chapter (:func:`label`, :func:`train`, :func:`draw_maps`, the extras) and returns
+    the metrics (also written to ``out/metrics.json``)."""
+    say = progress or _silent
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    ev = run_evaluation(config.evaluation, outdir / "eval", progress=say)
-    models, sets = ev.pop("_models"), ev.pop("_sets")
+    ev, models = train(config, out, say)
     best = ev["selected"]
     sel = ev["candidates"][best]["heldout"]
     model = models[best]
-    for name in ("test", "uniform"):
-        plot_confusion(np.asarray(sel[name]["confusion_row_normalised"]), outdir / f"confusion_{name}.png",
-                       f"{best} on {name}: accuracy {sel[name]['accuracy']:.3f}, macro recall "
-                       f"{sel[name]['macro_recall']:.3f}")
     t1 = time.perf_counter()
-    drawn = draw_thesis_maps(config.map_size, config.evaluation.train.label, outdir,
-                             predict=lambda u: predict_u(model, u), net_name=f"network ({best})",
-                             chunk=min(config.map_size ** 2, 250_000))
+    drawn = draw_maps(config, out, predict=lambda u: predict_u(model, u), net_name=f"network ({best})")
     say("maps", len(MAP_Q0), len(MAP_Q0))
-    atomic_write_bytes(outdir / "maps.npz", npz_bytes(drawn["maps"], level=6))
-    atomic_write_text(outdir / "areas.md", area_table_markdown(drawn["areas"]) + "\n")
     metrics = {
         "meta": run_metadata(), "config": config.to_json(),
         "test_accuracy": sel["test"]["accuracy"],
@@ -139,23 +206,20 @@ def run(config: ExperimentConfig, outdir: str | Path, progress: Progress | None 
                     "maps_s": time.perf_counter() - t1},
     }
     if config.extras is not None:
-        from jaxclutter.workspace.extras import run_extras
-
-        metrics["extras"] = run_extras(config.extras, outdir, progress=say,
-                                       planar_areas=drawn["areas"])
+        metrics["extras"] = run_extras(config.extras, out, progress=say, planar_areas=drawn["areas"])
     metrics["timings"]["total_s"] = time.perf_counter() - t0
-    atomic_write_json(outdir / "metrics.json", metrics)
+    atomic_write_json(out / "metrics.json", metrics)
     return metrics
 
 
-def candidate_table(m: dict) -> str:
-    """Markdown: one row per candidate with its validation score and held-out numbers."""
+def candidate_table(ev: dict) -> str:
+    """Markdown: one row per candidate of an evaluation summary, its validation score and held-out numbers."""
     lines = ["| network | encoding | width | optimizer | params | val score | clean test acc | clean test "
              "macro recall | uniform acc | uniform acc (seed b) | uniform macro recall | thesis-protocol acc |",
              "|---" * 12 + "|"]
-    for name, c in m["evaluation"]["candidates"].items():
+    for name, c in ev["candidates"].items():
         h, cd = c["heldout"], c["candidate"]
-        mark = " (selected)" if name == m["selected"] else ""
+        mark = " (selected)" if name == ev["selected"] else ""
         lines.append(f"| {name}{mark} | {cd['encoding']} | {cd['hidden'][0]} | {cd['optimizer']} | "
                      f"{c['parameters']:,} | {c['selection_score']:.4f} | {h['test']['accuracy']:.4f} | "
                      f"{h['test']['macro_recall']:.4f} | {h['uniform']['accuracy']:.4f} | "
@@ -165,7 +229,7 @@ def candidate_table(m: dict) -> str:
 
 
 def reproduce(outdir: Path, quick: bool = True, progress: Callable[[str], None] | None = None):
-    """Chapter entry of ``jaxclutter reproduce``."""
+    """Chapter entry of ``jaxclutter reproduce``: :func:`run` with ``ExperimentConfig.quick()`` or the full sizes."""
     from jaxclutter.reproduce import ChapterResult
 
     cfg = ExperimentConfig.quick() if quick else ExperimentConfig()
@@ -187,7 +251,7 @@ def reproduce(outdir: Path, quick: bool = True, progress: Callable[[str], None] 
         f"clean enriched test {ev['sizes']['test']:,}, uniform tests {ev['sizes']['uniform']:,} + "
         f"{ev['sizes']['uniform_b']:,} pairs, each from its own seeds. Selected on validation: "
         f"**{m['selected']}**.", "",
-        candidate_table(m), "",
+        candidate_table(ev), "",
         f"Majority-class floor: uniform {m['majority_floor_uniform']:.3f}, clean enriched test "
         f"{m['majority_floor_test']:.3f}. 1-NN probe (leakage): recall c2..c7 on the thesis-protocol split "
         f"{[round(x, 2) if x is not None else None for x in probe['thesis_test']['recall'][1:7]]}, on the clean "

@@ -1,13 +1,15 @@
 """Networks of the chapter-5 evaluation: one tanh MLP (Eq. 5.2-5.4) over a named input encoding.
 
 :class:`Net` maps u = [q0; goal] (Eq. 5.2) through a fixed, parameter-free encoding and 4 linear
-layers (3 hidden, tanh, ``W ~ N(0, 1/n_in)`` as Eq. 5.3) to ``n_out`` outputs: 8 logits (Table 5.1
-classes, softmax Eq. 5.4) or 3 margins (:mod:`jaxclutter.workspace.margins`). Encodings
-(:data:`ENCODINGS`):
+layers (3 hidden, tanh, ``W ~ N(0, 1/n_in)`` as Eq. 5.3, which the thesis calls Xavier and Flax
+LeCun-normal) to ``n_out`` outputs: 8 logits (Table 5.1 classes c_i at index i - 1, softmax Eq. 5.4,
+trained on the negative log-likelihood of Eq. 5.5, :func:`jaxclutter.learn.softmax_ce`) or 3 margins
+(:mod:`jaxclutter.workspace.margins`). Encodings (:data:`ENCODINGS`):
 
-* ``raw`` (planar3): the thesis's input, u scaled to [-1, 1] (:data:`model.INPUT_SCALE`).
-* ``kinematic`` (planar3): :func:`jaxclutter.workspace.model.encode`'s kinematic features (cos/sin of
-  the absolute link angles, the start end-effector position, the goal offset from it).
+* ``raw`` (planar3): the thesis's input, u scaled to [-1, 1] (:data:`INPUT_SCALE`).
+* ``kinematic`` (planar3): ``raw`` plus fixed, parameter-free functions of u, so the first layer need
+  not learn the arm's forward kinematics: cos/sin of the absolute link angles, the start
+  end-effector position and the goal offset from it (both over the 3 m reach).
 * ``segment`` (planar3): ``kinematic`` plus the goal radius, the distance from the base of the
   straight task-space segment from the start end effector to the goal (every CLIK rollout of the
   three algorithms tracks that segment: the null-space terms leave the task velocity unchanged) and
@@ -25,7 +27,8 @@ import jax.numpy as jnp
 import numpy as np
 from flax import nnx
 
-from jaxclutter.workspace.model import INPUT_SCALE, encode
+INPUT_SCALE = np.array([np.deg2rad(120.0)] * 3 + [3.0, 3.0], np.float32)
+"""planar3's u = [q0; goal] is divided by this (joint limit [rad], goal extent [m]): inputs in [-1, 1]."""
 
 _List = getattr(nnx, "List", list)  # nnx.List since flax 0.12; a plain list before
 
@@ -33,8 +36,20 @@ _SHOULDER = np.array([0.0, 0.0, 0.2755], np.float32)  # jaco2.SHOULDER (no impor
 _JACO2_SCALE = np.array([np.pi] * 7 + [1.0, 1.0, 1.0], np.float32)
 
 
+def _raw(u: jax.Array) -> jax.Array:
+    return u / jnp.asarray(INPUT_SCALE, u.dtype)
+
+
+def _kinematic(u: jax.Array) -> jax.Array:
+    x = _raw(u)
+    phi = jnp.cumsum(u[..., :3], axis=-1)  # absolute link angles of the planar arm
+    c, s = jnp.cos(phi), jnp.sin(phi)
+    p = jnp.stack([c.sum(-1), s.sum(-1)], axis=-1) / 3.0  # end effector at q0, 1 m links, / reach
+    return jnp.concatenate([x, c, s, p, x[..., 3:] - p], axis=-1)
+
+
 def _segment(u: jax.Array) -> jax.Array:
-    x = encode(u, "kinematic")
+    x = _kinematic(u)
     phi = jnp.cumsum(u[..., :3], axis=-1)
     p = jnp.stack([jnp.cos(phi).sum(-1), jnp.sin(phi).sum(-1)], -1)
     g = u[..., 3:5]
@@ -53,8 +68,8 @@ def _jaco2_kinematic(u: jax.Array) -> jax.Array:
 
 
 ENCODINGS = {
-    "raw": (5, lambda u: u / jnp.asarray(INPUT_SCALE, u.dtype)),
-    "kinematic": (5, lambda u: encode(u, "kinematic")),
+    "raw": (5, _raw),
+    "kinematic": (5, _kinematic),
     "segment": (5, _segment),
     "raw_jaco2": (10, lambda u: u / jnp.asarray(_JACO2_SCALE, u.dtype)),
     "kinematic_jaco2": (10, _jaco2_kinematic),
