@@ -20,7 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxclutter import robots
-from jaxclutter.workspace.dataset import sample_uniform
+from jaxclutter.workspace.dataset import sample_planar3_pairs
 from jaxclutter.backends import auto_backend
 from jaxclutter.workspace.labels import LabelConfig, jitted_vmap_labeller, make_jitted_labeller
 from jaxclutter.testing.numpy_reference import label_pairs_np
@@ -30,7 +30,7 @@ from jaxclutter.utils.bench import compile_time, median_time, result_path, throu
 def bench(pairs: int, np_pairs: int, repeats: int = 3, seed: int = 0, config: LabelConfig | None = None) -> dict:
     """Times label_pairs on ``pairs`` uniform pairs and the NumPy loop on the first ``np_pairs``."""
     config = LabelConfig() if config is None else config
-    q0, goal = sample_uniform(np.random.default_rng(seed), pairs)
+    q0, goal = sample_planar3_pairs(np.random.default_rng(seed), pairs)
     qd, gd = jax.device_put(jnp.asarray(q0)), jax.device_put(jnp.asarray(goal))
 
     def compiled_and_timed(fn):

@@ -14,7 +14,7 @@ import pytest
 from jaxclutter import robots
 from jaxclutter.cli import main as cli_main
 from jaxclutter.workspace import CLASS_TABLE, LabelConfig, classes_from_zeta, label_pairs, zeta_from_classes
-from jaxclutter.workspace.dataset import DatasetConfig, features, generate_dataset, load_dataset
+from jaxclutter.workspace.dataset import DatasetConfig, features, generate_dataset, load_workspace_dataset
 from jaxclutter.workspace.maps import REGIONS, areas, grid_goals, label_map
 from jaxclutter.workspace.evaluation import Candidate, load_predictor, predict_u, report, train_classifier
 from jaxclutter.testing.numpy_reference import label_pairs_np, planar_ee_and_jacobian
@@ -172,7 +172,7 @@ def test_dataset_resampling_resume_and_split(tiny_dataset, tmp_path):
     again = generate_dataset(TINY, out)
     for k in ("q0", "goal", "classes", "split"):
         np.testing.assert_array_equal(again[k], data[k])
-    loaded = load_dataset(out)
+    loaded = load_workspace_dataset(out)
     for k in ("q0", "goal", "classes", "split", "counts", "rounds"):
         np.testing.assert_array_equal(loaded[k], data[k])
     manifest = json.loads((out / "manifest.json").read_text())
@@ -185,7 +185,7 @@ def test_dataset_bad_folder(tiny_dataset, tmp_path):
     with pytest.raises(ValueError, match="another config"):
         generate_dataset(DatasetConfig(n_uniform=401, shard_size=200, label=TINY.label), out)
     with pytest.raises(FileNotFoundError, match="no dataset"):
-        load_dataset(tmp_path / "nothing")
+        load_workspace_dataset(tmp_path / "nothing")
     import shutil
 
     bad = tmp_path / "bad"
@@ -193,12 +193,12 @@ def test_dataset_bad_folder(tiny_dataset, tmp_path):
     p0 = bad / "shard_00000.npz"
     p0.write_bytes(p0.read_bytes()[:-64] + b"x" * 64)
     with pytest.raises(ValueError, match=r"shard_00000.npz does not match its sha256"):
-        load_dataset(bad)
+        load_workspace_dataset(bad)
     with pytest.raises(ValueError, match=r"shard_00000.npz does not match its sha256"):
         generate_dataset(TINY, bad)
     (bad / "manifest.json").write_text("not json")
     with pytest.raises(ValueError, match="corrupt"):
-        load_dataset(bad)
+        load_workspace_dataset(bad)
 
 
 def _tiny_xy(tiny_dataset):

@@ -6,7 +6,7 @@ import pytest
 
 from jaxclutter import robots
 from jaxclutter.workspace import label_pairs
-from jaxclutter.workspace.dataset import sample_uniform
+from jaxclutter.workspace.dataset import sample_planar3_pairs
 from jaxclutter.workspace.jaco2 import jaco2_label_config
 from jaxclutter.workspace.jaco2 import sample_uniform as sample_jaco2
 from jaxclutter.workspace.margins import calibration, classes_from_margins, margin_pairs
@@ -14,7 +14,7 @@ from jaxclutter.workspace.margins import calibration, classes_from_margins, marg
 
 def test_margin_signs_equal_labels_planar3():
     rng = np.random.default_rng(11)
-    q0, goal = sample_uniform(rng, 3000)
+    q0, goal = sample_planar3_pairs(rng, 3000)
     m = margin_pairs(q0, goal)
     c = label_pairs(q0, goal)
     assert m.shape == (3000, 3)
@@ -33,7 +33,7 @@ def test_margin_signs_equal_the_single_instance_rule_float64():
     from jaxclutter.workspace.labels import LabelConfig, jitted_vmap_labeller
 
     rng = np.random.default_rng(13)
-    q0, goal = (x.astype(np.float64) for x in sample_uniform(rng, 400))
+    q0, goal = (x.astype(np.float64) for x in sample_planar3_pairs(rng, 400))
     vmap_classes = functools.partial(jitted_vmap_labeller(LabelConfig()), robots.planar3(jnp.float64))(q0, goal)
     m = margin_pairs(q0, goal)
     assert m.dtype == np.float64 and len(np.unique(vmap_classes)) >= 4

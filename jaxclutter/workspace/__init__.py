@@ -14,7 +14,7 @@
   :mod:`~jaxclutter.workspace.cli`: ``jaxclutter workspace label|train|map``.
 """
 
-from jaxclutter.workspace.dataset import DatasetConfig, generate_dataset, load_dataset
+from jaxclutter.workspace.dataset import DatasetConfig, generate_dataset, load_workspace_dataset
 from jaxclutter.workspace.labels import (
     CLASS_TABLE,
     LabelConfig,
@@ -30,6 +30,6 @@ from jaxclutter.workspace.margins import classes_from_margins, margin_pairs
 
 __all__ = [
     "CLASS_TABLE", "LabelConfig", "classes_from_zeta", "label_pair", "label_pairs", "rollout_ok",
-    "zeta_from_classes", "DatasetConfig", "generate_dataset", "load_dataset", "areas", "grid_goals",
+    "zeta_from_classes", "DatasetConfig", "generate_dataset", "load_workspace_dataset", "areas", "grid_goals",
     "label_map", "predict_map", "load_predictor", "margin_pairs", "classes_from_margins",
 ]

@@ -89,8 +89,9 @@ class DatasetConfig:
         return DatasetConfig(**d)
 
 
-def sample_uniform(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """n pairs: q0 (n, 3) uniform within +-120 deg [rad], goal (n, 2) uniform in [-3, 3]^2 [m]."""
+def sample_planar3_pairs(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """n uniform start/goal pairs of planar3: q0 (n, 3) uniform within +-120 deg [rad], goal (n, 2) uniform in
+    [-3, 3]^2 [m] (thesis 5.2.1)."""
     q0 = rng.uniform(-Q_LIMIT, Q_LIMIT, (n, 3)).astype(np.float32)
     goal = rng.uniform(-GOAL_EXTENT, GOAL_EXTENT, (n, 2)).astype(np.float32)
     return q0, goal
@@ -157,7 +158,7 @@ def generate_dataset(config: DatasetConfig, outdir: str | Path,
     n_shards = n_uniform_shards(config)
     for s in range(n_shards):
         n = min(config.shard_size, config.n_uniform - s * config.shard_size)
-        job(lambda rng, n=n: sample_uniform(rng, n), "uniform")
+        job(lambda rng, n=n: sample_planar3_pairs(rng, n), "uniform")
         say("uniform", min((s + 1) * config.shard_size, config.n_uniform), config.n_uniform)
 
     rounds = 0
@@ -209,11 +210,11 @@ def make_split(n: int, fractions: tuple[float, float, float], seed: int) -> np.n
     return split
 
 
-def load_dataset(outdir: str | Path) -> dict[str, np.ndarray]:
+def load_workspace_dataset(outdir: str | Path) -> dict[str, np.ndarray]:
     """Reads a complete dataset folder (checksums verified); the same dict as :func:`generate_dataset`."""
     if not (Path(outdir) / shards.MANIFEST).exists():
-        raise FileNotFoundError(f"no dataset at {outdir} ({shards.MANIFEST} missing); "
-                                f"run `jaxclutter workspace label --out {Path(outdir).parent}` first")
+        raise FileNotFoundError(f"no dataset at {outdir} ({shards.MANIFEST} missing); `jaxclutter workspace "
+                                "label --out OUT` writes the chapter's data sets to OUT/eval/<name>")
     reader = shards.ShardReader(outdir, kind=KIND)
     config = DatasetConfig.from_json(reader.config)
     rounds = len(reader.entries) - n_uniform_shards(config)

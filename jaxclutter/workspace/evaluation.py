@@ -39,7 +39,9 @@ from flax import nnx
 from jaxclutter import learn
 from jaxclutter.utils import shards
 from jaxclutter.utils.io import atomic_write_json
-from jaxclutter.workspace.dataset import ROW_KEYS, DatasetConfig, features, generate_dataset, sample_uniform
+from jaxclutter.workspace.dataset import (
+    ROW_KEYS, DatasetConfig, features, generate_dataset, sample_planar3_pairs,
+)
 from jaxclutter.workspace.labels import N_CLASSES, LabelConfig, label_pairs
 from jaxclutter.workspace.networks import ENCODINGS, INPUT_SCALE, Net, encoding_width, n_parameters
 
@@ -156,7 +158,7 @@ def uniform_set(n: int, seed: int, label: LabelConfig, folder: str | Path | None
     writer = None if folder is None else shards.ShardWriter(folder, UNIFORM_KIND, config, n_shards=1)
     if writer is not None and writer.has(0):
         return writer.read(0, ROW_KEYS)
-    q0, goal = sample_uniform(np.random.default_rng([seed, 10**6]), n)
+    q0, goal = sample_planar3_pairs(np.random.default_rng([seed, 10**6]), n)
     part = {"q0": q0, "goal": goal, "classes": label_pairs(q0, goal, label)}
     if writer is not None:
         writer.write(0, shards.ShardContent(rows=part))

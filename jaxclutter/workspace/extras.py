@@ -29,7 +29,7 @@ import numpy as np
 from jaxclutter import learn, robots
 from jaxclutter.parallel import map_batched
 from jaxclutter.workspace import jaco2 as j2
-from jaxclutter.workspace.dataset import features, sample_uniform
+from jaxclutter.workspace.dataset import features, sample_planar3_pairs
 from jaxclutter.workspace.evaluation import Candidate, predict_u, report
 from jaxclutter.workspace.labels import LabelConfig, classes_from_zeta, label_pairs, rollout_ok
 from jaxclutter.workspace.maps import MAP_Q0, areas, grid_goals, plot_maps
@@ -150,7 +150,7 @@ def run_margins(cfg: ExtrasConfig, outdir: Path, say: Callable) -> dict[str, Any
     n = cfg.margin_pairs
     sets = {}
     for name, off, size in (("train", 80, n), ("val", 81, max(n // 10, 1)), ("test", 82, n)):
-        q0, goal = sample_uniform(np.random.default_rng([0, off]), size)
+        q0, goal = sample_planar3_pairs(np.random.default_rng([0, off]), size)
         m = margin_pairs(q0, goal, chunk=250_000)
         sets[name] = {"u": features(q0, goal), "margins": m, "classes": classes_from_margins(m)}
         say(f"margins {name}", size, size)
