@@ -10,7 +10,7 @@ import pytest
 
 from jaxclutter import robots
 from jaxclutter.workspace import label_pairs
-from jaxclutter.workspace.jaco2 import (Q0_MAPS, REACH, SHOULDER, W_MIN, jaco2_label_config, sample_uniform,
+from jaxclutter.workspace.jaco2 import (Q0_MAPS, REACH, SHOULDER, W_MIN, jaco2_label_config, sample_jaco2_pairs,
                                         sampling_box, slice_goals, volume_fractions)
 from jaxclutter.testing.numpy_reference import dh_position_and_jacobian, label_pairs_dh_np
 
@@ -27,7 +27,7 @@ def test_jaco2_labels_match_numpy_reference():
     j = robots.jaco2()
     cfg = jaco2_label_config()
     rng = np.random.default_rng(5)
-    q0, goal = sample_uniform(rng, N_REF, j)
+    q0, goal = sample_jaco2_pairs(rng, N_REF, j)
     lo, hi = sampling_box(j)
     # Half of the goals reachable (FK of another configuration), so successes occur as well.
     goal[: N_REF // 2] = dh_position_and_jacobian(_dh(j), rng.uniform(lo, hi, (N_REF // 2, 7)))[0]
@@ -71,7 +71,7 @@ def test_planar_goal_of_width_3_is_rejected():
 
 def test_sampling_slices_and_threshold_documented_values():
     j = robots.jaco2()
-    q0, goal = sample_uniform(np.random.default_rng(0), 1000, j)
+    q0, goal = sample_jaco2_pairs(np.random.default_rng(0), 1000, j)
     lo, hi = sampling_box(j)
     assert np.all((q0 >= lo - 1e-6) & (q0 <= hi + 1e-6)) and np.all(np.abs(goal - SHOULDER) <= REACH)
     g = slice_goals(4, "xz_y0")

@@ -8,7 +8,7 @@ from jaxclutter import robots
 from jaxclutter.workspace import label_pairs
 from jaxclutter.workspace.dataset import sample_planar3_pairs
 from jaxclutter.workspace.jaco2 import jaco2_label_config
-from jaxclutter.workspace.jaco2 import sample_uniform as sample_jaco2
+from jaxclutter.workspace.jaco2 import sample_jaco2_pairs
 from jaxclutter.workspace.margins import calibration, classes_from_margins, margin_pairs
 
 
@@ -44,7 +44,7 @@ def test_margin_signs_equal_the_single_instance_rule_float64():
 @pytest.mark.slow
 def test_margin_signs_equal_labels_jaco2():
     j = robots.jaco2()
-    q0, goal = sample_jaco2(np.random.default_rng(12), 400, j)
+    q0, goal = sample_jaco2_pairs(np.random.default_rng(12), 400, j)
     cfg = jaco2_label_config()
     np.testing.assert_array_equal(classes_from_margins(margin_pairs(q0, goal, cfg, robot=j)),
                                   label_pairs(q0, goal, cfg, robot=j))

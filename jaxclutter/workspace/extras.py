@@ -105,13 +105,13 @@ def run_jaco2(cfg: ExtrasConfig, outdir: Path, say: Callable) -> dict[str, Any]:
     """The Jaco2 part of :func:`run_extras`."""
     robot, lcfg = robots.jaco2(), j2.jaco2_label_config()
     n = cfg.jaco2_pairs
-    q0, goal = j2.sample_uniform(np.random.default_rng([0, 70]), n, robot)
+    q0, goal = j2.sample_jaco2_pairs(np.random.default_rng([0, 70]), n, robot)
     classes, first_s, label_s = _timed_labels(q0, goal, lcfg, robot)
     say("jaco2 label", n, n)
     n_h = max(n // 10, 1)
     held = {}
     for name, off in (("val", 71), ("uniform", 72)):
-        hq, hg = j2.sample_uniform(np.random.default_rng([0, off]), n_h, robot)
+        hq, hg = j2.sample_jaco2_pairs(np.random.default_rng([0, off]), n_h, robot)
         held[name] = {"q0": hq, "goal": hg, "classes": label_pairs(hq, hg, lcfg, robot=robot, chunk=250_000)}
     c = cfg.jaco2_net
     r = learn.fit(c.make_model, learn.ArrayData(features(q0, goal), classes - 1),

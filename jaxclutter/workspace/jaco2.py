@@ -7,7 +7,7 @@ are never violated and get no joint-limit gradient) and the threshold :data:`W_M
 manipulability of the 3 x 7 position Jacobian. ``label_pairs(q0, goal, jaco2_label_config(),
 robot=robots.jaco2())`` labels a batch with the lane-wise CLIK scan of :mod:`jaxclutter.ik.batched`.
 
-Host-side helpers here: sampling (:func:`sample_uniform`), the goal box, the planar slices of the
+Host-side helpers here: sampling (:func:`sample_jaco2_pairs`), the goal box, the planar slices of the
 workspace drawn as maps (:data:`SLICES`, :func:`slice_goals`) and the Table 5.2 analogue as volume
 fractions (:func:`volume_fractions`).
 """
@@ -79,8 +79,9 @@ def sampling_box(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
     return np.where(np.isfinite(lo), lo, -np.pi), np.where(np.isfinite(hi), hi, np.pi)
 
 
-def sample_uniform(rng: np.random.Generator, n: int, robot: Robot | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """n pairs: q0 (n, 7) uniform in :func:`sampling_box` [rad], goal (n, 3) uniform in SHOULDER +- REACH [m]."""
+def sample_jaco2_pairs(rng: np.random.Generator, n: int,
+                       robot: Robot | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """n uniform start/goal pairs of the Jaco2: q0 (n, 7) uniform in :func:`sampling_box` [rad], goal (n, 3) uniform in SHOULDER +- REACH [m]."""
     robot = robots.jaco2() if robot is None else robot
     lo, hi = sampling_box(robot)
     q0 = rng.uniform(lo, hi, (n, robot.n)).astype(np.float32)
