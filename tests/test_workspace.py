@@ -351,3 +351,16 @@ def test_lanes_labeller_equals_vmap_labeller():
         b = np.asarray(functools.partial(jitted_vmap_labeller(cfg), robots.planar3(dt))(q0, goal))
         assert len(np.unique(b)) >= 3
         np.testing.assert_array_equal(a, b)
+
+
+def test_public_face_lists_every_chapter_part():
+    import jaxclutter.workspace as ws
+
+    missing = [n for n in ws.__all__ if not hasattr(ws, n)]
+    assert not missing, missing
+    assert len(set(ws.__all__)) == len(ws.__all__)
+    for name in ("label_pairs", "margin_pairs", "generate_dataset", "load_workspace_dataset", "Net",
+                 "train_classifier", "load_predictor", "draw_thesis_maps", "run_extras", "ExperimentConfig",
+                 "experiment", "evaluation"):
+        assert name in ws.__all__, name
+    assert ws.ExperimentConfig.quick().map_size < ws.ExperimentConfig().map_size
