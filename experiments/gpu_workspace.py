@@ -1,4 +1,4 @@
-"""One GPU run for chapter 5 (second edition, issue 16), a single call on one H100 (about 5 minutes):
+"""One GPU run for chapter 5 at full size, a single call on one H100 (about 5 minutes):
 
 * ``bench``: planar3 ``label_pairs`` throughput on 1 M pairs against the NumPy loop (bench_workspace);
 * ``planar``: the full-size held-out evaluation (5.8 M training pairs, validation, clean enriched test,
@@ -7,9 +7,9 @@
   volume fractions; ``margins``: the margin network against the 8-class one; ``gains``: the k0 / K
   sweeps of Table 5.2 (all three through ``ExtrasConfig``).
 
-    python experiments/gpu_workspace.py --out $OUT/ws16            # the GPU run
-    python experiments/gpu_workspace.py --smoke --out /tmp/ws16    # tiny sizes: a CPU check (compilation-bound)
-    python experiments/gpu_workspace.py --cpu-extras --parts jaco2,margins,gains --out results/ws16_cpu
+    python experiments/gpu_workspace.py --out $OUT/workspace        # the GPU run
+    python experiments/gpu_workspace.py --smoke --out /tmp/ws_smoke  # tiny sizes: a CPU check (compilation-bound)
+    python experiments/gpu_workspace.py --cpu-extras --parts jaco2,margins,gains --out results/workspace/extras_cpu
 
 Writes ``<out>/gpu_workspace.json`` (``jaxclutter.utils.bench.write_result``; rewritten after each
 part, so a run cut short keeps what finished) and the figures beside it.
@@ -64,7 +64,7 @@ def main(argv=None) -> int:
     ap.add_argument("--cpu-extras", action="store_true",
                     help="the jaco2/margins/gains parts at ExtrasConfig.cpu() sizes (2-core CPU, minutes)")
     ap.add_argument("--epochs", type=int, default=40, help="epochs of each full-size candidate")
-    ap.add_argument("--work", default="/tmp/ws16_work", help="scratch folder (data sets, checkpoints)")
+    ap.add_argument("--work", default="/tmp/gpu_workspace_work", help="scratch folder (data sets, checkpoints)")
     args = ap.parse_args(argv)
     parts = [p for p in args.parts.split(",") if p]
     bad = sorted(set(parts) - set(PARTS))

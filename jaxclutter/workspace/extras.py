@@ -1,4 +1,4 @@
-"""The chapter's second-edition extras (issue 16, parts 2-4): the Jaco2, the margin network, the gains.
+"""Beyond the thesis's planar study: the Jaco2, the margin network, the gain sweeps.
 
 :func:`run_extras` runs, at the sizes of :class:`ExtrasConfig`:
 
@@ -70,7 +70,7 @@ class ExtrasConfig:
 
     @staticmethod
     def cpu() -> "ExtrasConfig":
-        """Sizes for the 2-core CPU (minutes; RESULTS.md): 30k Jaco2 pairs, 100k margin pairs, 60 x 60 sweeps."""
+        """Sizes for a 2-core CPU (minutes): 30k Jaco2 pairs, 100k margin pairs, 60 x 60 sweeps."""
         return ExtrasConfig(jaco2_pairs=30_000,
                             jaco2_net=Candidate("jaco2", "kinematic_jaco2", (128, 128, 128), epochs=10, batch_size=512),
                             jaco2_map=40, jaco2_volume_goals=20_000, margin_pairs=100_000,
