@@ -335,8 +335,8 @@ def make_jitted_labeller(config: LabelConfig, dtype: Any, robot: Robot | None = 
     planar3 (``robot`` None): the "labeller" rule of :data:`jaxclutter.backends.RULES` picks it:
     ``"lanes"`` (on the CPU) gives :func:`jitted_lanes_labeller`, ``"vmap"`` (elsewhere)
     :func:`jitted_vmap_labeller`; both give the same classes (tests/test_workspace.py). Any other chain
-    (the 7-joint Jaco2): the lane-wise scan on every backend. Speeds: RESULTS.md, "Throughput of
-    ``label_pairs``".
+    (the 7-joint Jaco2): the lane-wise scan on every backend (``experiments/bench_workspace.py`` times
+    both).
     """
     if (robot is not None and robot.name != "planar3") or bk.auto_backend("labeller") == "lanes":
         return jitted_lanes_labeller(config, np.dtype(dtype), robot)
