@@ -1,4 +1,4 @@
-"""Thesis ch. 5 (Table 5.2, Fig. 5.3, 5.4, 5.6): dataset, SGD/Adam classifiers, workspace maps.
+"""Thesis ch. 5 (Table 5.2, Fig. 5.3, 5.4, 5.6): data sets, classifiers chosen on validation, workspace maps.
 
     .venv/bin/python experiments/workspace.py --quick --out runs/workspace_quick
     .venv/bin/python experiments/workspace.py --out runs/workspace          # full size (GPU)
