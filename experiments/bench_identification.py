@@ -1,4 +1,4 @@
-"""Benchmark of the identification methods on the simulated Jaco2 (issue 15's speed targets).
+"""Benchmark of the identification methods on the simulated Jaco2 against its speed targets.
 
 * each CLS-3 solve (70 unknowns, 30,000 samples = 210,000 rows, through the 70 x 70 QR factor) with
   Clarabel: target < 1 s on the 2-core CPU;
@@ -7,7 +7,7 @@
 * the log-Cholesky CLS-3 (optax L-BFGS under jit) beside the SDP: time, torque error, error to truth;
 * SCS on the same CLS-3 problems (time and constraint slack), for the record.
 
-    python experiments/bench_identification.py --out results/identification.json
+    python experiments/bench_identification.py --out results/identification/solver_speed_cpu.json
     python experiments/bench_identification.py --smoke --out /tmp/bench_id.json   # seconds
 """
 
@@ -26,7 +26,8 @@ from jaxclutter.identification.regressors import build_ls_data
 from jaxclutter.identification.simulate import jaco2_truth
 from jaxclutter.identification.toolbox import Config, estimate_all, jaco2_setup, simulated_samples
 from jaxclutter.identification.validation import errors
-from jaxclutter.utils.bench import median_time, write_result
+from jaxclutter.utils.bench import median_time
+from jaxclutter.utils.report import write_metrics
 
 
 @dataclasses.dataclass(frozen=True)
@@ -141,7 +142,7 @@ def run(cfg: BenchConfig) -> dict:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--out", default="results/identification.json")
+    p.add_argument("--out", default="results/identification/solver_speed_cpu.json")
     p.add_argument("--smoke", action="store_true", help="20 s trajectories, 1 repeat, no SCS")
     p.add_argument("--cache", default="runs/identification_cache")
     args = p.parse_args()
@@ -149,7 +150,7 @@ def main() -> None:
     if args.smoke:
         cfg = dataclasses.replace(cfg, duration_s=20.0, repeats=1, scs=False, lc_steps=50)
     res = run(cfg)
-    write_result(args.out, res, cfg)
+    write_metrics(args.out, res, config=cfg)
     print(f"CLS-3 Clarabel: max {res['cls3_clarabel_max_s']:.3f} s per solve; 25-run comparison "
           f"{res['comparison_25_runs_s']:.1f} s; log-Cholesky {np.median([r['solve_s'] for r in res['logchol']]):.3f} s "
           f"per fit -> {args.out}")
