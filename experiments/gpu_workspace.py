@@ -36,7 +36,7 @@ from jaxclutter.workspace.extras import ExtrasConfig
 PARTS = ("bench", "planar", "jaco2", "margins", "gains")
 FIGURES = ("maps_q0_pos.png", "maps_q0_neg.png", "confusion_uniform.png", "confusion_test.png", "areas.md",
            "jaco2_maps_q0_pos.png", "jaco2_maps_q0_neg.png", "margins_calibration.png",
-           "gains_k0_manipulability.png", "gains_k0_joint_limits.png", "gains_gain.png")
+           "gains_k0_manipulability.png", "gains_k0_joint_limits.png", "gains_gain.png", "report.md", "report.html")
 
 
 def gpu_config(epochs: int) -> ExperimentConfig:
@@ -84,7 +84,7 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     payload: dict = {"parts": parts, "smoke": args.smoke}
 
-    def say(stage, done, total):
+    def say(stage, done=0, total=0):
         if stage.startswith("train") and done % 10 and done != total:
             return
         print(f"[{time.perf_counter() - t0:.0f}s] {stage}: {done}/{total}", flush=True)

@@ -10,6 +10,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from jaxclutter.utils.report import tqdm_progress
 from jaxclutter.workspace.experiment import ExperimentConfig, run
 
 
@@ -19,7 +20,8 @@ def main(argv=None) -> int:
     p.add_argument("--out", default="runs/workspace")
     args = p.parse_args(argv)
     cfg = ExperimentConfig.quick() if args.quick else ExperimentConfig()
-    m = run(cfg, Path(args.out), progress=lambda s, d, n: print(f"{s}: {d}/{n}", flush=True))
+    with tqdm_progress() as progress:
+        m = run(cfg, Path(args.out), progress=progress)
     print(f"selected {m['selected']} on validation: uniform accuracy {m['uniform_test_accuracy']:.4f}, clean "
           f"enriched test {m['test_accuracy']:.4f} (macro recall {m['macro_recall']:.4f}), thesis protocol "
           f"{m['thesis_protocol_accuracy']:.4f}; areas {m['areas']['q0_pos rollouts']}")

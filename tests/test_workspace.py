@@ -227,8 +227,9 @@ def test_checkpoint_resume_matches_uninterrupted_run(tiny_dataset, tmp_path):
     cfg = Candidate("r", "kinematic", (16, 16, 16), epochs=4, batch_size=64)
     full = train_classifier(cfg, X, y, X[:20], y[:20], ckpt_dir=tmp_path / "a")
 
-    def crash(row):
-        if row.epoch == 2:
+    def crash(stage, done=0, total=0):
+        assert (stage, total) == ("train r", 4)
+        if done == 2:
             raise _Crash
 
     with pytest.raises(_Crash):

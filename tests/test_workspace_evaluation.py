@@ -104,6 +104,15 @@ def test_chapter_metrics_keys_selection_and_predictor_and_cli(tmp_path, monkeypa
         assert sorted(a.files) == sorted(b.files) and any(k.endswith("_network") for k in a.files)
         for k in a.files:
             np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+    # Both folders get the chapter's page: every stage's part, the figures embedded.
+    for folder in (tmp_path / "run", cli_out):
+        md = (folder / "report.md").read_text()
+        for part in ("### Data sets", "### Classifiers chosen on validation", "### Workspace maps and Table 5.2",
+                     "(maps_q0_pos.png)", "(confusion_uniform.png)"):
+            assert part in md, (folder.name, part)
+        page = (folder / "report.html").read_text()
+        assert page.count("data:image/png;base64,") == 4 and "maps_q0_pos.png" not in page
+    assert on_disk["machine"]["cpu_count"] >= 1 and on_disk["config"]["map_size"] == 12
 
 
 def test_uniform_set_is_kept_and_read_back(tmp_path, monkeypatch):

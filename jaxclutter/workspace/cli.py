@@ -1,34 +1,13 @@
 """``jaxclutter workspace label|train|map [--quick] --out DIR`` (thesis ch. 5): the stages of
 :mod:`jaxclutter.workspace.experiment`, on the same :class:`~jaxclutter.workspace.experiment.ExperimentConfig`
-that ``jaxclutter reproduce`` uses, with tqdm bars."""
+that ``jaxclutter reproduce`` uses, with tqdm bars; each command ends by rewriting ``OUT/report.md`` and
+``OUT/report.html`` with what the folder holds."""
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
 from pathlib import Path
-
-
-class _Bars:
-    """progress(stage, done, total) -> one tqdm bar per stage (CLI layer only)."""
-
-    def __init__(self):
-        self.bars = {}
-
-    def __call__(self, stage: str, done: int, total: int) -> None:
-        from tqdm import tqdm
-
-        bar = self.bars.get(stage)
-        if bar is None:
-            bar = self.bars[stage] = tqdm(total=total, desc=stage, unit="", leave=True)
-        bar.total = total
-        bar.update(done - bar.n)
-        if done >= total:
-            bar.close()
-
-    def close(self):
-        for b in self.bars.values():
-            b.close()
 
 
 def _config(args):
@@ -41,28 +20,31 @@ def _config(args):
 
 
 def _cmd_label(args) -> int:
+    from jaxclutter.utils.report import tqdm_progress
     from jaxclutter.workspace import experiment
 
-    bars = _Bars()
-    sets = experiment.label(_config(args), args.out, progress=bars)
-    bars.close()
+    with tqdm_progress() as progress:
+        sets = experiment.label(_config(args), args.out, progress=progress)
+    page = experiment.write_chapter_report(args.out)
     sizes = ", ".join(f"{k} {len(v['classes']):,}" for k, v in sets.items())
-    print(f"labelled pairs: {sizes} -> {Path(args.out) / 'eval'}")
+    print(f"labelled pairs: {sizes} -> {Path(args.out) / 'eval'}; report {page}")
     return 0
 
 
 def _cmd_train(args) -> int:
+    from jaxclutter.utils.report import tqdm_progress
     from jaxclutter.workspace import experiment
 
-    bars = _Bars()
-    ev, _ = experiment.train(_config(args), args.out, progress=bars, label_missing=False)
-    bars.close()
+    with tqdm_progress() as progress:
+        ev, _ = experiment.train(_config(args), args.out, progress=progress, label_missing=False)
+    page = experiment.write_chapter_report(args.out)
     print(experiment.candidate_table(ev))
-    print(f"selected on validation: {ev['selected']} -> {Path(args.out) / 'eval' / ev['checkpoint']}")
+    print(f"selected on validation: {ev['selected']} -> {Path(args.out) / 'eval' / ev['checkpoint']}; report {page}")
     return 0
 
 
 def _cmd_map(args) -> int:
+    from jaxclutter.utils.report import tqdm_progress
     from jaxclutter.workspace import experiment
     from jaxclutter.workspace.evaluation import load_predictor, selected_checkpoint
     from jaxclutter.workspace.maps import area_table_markdown
@@ -73,11 +55,13 @@ def _cmd_map(args) -> int:
     if ckpt is not None:
         net = load_predictor(ckpt)
         predict, net_name = (lambda u: net(u[:, :3], u[:, 3:])), f"network ({ckpt.name[len('ckpt_'):]})"
-    bars = _Bars()
-    drawn = experiment.draw_maps(cfg, args.out, predict=predict, net_name=net_name or "network", progress=bars)
-    bars.close()
+    with tqdm_progress() as progress:
+        drawn = experiment.draw_maps(cfg, args.out, predict=predict, net_name=net_name or "network",
+                                     progress=progress)
+    page = experiment.write_chapter_report(args.out)
     print(area_table_markdown(drawn["areas"]))
-    print(f"maps written to {args.out}/maps_*.png" + ("" if predict else " (no trained network there: rollout maps only)"))
+    print(f"maps written to {args.out}/maps_*.png" + ("" if predict else " (no trained network there: rollout maps only)")
+          + f"; report {page}")
     return 0
 
 

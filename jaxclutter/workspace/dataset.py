@@ -18,11 +18,11 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
 from jaxclutter.utils import shards
+from jaxclutter.utils.report import Progress, silent
 from jaxclutter.workspace.labels import N_CLASSES, LabelConfig, label_pairs
 
 Q_LIMIT = float(np.deg2rad(120.0))
@@ -121,7 +121,7 @@ def n_uniform_shards(config: DatasetConfig) -> int:
 
 
 def generate_dataset(config: DatasetConfig, outdir: str | Path,
-                     progress: Callable[[str, int, int], None] | None = None) -> dict[str, np.ndarray]:
+                     progress: Progress = silent) -> dict[str, np.ndarray]:
     """Generates (or resumes) a dataset in ``outdir`` and returns it.
 
     Round 0 labels ``n_uniform`` uniform pairs in shards; each following round resamples around the
@@ -139,7 +139,7 @@ def generate_dataset(config: DatasetConfig, outdir: str | Path,
       split (N,) int8 (0 train, 1 val, 2 test), counts (8,) and rounds ().
     """
     writer = shards.ShardWriter(outdir, KIND, config.to_json())
-    say = progress or (lambda *a: None)
+    say = progress or silent
     parts: list[dict[str, np.ndarray]] = []
     index = 0
 

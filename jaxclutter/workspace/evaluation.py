@@ -38,9 +38,9 @@ from flax import nnx
 
 from jaxclutter import learn
 from jaxclutter.utils import shards
-from jaxclutter.utils.io import atomic_write_json
+from jaxclutter.utils.report import Progress, silent, write_metrics
 from jaxclutter.workspace.dataset import (
-    ROW_KEYS, DatasetConfig, features, generate_dataset, sample_planar3_pairs,
+    ROW_KEYS, DatasetConfig, class_counts, features, generate_dataset, sample_planar3_pairs,
 )
 from jaxclutter.workspace.labels import N_CLASSES, LabelConfig, label_pairs
 from jaxclutter.workspace.networks import ENCODINGS, INPUT_SCALE, Net, encoding_width, n_parameters
@@ -161,7 +161,9 @@ def uniform_set(n: int, seed: int, label: LabelConfig, folder: str | Path | None
     q0, goal = sample_planar3_pairs(np.random.default_rng([seed, 10**6]), n)
     part = {"q0": q0, "goal": goal, "classes": label_pairs(q0, goal, label)}
     if writer is not None:
-        writer.write(0, shards.ShardContent(rows=part))
+        counts = class_counts(part["classes"])
+        writer.write(0, shards.ShardContent(rows=part, stats={"classes": {f"c{c}": int(k) for c, k in
+                                                                          enumerate(counts, start=1)}}))
         writer.finish()
     return part
 
@@ -181,7 +183,7 @@ def missing_sets(folder: str | Path) -> list[str]:
 
 
 def build_sets(cfg: EvalConfig, folder: str | Path,
-               progress: Callable[[str, int, int], None] | None = None) -> dict[str, dict[str, np.ndarray]]:
+               progress: Progress = silent) -> dict[str, dict[str, np.ndarray]]:
     """Generates (or resumes) every data set of the module docstring under ``folder`` (one folder each,
     :data:`SET_NAMES`).
 
@@ -190,7 +192,7 @@ def build_sets(cfg: EvalConfig, folder: str | Path,
       (and ``uniform_rows``: how many leading rows are the uniform part, for val and test).
     """
     folder = Path(folder)
-    say = progress or (lambda *a: None)
+    say = progress or silent
     s = cfg.train.seed
     tr = generate_dataset(cfg.train, folder / "train", progress=lambda st, d, n: say(f"label train {st}", d, n))
     va = generate_dataset(cfg.heldout_config(cfg.n_val_uniform, 1), folder / "val",
@@ -237,7 +239,7 @@ def predict_u(model: nnx.Module, u: np.ndarray) -> np.ndarray:
 
 def train_classifier(c: Candidate, u_train: np.ndarray, y_train: np.ndarray, u_val: np.ndarray | None = None,
                      y_val: np.ndarray | None = None, *, ckpt_dir: str | Path | None = None,
-                     progress: Callable[[learn.EpochStats], None] | None = None, mesh: Any = None) -> learn.TrainResult:
+                     progress: Progress = silent, mesh: Any = None) -> learn.TrainResult:
     """Trains the classifier of ``c`` with :func:`jaxclutter.learn.fit`, resuming from ``ckpt_dir``.
 
     Args:
@@ -248,7 +250,7 @@ def train_classifier(c: Candidate, u_train: np.ndarray, y_train: np.ndarray, u_v
       ckpt_dir: checkpoint folder (layout of :mod:`jaxclutter.learn.trainer`, ``c`` stored as its
         meta, read back by :func:`load_predictor`); a run of the same settings there resumes after its
         last epoch. None: no checkpoints.
-      progress: called after each epoch with its :class:`jaxclutter.learn.EpochStats`.
+      progress: ``progress(f"train {c.name}", epoch, c.epochs)`` after each epoch (its checkpoint written).
       mesh: optional ``jax.sharding.Mesh`` (:func:`jaxclutter.parallel.make_mesh`) for data-parallel
         training; the minibatch size must be a multiple of the number of devices. None: one device.
 
@@ -275,11 +277,11 @@ def train_classifier(c: Candidate, u_train: np.ndarray, y_train: np.ndarray, u_v
             raise ValueError(f"classes of {name} must be 1..{N_CLASSES}, got range {y.min()}..{y.max()}")
         data.append(learn.ArrayData(u, y - 1))
     return learn.fit(c.make_model, data[0], data[1], c.train_config(), ckpt_dir=ckpt_dir, mesh=mesh,
-                     progress=progress, meta=c.to_json())
+                     progress=lambda h: (progress or silent)(f"train {c.name}", h.epoch, c.epochs), meta=c.to_json())
 
 
 def train_candidate(c: Candidate, sets: dict, folder: Path,
-                    progress: Callable[[learn.EpochStats], None] | None = None) -> tuple[nnx.Module, dict]:
+                    progress: Progress = silent) -> tuple[nnx.Module, dict]:
     """Trains one candidate on ``sets["train"]`` with validation on ``sets["val"]``; returns the
     best-validation model and its summary (validation reports, score, history, seconds)."""
     tr, va = sets["train"], sets["val"]
@@ -324,7 +326,7 @@ def nn_probe(train: dict, test: dict, max_test: int = 50_000) -> dict[str, Any]:
 
 
 def run_evaluation(cfg: EvalConfig, folder: str | Path,
-                   progress: Callable[[str, int, int], None] | None = None) -> dict[str, Any]:
+                   progress: Progress = silent) -> dict[str, Any]:
     """Builds the sets, trains every candidate, selects on validation, reports the held-out sets.
 
     Every step resumes from ``folder``: the data sets (:func:`build_sets`), each candidate's
@@ -339,7 +341,7 @@ def run_evaluation(cfg: EvalConfig, folder: str | Path,
     """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    say = progress or (lambda *a: None)
+    say = progress or silent
     t0 = time.perf_counter()
     sets = build_sets(cfg, folder, progress)
     t_label = time.perf_counter() - t0
@@ -347,8 +349,7 @@ def run_evaluation(cfg: EvalConfig, folder: str | Path,
         raise ValueError("EvalConfig.candidates is empty: nothing to train")
     cands, models = {}, {}
     for c in cfg.candidates:
-        model, summary = train_candidate(c, sets, folder,
-                                         progress=lambda h, c=c: say(f"train {c.name}", h.epoch, c.epochs))
+        model, summary = train_candidate(c, sets, folder, progress=say)
         summary["heldout"] = evaluate(model, sets)
         cands[c.name], models[c.name] = summary, model
     best = max(cands, key=lambda k: cands[k]["selection_score"])
@@ -358,7 +359,7 @@ def run_evaluation(cfg: EvalConfig, folder: str | Path,
                "sizes": {k: int(len(v["classes"])) for k, v in sets.items()},
                "class_counts_train": np.bincount(sets["train"]["classes"], minlength=N_CLASSES + 1)[1:].tolist(),
                "label_seconds": t_label, "seconds": time.perf_counter() - t0}
-    atomic_write_json(folder / SUMMARY, summary)
+    write_metrics(folder / SUMMARY, summary, config=cfg.to_json())
     return {**summary, "_models": models, "_sets": sets}
 
 

@@ -10,11 +10,14 @@ output folder ``out`` and each a ``jaxclutter workspace`` command:
   validation and the held-out reports (``out/eval/ckpt_<name>``, ``out/eval/evaluation.json``), and
   the confusion matrices of the selected network (``confusion_test.png``, ``confusion_uniform.png``);
 * :func:`draw_maps` (``workspace map``): rollout and network maps of both thesis start configurations
-  (``maps_q0_pos.png``, ``maps_q0_neg.png``, ``maps.npz``) and their Table 5.2 areas (``areas.md``).
+  (``maps_q0_pos.png``, ``maps_q0_neg.png``, ``maps.npz``) and their Table 5.2 areas (``areas.md``,
+  ``maps.json``).
 
 :func:`run` runs the three (and, when configured, :func:`jaxclutter.workspace.extras.run_extras`:
 ``jaco2_*.png``, ``margins_calibration.png``, ``gains_*.png``) and writes ``metrics.json``;
-:func:`reproduce` is the chapter's entry of ``jaxclutter reproduce``.
+:func:`reproduce` is the chapter's entry of ``jaxclutter reproduce``. After each stage (CLI) and after
+:func:`run`, :func:`write_chapter_report` writes ``report.md`` and ``report.html`` from what the folder
+holds so far (:func:`chapter_markdown`).
 
 ``metrics.json`` keys of the selected network (chosen on validation only): ``test_accuracy`` (the
 clean rare-class-enriched test set), ``uniform_test_accuracy`` (fresh uniform pairs) and
@@ -26,22 +29,22 @@ test), ``thesis_protocol_accuracy`` (resample-then-split test split, the thesis'
 from __future__ import annotations
 
 import dataclasses
+import json
 import time
 from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
 
-from jaxclutter.utils.io import atomic_write_bytes, atomic_write_json, atomic_write_text, npz_bytes, run_metadata
+from jaxclutter.utils import shards
+from jaxclutter.utils.io import atomic_write_bytes, atomic_write_text, npz_bytes
+from jaxclutter.utils.report import Progress, markdown_table, silent, write_metrics, write_report
 from jaxclutter.workspace.dataset import DatasetConfig
 from jaxclutter.workspace.evaluation import (
-    Candidate, EvalConfig, build_sets, missing_sets, predict_u, run_evaluation,
+    SET_NAMES, SUMMARY, Candidate, EvalConfig, build_sets, missing_sets, predict_u, run_evaluation,
 )
-from jaxclutter.workspace.extras import ExtrasConfig, run_extras
+from jaxclutter.workspace.extras import THESIS_UNION_GAIN, ExtrasConfig, run_extras
 from jaxclutter.workspace.maps import MAP_Q0, THESIS_AREAS, area_table_markdown, draw_thesis_maps, plot_confusion
-
-Progress = Callable[[str, int, int], None]
-"""progress(stage, done, total): stage names a step ("label train uniform", "train seg256", "map q0_pos" ...)."""
 
 FULL_CANDIDATES = (
     Candidate("segment_full_adam", "segment", (512, 512, 512), "adam", 2e-3, 60, 4096),
@@ -105,17 +108,19 @@ class ExperimentConfig:
                 "extras": None if self.extras is None else self.extras.to_json()}
 
 
-def _silent(stage: str, done: int = 0, total: int = 0) -> None:
-    return None
+TITLE = "Chapter 5: learned choice of null-space objective"
+"""Title of the chapter's report page (and of its section in ``jaxclutter reproduce``'s)."""
+MAPS = "maps.json"
+"""File of :func:`draw_maps`'s areas and agreement in the output folder."""
 
 
-def label(config: ExperimentConfig, out: str | Path, progress: Progress | None = None) -> dict[str, dict]:
+def label(config: ExperimentConfig, out: str | Path, progress: Progress = silent) -> dict[str, dict]:
     """Labels (or resumes) every data set of the evaluation under ``out/eval``; returns them
     (:func:`jaxclutter.workspace.evaluation.build_sets`)."""
-    return build_sets(config.evaluation, Path(out) / "eval", progress or _silent)
+    return build_sets(config.evaluation, Path(out) / "eval", progress or silent)
 
 
-def train(config: ExperimentConfig, out: str | Path, progress: Progress | None = None, *,
+def train(config: ExperimentConfig, out: str | Path, progress: Progress = silent, *,
           label_missing: bool = True) -> tuple[dict[str, Any], dict[str, Any]]:
     """Trains every candidate, selects on validation, reports the held-out sets and draws the
     selected network's confusion matrices (Fig. 5.4) into ``out``.
@@ -140,7 +145,7 @@ def train(config: ExperimentConfig, out: str | Path, progress: Progress | None =
         if missing:
             raise FileNotFoundError(f"no dataset {', '.join(missing)} in {folder}: run "
                                     f"`jaxclutter workspace label --out {out}` (with the same --quick) first")
-    ev = run_evaluation(config.evaluation, folder, progress=progress or _silent)
+    ev = run_evaluation(config.evaluation, folder, progress=progress or silent)
     models = ev.pop("_models")
     ev.pop("_sets")
     best = ev["selected"]
@@ -153,7 +158,7 @@ def train(config: ExperimentConfig, out: str | Path, progress: Progress | None =
 
 
 def draw_maps(config: ExperimentConfig, out: str | Path, predict: Callable[[np.ndarray], np.ndarray] | None = None,
-              net_name: str = "network", progress: Progress | None = None) -> dict[str, Any]:
+              net_name: str = "network", progress: Progress = silent) -> dict[str, Any]:
     """Maps of both thesis start configurations and their Table 5.2 areas (module docstring's files).
 
     Args:
@@ -170,13 +175,18 @@ def draw_maps(config: ExperimentConfig, out: str | Path, predict: Callable[[np.n
                              net_name=net_name, chunk=min(config.map_size ** 2, MAP_CHUNK), progress=progress)
     atomic_write_bytes(out / "maps.npz", npz_bytes(drawn["maps"], level=6))
     atomic_write_text(out / "areas.md", area_table_markdown(drawn["areas"]) + "\n")
+    write_metrics(out / MAPS, {"areas": drawn["areas"], "agreement": drawn["agreement"],
+                               "network": net_name if predict is not None else None,
+                               "rollout_seconds": drawn["rollout_seconds"]},
+                  config={"map_size": config.map_size, "label": dataclasses.asdict(config.evaluation.train.label)})
     return drawn
 
 
-def run(config: ExperimentConfig, out: str | Path, progress: Progress | None = None) -> dict[str, Any]:
-    """Runs the whole chapter (:func:`label`, :func:`train`, :func:`draw_maps`, the extras) and returns
-    the metrics (also written to ``out/metrics.json``)."""
-    say = progress or _silent
+def run(config: ExperimentConfig, out: str | Path, progress: Progress = silent) -> dict[str, Any]:
+    """Runs the whole chapter (:func:`label`, :func:`train`, :func:`draw_maps`, the extras), writes
+    ``out/metrics.json`` (:func:`jaxclutter.utils.report.write_metrics`: these metrics with the machine and
+    the config) and the chapter's report page, and returns the metrics."""
+    say = progress or silent
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
@@ -188,7 +198,6 @@ def run(config: ExperimentConfig, out: str | Path, progress: Progress | None = N
     drawn = draw_maps(config, out, predict=lambda u: predict_u(model, u), net_name=f"network ({best})")
     say("maps", len(MAP_Q0), len(MAP_Q0))
     metrics = {
-        "meta": run_metadata(), "config": config.to_json(),
         "test_accuracy": sel["test"]["accuracy"],
         "uniform_test_accuracy": sel["uniform"]["accuracy"],
         "uniform_test_accuracy_b": sel["uniform_b"]["accuracy"],
@@ -208,61 +217,117 @@ def run(config: ExperimentConfig, out: str | Path, progress: Progress | None = N
     if config.extras is not None:
         metrics["extras"] = run_extras(config.extras, out, progress=say, planar_areas=drawn["areas"])
     metrics["timings"]["total_s"] = time.perf_counter() - t0
-    atomic_write_json(out / "metrics.json", metrics)
+    write_metrics(out / "metrics.json", metrics, config=config.to_json())
+    write_chapter_report(out)
     return metrics
 
 
 def candidate_table(ev: dict) -> str:
     """Markdown: one row per candidate of an evaluation summary, its validation score and held-out numbers."""
-    lines = ["| network | encoding | width | optimizer | params | val score | clean test acc | clean test "
-             "macro recall | uniform acc | uniform acc (seed b) | uniform macro recall | thesis-protocol acc |",
-             "|---" * 12 + "|"]
+    header = ["network", "encoding", "width", "optimizer", "params", "val score", "clean test acc",
+              "clean test macro recall", "uniform acc", "uniform acc (seed b)", "uniform macro recall",
+              "thesis-protocol acc"]
+    rows = []
     for name, c in ev["candidates"].items():
         h, cd = c["heldout"], c["candidate"]
-        mark = " (selected)" if name == ev["selected"] else ""
-        lines.append(f"| {name}{mark} | {cd['encoding']} | {cd['hidden'][0]} | {cd['optimizer']} | "
-                     f"{c['parameters']:,} | {c['selection_score']:.4f} | {h['test']['accuracy']:.4f} | "
-                     f"{h['test']['macro_recall']:.4f} | {h['uniform']['accuracy']:.4f} | "
-                     f"{h['uniform_b']['accuracy']:.4f} | {h['uniform']['macro_recall']:.4f} | "
-                     f"{h['thesis_test']['accuracy']:.4f} |")
-    return "\n".join(lines)
+        rows.append([f"{name} (selected)" if name == ev["selected"] else name, cd["encoding"], cd["hidden"][0],
+                     cd["optimizer"], f"{c['parameters']:,}", c["selection_score"], h["test"]["accuracy"],
+                     h["test"]["macro_recall"], h["uniform"]["accuracy"], h["uniform_b"]["accuracy"],
+                     h["uniform"]["macro_recall"], h["thesis_test"]["accuracy"]])
+    return markdown_table(header, rows, fmt=[None] * 5 + [".4f"] * 7)
 
 
-def reproduce(outdir: Path, quick: bool = True, progress: Callable[[str], None] | None = None):
+def _read(path: Path) -> dict | None:
+    return json.loads(path.read_text()) if path.exists() else None
+
+
+def _recalls(xs) -> str:
+    return str([round(x, 2) if x is not None else None for x in xs])
+
+
+def chapter_markdown(out: str | Path) -> str:
+    """The chapter's report text from what ``out`` holds so far: data sets, evaluation, maps, extras.
+
+    Figure links are relative to ``out``. Each part appears once its stage has written its files
+    (``eval/<set>/manifest.json``, ``eval/evaluation.json``, ``maps.json``, ``metrics.json``).
+    """
+    out = Path(out)
+    parts: list[str] = []
+    rows = []
+    for name in SET_NAMES:
+        man = _read(out / "eval" / name / shards.MANIFEST)
+        if man is not None:
+            cls = man["counts"].get("classes", {})
+            rows.append([name, man["counts"]["rows"], *(cls.get(f"c{c}") for c in range(1, 9)),
+                         "yes" if man["complete"] else "no"])
+    if rows:
+        parts += ["### Data sets", "",
+                  "Labelled start/goal pairs per set and class (c1 = no algorithm succeeds ... c8 = all three; "
+                  "Table 5.1), each set from its own seeds. Training uses split 0 of `train`; its split 2 is "
+                  "the thesis-protocol test.", "",
+                  markdown_table(["set", "pairs", *(f"c{c}" for c in range(1, 9)), "complete"], rows), ""]
+    ev = _read(out / "eval" / SUMMARY)
+    if ev is not None:
+        sel = ev["candidates"][ev["selected"]]["heldout"]
+        probe = ev["nn_probe"]
+        parts += [
+            "### Classifiers chosen on validation", "",
+            f"Training {ev['sizes']['train']:,} pairs; validation {ev['sizes']['val']:,}, clean enriched test "
+            f"{ev['sizes']['test']:,}, uniform tests {ev['sizes']['uniform']:,} + {ev['sizes']['uniform_b']:,} "
+            f"pairs. Selected on validation: **{ev['selected']}** (checkpoint `eval/{ev['checkpoint']}`).", "",
+            candidate_table(ev), "",
+            f"Majority-class floor: uniform {sel['uniform']['majority_floor']:.3f}, clean enriched test "
+            f"{sel['test']['majority_floor']:.3f}. 1-NN probe (leakage): recall c2..c7 on the thesis-protocol "
+            f"split {_recalls(probe['thesis_test']['recall'][1:7])}, on the clean test "
+            f"{_recalls(probe['test']['recall'][1:7])}.", "",
+            "Per-class recall of the selected network, uniform test: "
+            + ", ".join(f"c{i + 1} {r:.2f}" for i, r in enumerate(sel["uniform"]["recall"]) if r is not None), "",
+        ]
+        parts += [f"![confusion matrix, {n} test](confusion_{n}.png)" for n in ("uniform", "test")
+                  if (out / f"confusion_{n}.png").exists()] + [""]
+    maps = _read(out / MAPS)
+    if maps is not None:
+        parts += ["### Workspace maps and Table 5.2", "", "Areas normalised by the union:", "",
+                  area_table_markdown(maps["areas"]), ""]
+        if maps["agreement"]:
+            parts += ["Network map cells equal to the rollouts': " + ", ".join(
+                f"{k} {v:.3f}" for k, v in maps["agreement"].items()), ""]
+        parts += [f"![maps {k}](maps_{k}.png)" for k in MAP_Q0 if (out / f"maps_{k}.png").exists()] + [""]
+    extras = (_read(out / "metrics.json") or {}).get("extras")
+    if extras:
+        parts += ["### Beyond the thesis: Jaco2, margins, gains", ""]
+        if "jaco2" in extras:
+            j = extras["jaco2"]
+            parts += [f"Jaco2: {j['pairs']:,} pairs labelled at {j['pairs_per_s']:.3g} pairs/s; its classifier's "
+                      f"uniform test accuracy {j['uniform_test']['accuracy']:.4f}.", ""]
+        if "margins" in extras:
+            mg = extras["margins"]
+            parts += ["Margin network against the 8-class one (same size and data): class accuracy "
+                      f"{mg['margin_classes']['accuracy']:.4f} vs {mg['eight_class']['accuracy']:.4f}; sign accuracy "
+                      + ", ".join(f"{k} {v['sign_accuracy']:.3f}" for k, v in mg["calibration"].items()) + ".", ""]
+        if "gains" in extras:
+            g = extras["gains"]
+            parts += [f"Gain sweeps: largest union gain {100 * g['best_single_sweep']['union_gain_over_best']:.1f} % "
+                      f"({g['best_single_sweep']['parameter']} = {g['best_single_sweep']['value']}), jointly "
+                      f"{100 * g['best_joint']['union_gain_over_best']:.1f} %; thesis {100 * THESIS_UNION_GAIN:.1f} %.", ""]
+        figs = sorted(p.name for p in out.glob("*.png") if p.name.startswith(("jaco2_", "margins_", "gains_")))
+        parts += [f"![{f[:-4]}]({f})" for f in figs] + [""]
+    if not parts:
+        parts = ["Nothing here yet: `jaxclutter workspace label --out DIR` starts the chapter."]
+    return "\n".join(parts).strip() + "\n"
+
+
+def write_chapter_report(out: str | Path) -> Path:
+    """``out/report.md`` and the self-contained ``out/report.html`` of :func:`chapter_markdown`."""
+    return write_report(out, TITLE, chapter_markdown(out))
+
+
+def reproduce(outdir: Path, quick: bool = True, progress: Progress = silent):
     """Chapter entry of ``jaxclutter reproduce``: :func:`run` with ``ExperimentConfig.quick()`` or the full sizes."""
     from jaxclutter.reproduce import ChapterResult
 
     cfg = ExperimentConfig.quick() if quick else ExperimentConfig()
-    say = progress or (lambda s: None)
-    last: dict[str, int] = {}
-
-    def prog(stage, done, total):
-        # One line per stage start and end; the CLI's own command draws bars instead.
-        if stage not in last or done == total:
-            say(f"{stage}: {done}/{total}")
-        last[stage] = done
-
-    m = run(cfg, outdir, prog)
-    ev = m["evaluation"]
-    sel = ev["candidates"][m["selected"]]["heldout"]
-    probe = ev["nn_probe"]
-    lines = [
-        f"Held-out evaluation: training {ev['sizes']['train']:,} pairs; validation {ev['sizes']['val']:,}, "
-        f"clean enriched test {ev['sizes']['test']:,}, uniform tests {ev['sizes']['uniform']:,} + "
-        f"{ev['sizes']['uniform_b']:,} pairs, each from its own seeds. Selected on validation: "
-        f"**{m['selected']}**.", "",
-        candidate_table(ev), "",
-        f"Majority-class floor: uniform {m['majority_floor_uniform']:.3f}, clean enriched test "
-        f"{m['majority_floor_test']:.3f}. 1-NN probe (leakage): recall c2..c7 on the thesis-protocol split "
-        f"{[round(x, 2) if x is not None else None for x in probe['thesis_test']['recall'][1:7]]}, on the clean "
-        f"test {[round(x, 2) if x is not None else None for x in probe['test']['recall'][1:7]]}.", "",
-        "Per-class recall of the selected network, uniform test: "
-        + ", ".join(f"c{i + 1} {r:.2f}" for i, r in enumerate(sel['uniform']['recall']) if r is not None), "",
-        "Table 5.2 (areas normalised by the union):", "", area_table_markdown(m["areas"]), "",
-    ]
-    for key in MAP_Q0:
-        lines.append(f"![maps]({outdir.name}/maps_{key}.png)")
-    lines.append(f"\n![confusion]({outdir.name}/confusion_uniform.png)")
+    m = run(cfg, outdir, progress or silent)
     a = m["areas"]["q0_pos rollouts"]
     summary = [
         f"selected {m['selected']} (on validation): uniform accuracy {m['uniform_test_accuracy']:.4f} "
@@ -271,4 +336,4 @@ def reproduce(outdir: Path, quick: bool = True, progress: Callable[[str], None] 
         f"areas q0=[pi/4,pi/3,pi/3]: F1 {a['no_optimization']:.3f}, F2 {a['manipulability']:.3f}, "
         f"F3 {a['joint_limits']:.3f} (thesis 0.80/0.93/0.82); union gain {100 * a['union_gain_over_best']:.1f} %",
     ]
-    return ChapterResult("Chapter 5: learned choice of null-space objective", "\n".join(lines) + "\n", summary, m)
+    return ChapterResult(TITLE, chapter_markdown(outdir), summary, m)

@@ -20,7 +20,7 @@ import dataclasses
 import functools
 import time
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -28,6 +28,7 @@ import numpy as np
 
 from jaxclutter import learn, robots
 from jaxclutter.parallel import map_batched
+from jaxclutter.utils.report import Progress, figure, save_figure, silent
 from jaxclutter.workspace import jaco2 as j2
 from jaxclutter.workspace.dataset import features, sample_planar3_pairs
 from jaxclutter.workspace.evaluation import Candidate, predict_u, report
@@ -101,7 +102,7 @@ def _timed_labels(q0, goal, cfg, robot, chunk=250_000) -> tuple[np.ndarray, floa
     return c, t1 - t0, time.perf_counter() - t1
 
 
-def run_jaco2(cfg: ExtrasConfig, outdir: Path, say: Callable) -> dict[str, Any]:
+def run_jaco2(cfg: ExtrasConfig, outdir: Path, say: Progress) -> dict[str, Any]:
     """The Jaco2 part of :func:`run_extras`."""
     robot, lcfg = robots.jaco2(), j2.jaco2_label_config()
     n = cfg.jaco2_pairs
@@ -145,7 +146,7 @@ def run_jaco2(cfg: ExtrasConfig, outdir: Path, say: Callable) -> dict[str, Any]:
             "map_agreement": agree, "label_config": dataclasses.asdict(lcfg)}
 
 
-def run_margins(cfg: ExtrasConfig, outdir: Path, say: Callable) -> dict[str, Any]:
+def run_margins(cfg: ExtrasConfig, outdir: Path, say: Progress) -> dict[str, Any]:
     """The margin part of :func:`run_extras` (planar3)."""
     n = cfg.margin_pairs
     sets = {}
@@ -199,7 +200,7 @@ def sweep_map(q0, n: int, config: LabelConfig) -> np.ndarray:
 _TRACED = ("dt", "gain", "gain_ori", "damping", "k0", "tol_pos", "tol_ori", "max_joint_step")
 
 
-def run_gains(cfg: ExtrasConfig, outdir: Path, say: Callable) -> dict[str, Any]:
+def run_gains(cfg: ExtrasConfig, outdir: Path, say: Progress) -> dict[str, Any]:
     """The gain sweeps of :func:`run_extras` (planar3, q0 = [pi/4, pi/3, pi/3])."""
     q0 = MAP_Q0["q0_pos"]
     base = LabelConfig()
@@ -237,15 +238,10 @@ def run_gains(cfg: ExtrasConfig, outdir: Path, say: Callable) -> dict[str, Any]:
 
 def plot_gains(g: dict, outdir: Path) -> None:
     """One PNG per sweep: region areas (Table 5.2) and the union gain against the swept setting."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     labels = {"k0_manipulability": "k0 of F2 (manipulability)", "k0_joint_limits": "k0 of F3 (joint limits)",
               "gain": "CLIK gain K [1/s]"}
     for field, rows in g["sweeps"].items():
-        fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.6))
+        fig, (a, b) = figure(1, 2, figsize=(10, 3.6))
         x = [r["value"] for r in rows]
         for k, name in (("no_optimization", "F1"), ("manipulability", "F2"), ("joint_limits", "F3")):
             a.plot(x, [r[k] for r in rows], marker="o", label=name)
@@ -259,18 +255,17 @@ def plot_gains(g: dict, outdir: Path) -> None:
         a.set_ylabel("area / union area")
         b.set_ylabel("union gain over best single [%]")
         fig.tight_layout()
-        fig.savefig(outdir / f"gains_{field}.png", dpi=110)
-        plt.close(fig)
+        save_figure(fig, Path(outdir) / f"gains_{field}.png")
 
 
-def run_extras(cfg: ExtrasConfig, outdir: str | Path, progress: Callable[[str, int, int], None] | None = None,
+def run_extras(cfg: ExtrasConfig, outdir: str | Path, progress: Progress = silent,
                planar_areas: dict | None = None) -> dict[str, Any]:
     """Runs the parts of :class:`ExtrasConfig` whose sizes are non-zero; returns their metrics.
 
     ``planar_areas``: the chapter's planar Table 5.2 rows, for the union-gain comparison of both robots.
     """
     outdir = Path(outdir)
-    say = progress or (lambda *a: None)
+    say = progress or silent
     out: dict[str, Any] = {}
     t = time.perf_counter()
     if cfg.jaco2_pairs:

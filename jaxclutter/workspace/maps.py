@@ -1,7 +1,8 @@
 """Workspace maps (thesis Fig. 5.3, 5.6) and the area table (Table 5.2).
 
 A map labels a square grid of goals over [-3, 3]^2 for one fixed q0, by rollouts
-(:func:`jaxclutter.workspace.label_pairs`) or by a classifier. Host-side plotting lives here too.
+(:func:`jaxclutter.workspace.label_pairs`) or by a classifier. Host-side plotting lives here too
+(:func:`jaxclutter.utils.report.figure` / :func:`~jaxclutter.utils.report.save_figure`).
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from typing import Callable
 import numpy as np
 
 from jaxclutter.utils.bench import timed
+from jaxclutter.utils.report import Progress, figure, markdown_table, save_figure
 from jaxclutter.workspace.labels import N_CLASSES, LabelConfig, label_pairs
 
 MAP_Q0 = {
@@ -72,7 +74,7 @@ def predict_map(predict: Callable[[np.ndarray], np.ndarray], q0, n: int) -> np.n
 
 def draw_thesis_maps(n: int, config: LabelConfig | None, outdir: str | Path,
                      predict: Callable[[np.ndarray], np.ndarray] | None = None, net_name: str = "network",
-                     chunk: int | None = None, progress: Callable[[str, int, int], None] | None = None) -> dict:
+                     chunk: int | None = None, progress: Progress | None = None) -> dict:
     """Maps for both thesis start configurations (:data:`MAP_Q0`), by rollouts and (optionally) a
     classifier, with their Table 5.2 areas; writes ``outdir/maps_<key>.png``.
 
@@ -133,25 +135,17 @@ def areas(classes: np.ndarray, cell_area: float | None = None) -> dict[str, floa
 
 
 def area_table_markdown(rows: dict[str, dict[str, float]]) -> str:
-    """Markdown Table 5.2: one column per map (name -> areas), with the thesis column."""
+    """Markdown Table 5.2: one column per map (name -> areas), with the thesis column.
+
+    Areas may also come back from a metrics JSON, where NaN (an empty union) is the string "nan".
+    """
     names = list(rows)
-    head = "| region | classes | thesis (q0 = [pi/4, pi/3, pi/3]) | " + " | ".join(names) + " |"
-    lines = [head, "|" + "---|" * (3 + len(names))]
-    for k, cls in REGIONS.items():
-        cells = " | ".join(f"{rows[n][k]:.3f}" for n in names)
-        lines.append(f"| {k} | {', '.join(f'c{c}' for c in cls)} | {THESIS_AREAS[k]:.2f} | {cells} |")
-    gains = " | ".join(f"{100 * rows[n]['union_gain_over_best']:.1f} %" for n in names)
-    lines.append(f"| union gain over best single | | {100 * (1 / 0.93 - 1):.1f} % | {gains} |")
-    return "\n".join(lines)
-
-
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+    header = ["region", "classes", "thesis (q0 = [pi/4, pi/3, pi/3])", *names]
+    body = [[k, ", ".join(f"c{c}" for c in cls), f"{THESIS_AREAS[k]:.2f}",
+             *(f"{float(rows[n][k]):.3f}" for n in names)] for k, cls in REGIONS.items()]
+    body.append(["union gain over best single", "", f"{100 * (1 / 0.93 - 1):.1f} %",
+                 *(f"{100 * float(rows[n]['union_gain_over_best']):.1f} %" for n in names)])
+    return markdown_table(header, body)
 
 
 def plot_maps(maps: dict[str, np.ndarray], path: str | Path, extent: float = 3.0, ncols: int = 2) -> Path:
@@ -164,10 +158,9 @@ def plot_maps(maps: dict[str, np.ndarray], path: str | Path, extent: float = 3.0
     from matplotlib.colors import ListedColormap
     from matplotlib.patches import Patch
 
-    plt = _plt()
     k = len(maps)
     nrows = -(-k // ncols)
-    fig, axes = plt.subplots(nrows, ncols, figsize=(5.2 * ncols, 5.0 * nrows), squeeze=False)
+    fig, axes = figure(nrows, ncols, figsize=(5.2 * ncols, 5.0 * nrows), squeeze=False)
     cmap = ListedColormap(CLASS_COLOURS)
     for ax, (title, m) in zip(axes.ravel(), maps.items()):
         ax.imshow(m, origin="lower", extent=(-extent, extent, -extent, extent), cmap=cmap, vmin=0.5,
@@ -181,18 +174,13 @@ def plot_maps(maps: dict[str, np.ndarray], path: str | Path, extent: float = 3.0
                for i in range(N_CLASSES)]
     fig.legend(handles=handles, loc="lower center", ncol=8, fontsize=8, title="class (zeta_1 zeta_2 zeta_3)")
     fig.tight_layout(rect=(0, 0.07, 1, 1))
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def plot_confusion(row_normalised: np.ndarray, path: str | Path, title: str = "") -> Path:
     """Row-normalised confusion matrix (Fig. 5.4) as a PNG."""
-    plt = _plt()
     C = np.asarray(row_normalised)
-    fig, ax = plt.subplots(figsize=(5.6, 5))
+    fig, ax = figure(figsize=(5.6, 5))
     im = ax.imshow(C, cmap="Blues", vmin=0, vmax=1)
     for i in range(C.shape[0]):
         for j in range(C.shape[1]):
@@ -206,8 +194,4 @@ def plot_confusion(row_normalised: np.ndarray, path: str | Path, title: str = ""
     ax.set_title(title or "confusion matrix (row-normalised)", fontsize=10)
     fig.colorbar(im, ax=ax, fraction=0.046)
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)

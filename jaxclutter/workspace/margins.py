@@ -29,6 +29,7 @@ margins.
 from __future__ import annotations
 
 import functools
+from pathlib import Path
 from typing import Any, Callable
 
 import jax
@@ -39,6 +40,7 @@ from jaxclutter import robots
 from jaxclutter.core import lanes as ln
 from jaxclutter.parallel import map_batched
 from jaxclutter.robot import Array, Robot
+from jaxclutter.utils.report import figure, save_figure
 from jaxclutter.workspace.labels import (
     LabelConfig, check_pairs, classes_from_zeta, goal_width, rollout_margins_lanes, task_of,
 )
@@ -118,14 +120,9 @@ def calibration(pred: np.ndarray, true: np.ndarray, bins: int = 10) -> dict[str,
     return out
 
 
-def plot_calibration(cal: dict, path) -> None:
+def plot_calibration(cal: dict, path: str | Path) -> Path:
     """Reliability curves (fraction of true successes per predicted-margin bin) of F1..F3 as a PNG."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(5.2, 4))
+    fig, ax = figure(figsize=(5.2, 4))
     for name, c in cal.items():
         pts = [(r["centre"], r["fraction_success"]) for r in c["reliability"] if r["fraction_success"] is not None]
         ax.plot(*zip(*pts), marker="o", label=f"{name} (sign acc {c['sign_accuracy']:.3f})")
@@ -135,5 +132,4 @@ def plot_calibration(cal: dict, path) -> None:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return save_figure(fig, path)
