@@ -283,12 +283,16 @@ def chapter_markdown(out: str | Path) -> str:
             "Per-class recall of the selected network, uniform test: "
             + ", ".join(f"c{i + 1} {r:.2f}" for i, r in enumerate(sel["uniform"]["recall"]) if r is not None), "",
         ]
-        parts += [f"![confusion matrix, {n} test](confusion_{n}.png)" for n in ("uniform", "test")
+        parts += [f"![confusion matrix, {what}](confusion_{n}.png)"
+                  for n, what in (("uniform", "uniform test"), ("test", "clean enriched test"))
                   if (out / f"confusion_{n}.png").exists()] + [""]
     maps = _read(out / MAPS)
     if maps is not None:
+        # The JSON's keys come back sorted: columns in the thesis's order, rollouts beside the network.
+        order = [f"{k} {what}" for k in MAP_Q0 for what in ("rollouts", "network")]
+        cols = {k: maps["areas"][k] for k in order if k in maps["areas"]}
         parts += ["### Workspace maps and Table 5.2", "", "Areas normalised by the union:", "",
-                  area_table_markdown(maps["areas"]), ""]
+                  area_table_markdown({**cols, **maps["areas"]}), ""]
         if maps["agreement"]:
             parts += ["Network map cells equal to the rollouts': " + ", ".join(
                 f"{k} {v:.3f}" for k, v in maps["agreement"].items()), ""]
@@ -307,9 +311,10 @@ def chapter_markdown(out: str | Path) -> str:
                       + ", ".join(f"{k} {v['sign_accuracy']:.3f}" for k, v in mg["calibration"].items()) + ".", ""]
         if "gains" in extras:
             g = extras["gains"]
-            parts += [f"Gain sweeps: largest union gain {100 * g['best_single_sweep']['union_gain_over_best']:.1f} % "
-                      f"({g['best_single_sweep']['parameter']} = {g['best_single_sweep']['value']}), jointly "
-                      f"{100 * g['best_joint']['union_gain_over_best']:.1f} %; thesis {100 * THESIS_UNION_GAIN:.1f} %.", ""]
+            one, joint = g["best_single_sweep"], g["best_joint"]
+            parts += [f"Gain sweeps: largest union gain {100 * float(one['union_gain_over_best']):.1f} % "
+                      f"({one['parameter']} = {one['value']}), both null-space gains jointly "
+                      f"{100 * float(joint['union_gain_over_best']):.1f} %; thesis {100 * THESIS_UNION_GAIN:.1f} %.", ""]
         figs = sorted(p.name for p in out.glob("*.png") if p.name.startswith(("jaco2_", "margins_", "gains_")))
         parts += [f"![{f[:-4]}]({f})" for f in figs] + [""]
     if not parts:
