@@ -1,6 +1,6 @@
 """Benchmark: rollouts/s of ``label_pairs`` (its batch labeller ``labels.make_jitted_labeller``: lane-wise on the CPU,
 vmap on a GPU; 3 CLIK rollouts per pair) against the plain NumPy loop implementation of the same three
-rollouts (``numpy_reference``), same inputs; ``vmap`` of ``label_pair`` is timed beside it.
+rollouts (``jaxclutter.testing.numpy_reference``), same inputs; ``vmap`` of ``label_pair`` is timed beside it.
 
     .venv/bin/python experiments/bench_workspace.py --pairs 20000 --np-pairs 30 --repeats 5 --out results/workspace/label_throughput_cpu.json
 
@@ -20,10 +20,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxclutter import robots
-from jaxclutter.workspace.dataset import sample_uniform
+from jaxclutter.workspace.dataset import sample_planar3_pairs
 from jaxclutter.backends import auto_backend
 from jaxclutter.workspace.labels import LabelConfig, jitted_vmap_labeller, make_jitted_labeller
-from jaxclutter.workspace.numpy_reference import label_pairs_np
+from jaxclutter.testing.numpy_reference import label_pairs_np
 from jaxclutter.utils.bench import compile_time, median_time, result_path, throughput, timed
 from jaxclutter.utils.report import write_metrics
 
@@ -31,7 +31,7 @@ from jaxclutter.utils.report import write_metrics
 def bench(pairs: int, np_pairs: int, repeats: int = 3, seed: int = 0, config: LabelConfig | None = None) -> dict:
     """Times label_pairs on ``pairs`` uniform pairs and the NumPy loop on the first ``np_pairs``."""
     config = LabelConfig() if config is None else config
-    q0, goal = sample_uniform(np.random.default_rng(seed), pairs)
+    q0, goal = sample_planar3_pairs(np.random.default_rng(seed), pairs)
     qd, gd = jax.device_put(jnp.asarray(q0)), jax.device_put(jnp.asarray(goal))
 
     def compiled_and_timed(fn):
