@@ -11,7 +11,9 @@ from __future__ import annotations
 
 import dataclasses
 
+from jaxclutter.dynamics.friction import JOINT_TERMS, check_terms
 from jaxclutter.identification import methods as M
+from jaxclutter.identification.model import COULOMB_WIDTH
 
 LOGCHOL = "CLS-3-LC"
 ALL_METHODS = (*M.METHODS, LOGCHOL)
@@ -26,7 +28,9 @@ class IdentificationConfig:
     """Settings of one identification run (defaults: the full run, module docstring).
 
     Attributes:
-      robot: robot model name (:data:`ROBOTS`).
+      robot: built-in robot model name (:data:`ROBOTS`; ignored when ``urdf`` is given).
+      urdf: a URDF file of the arm to identify (its inertials are the CAD prior); needs ``data``.
+      base_link, tip_link: the URDF links the chain runs between (None: the file's root / single tip).
       data: a user recording to identify on (CSV/NPZ, :mod:`~jaxclutter.identification.recordings`);
         None: the simulated robot on the stored exciting trajectories.
       val_data: a user recording to validate on (None: ``data`` itself).
@@ -38,6 +42,12 @@ class IdentificationConfig:
       seed: noise and sampling seed. convention: joint convention of user files ("dh" / "kinova").
       lc_steps: L-BFGS steps of the log-Cholesky CLS-3. figures: draw the figures.
       cache_dir: regressor cache (None: ``out/cache``). reg: regularisation weights.
+      joint_terms: joint-side terms identified with the links (subset of
+        :data:`~jaxclutter.dynamics.friction.JOINT_TERMS`); None: the robot's default
+        (:meth:`model_terms`: none for the built-in Jaco2, whose thesis model is link-side only; all
+        four for a URDF arm).
+      coulomb_width: smooth-sign width of the Coulomb term, ``tanh(qd / coulomb_width)`` [rad/s].
+      truth: a ``truth.json`` of a simulated recording (its true parameters), for the error to the truth.
     """
 
     robot: str = "jaco2"
@@ -58,6 +68,12 @@ class IdentificationConfig:
     figures: bool = True
     cache_dir: str | None = None
     reg: M.Regularisation = M.Regularisation()
+    urdf: str | None = None
+    base_link: str | None = None
+    tip_link: str | None = None
+    joint_terms: tuple[str, ...] | None = None
+    coulomb_width: float = COULOMB_WIDTH
+    truth: str | None = None
 
     @classmethod
     def quick(cls, **overrides) -> "IdentificationConfig":
@@ -69,10 +85,25 @@ class IdentificationConfig:
         """True when the data come from the simulated robot (no ``data`` file)."""
         return self.data is None
 
+    def model_terms(self) -> tuple[str, ...]:
+        """The joint-side terms of the model: ``joint_terms``, or the robot's default (attribute docs)."""
+        if self.joint_terms is not None:
+            return check_terms(self.joint_terms)
+        return JOINT_TERMS if self.urdf is not None else ()
+
     def check(self) -> None:
         """Raises ``ValueError`` naming the first bad field."""
-        if self.robot not in ROBOTS:
+        if self.urdf is None and self.robot not in ROBOTS:
             raise ValueError(f"robot must be one of {ROBOTS}, got {self.robot!r}")
+        if self.urdf is not None and self.data is None:
+            raise ValueError("urdf needs data (a recording of that arm to identify on)")
+        if self.urdf is None and (self.base_link or self.tip_link):
+            raise ValueError("base_link and tip_link pick a chain of a URDF: give urdf too")
+        if self.truth is not None and self.data is None:
+            raise ValueError("truth belongs to a recording: give data too (simulated runs know their truth)")
+        self.model_terms()
+        if not self.coulomb_width > 0:
+            raise ValueError(f"coulomb_width must be > 0 [rad/s], got {self.coulomb_width}")
         for name in ("id_traj", "val_traj"):
             k = getattr(self, name)
             if not 1 <= k <= N_TRAJECTORIES:
@@ -94,6 +125,7 @@ class IdentificationConfig:
         """The settings as JSON values (``methods`` a list, ``reg`` a dict)."""
         d = dataclasses.asdict(self)
         d["methods"] = list(self.methods)
+        d["joint_terms"] = list(self.model_terms())
         return d
 
 

@@ -3,8 +3,12 @@
 :func:`run` takes an :class:`~jaxclutter.identification.config.IdentificationConfig` (the simulated
 robot on the five stored exciting trajectories, or a user's recording) and writes into ``out``:
 
-* ``params/<METHOD>.json``: ``frame`` "DH", ``order`` (the 10 names of pi_i), ``inertial`` (n x 10,
-  all but ULS), ``base`` (names, values, std);
+* ``params/<METHOD>.json``: ``frame`` ("DH" for the built-in Jaco2, the URDF child-link frames for a
+  URDF arm), ``order`` (the 10 names of pi_i), ``inertial`` (n x 10, all but ULS), ``base`` (names,
+  values, std), ``joint_terms`` (terms, Coulomb width, values n x k), ``joint_names``;
+* ``predictions/<METHOD>_val.csv``: the torques each method predicts on the validation recording,
+  header ``t,tau1..taun``, one row per input row the preprocessing kept (its time stamp ``t``), so
+  anyone can score them against the recording;
 * ``metrics.json``: ``{"machine", "config", "methods": {M: {id_error_rel, val_error_rel,
   val_joint_error_rel, pd_fraction, constraints (per link), constraints_ok, solve_s,
   param_error_to_truth (simulated only), ...}}, "cross": ..., "trajectories": ...}``;
@@ -78,10 +82,14 @@ def run(config: IdentificationConfig, out: str | Path, progress: Progress = sile
             evals[m], estimates[m] = ev, e
             metrics["methods"][m] = ev.row
             atomic_write_json(out / "params" / f"{m}.json", tb.param_json(e, setup, ev.std))
+            write_predictions(out / "predictions" / f"{m}_val.csv", data.sets[data.i_val].t, ev.tau_val)
         progress("validate", k + 1, len(main))
+    metrics["model"] = {"joint_terms": list(setup.joint.terms), "coulomb_width": setup.joint.width,
+                        "frame": setup.frame, "joint_names": list(setup.joint_names), "regions": list(setup.notes),
+                        "merged_joint_terms": list(getattr(bp, "merged", []))}
     pib_true = None
     if truth is not None:
-        pib_true = bp.K @ truth.inertial.reshape(-1)
+        pib_true = tb.truth_pi_b(setup, truth)
         metrics["truth"] = {"total_mass": float(truth.inertial[:, 0].sum()), "masses": truth.inertial[:, 0].tolist(),
                             "cad_total_mass": float(setup.prior.pi_cad[:, 0].sum())}
     if len(cross_ids) > 1:
@@ -101,6 +109,17 @@ def run(config: IdentificationConfig, out: str | Path, progress: Progress = sile
     metrics["report_s"] = time.perf_counter() - t0
     write_metrics(out / "metrics.json", {k: v for k, v in metrics.items() if k != "config"}, config=metrics["config"])
     return metrics
+
+
+def write_predictions(path: Path, t: np.ndarray, tau_hat: np.ndarray) -> Path:
+    """Writes ``t,tau1..taun`` rows (t (T,) [s], tau_hat (T, n) [N m]) atomically as CSV."""
+    import io
+
+    n = tau_hat.shape[1]
+    buf = io.StringIO()
+    np.savetxt(buf, np.column_stack([t, tau_hat]), delimiter=",", fmt="%.10g",
+               header=",".join(["t"] + [f"tau{j + 1}" for j in range(n)]), comments="")
+    return atomic_write_text(path, buf.getvalue())
 
 
 def reproduce_config(quick: bool) -> IdentificationConfig:

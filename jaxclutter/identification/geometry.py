@@ -149,3 +149,116 @@ def jaco2_true_inertial_dh() -> np.ndarray:
     """(7, 10) :func:`jaco2_true_inertial_urdf` moved into the DH frames (same transform as the prior)."""
     T = jaco2_dh_from_urdf_frames()
     return np.stack([transform_inertial(p, Ti) for p, Ti in zip(jaco2_true_inertial_urdf(), T)])
+
+
+# --- regions of an arm read from a file (no hand-made ellipsoids) -------------------------------------
+
+# Radius of the default link region around the segment from a link's joint to the next one [m]
+# (about the half-width of a 5-10 kg industrial or collaborative arm's links).
+DEFAULT_LINK_RADIUS = 0.08
+# The prior (the file's inertials) must sit well inside the regions it seeds: its COM at most at this
+# level of E_i ((c - x_c)^T Q_s (c - x_c) <= COM_LEVEL) and its mass at most at this mean level of S_i
+# (tr(E_i Q_i) >= (1 - MASS_LEVEL) m). Regions are grown until it does (:func:`fit_regions_to_prior`).
+COM_LEVEL = 0.5
+MASS_LEVEL = 0.7
+# E_i is S_i with every semi-axis scaled by this factor (as the Jaco2's ``com_ellipsoid_scale``).
+COM_SCALE = 0.6
+# Growth factor of one step of :func:`fit_regions_to_prior`, and the most steps.
+GROW = 1.1
+MAX_GROW_STEPS = 200
+
+
+def segment_ellipsoid(p_a, p_b, radius: float = DEFAULT_LINK_RADIUS) -> Ellipsoid:
+    """The ellipsoid around the segment from ``p_a`` to ``p_b`` (3,) [m]: centred at its midpoint, one
+    semi-axis along it of half its length plus ``radius``, the two others ``radius`` (a sphere of
+    ``radius`` for a segment shorter than 1 mm)."""
+    a, b = np.asarray(p_a, float), np.asarray(p_b, float)
+    u = b - a
+    L = float(np.linalg.norm(u))
+    if L < 1e-3:
+        return Ellipsoid.from_axes([radius] * 3, 0.5 * (a + b))
+    u = u / L
+    v = np.cross(u, [1.0, 0.0, 0.0] if abs(u[0]) < 0.9 else [0.0, 1.0, 0.0])
+    v /= np.linalg.norm(v)
+    R = np.column_stack([u, v, np.cross(u, v)])
+    return Ellipsoid.from_axes([0.5 * L + radius, radius, radius], 0.5 * (a + b), R)
+
+
+def enclosing_ellipsoid(points, tol: float = 1e-7, max_iter: int = 10000) -> Ellipsoid:
+    """Minimum-volume ellipsoid around points (P, 3) [m] (Khachiyan's algorithm to ``tol``); the points
+    must span 3-D (add a margin to flat sets first)."""
+    X = np.asarray(points, float)
+    if X.ndim != 2 or X.shape[1] != 3 or X.shape[0] < 4:
+        raise ValueError(f"points must have shape (P >= 4, 3), got {X.shape}")
+    P = X.shape[0]
+    Qh = np.column_stack([X, np.ones(P)]).T  # (4, P)
+    u = np.full(P, 1.0 / P)
+    for _ in range(max_iter):
+        V = Qh @ (u[:, None] * Qh.T)
+        Mv = np.einsum("ij,ji->i", Qh.T, np.linalg.solve(V, Qh))
+        j = int(np.argmax(Mv))
+        step = (Mv[j] - 4.0) / (4.0 * (Mv[j] - 1.0))
+        new = (1.0 - step) * u
+        new[j] += step
+        done = np.linalg.norm(new - u) < tol
+        u = new
+        if done:
+            break
+    c = X.T @ u
+    S = (X - c).T @ (u[:, None] * (X - c))
+    return Ellipsoid(c, np.linalg.inv(S) / 3.0)
+
+
+def primitive_points(kind: str, size, T=None) -> np.ndarray:
+    """Points (P, 3) whose enclosing ellipsoid contains a URDF collision primitive.
+
+    ``kind``: "box" (size = 3 edge lengths), "cylinder" (radius, length; axis z), "sphere" (radius),
+    placed by the 4 x 4 pose ``T`` of its frame (default identity). Boxes give their 8 corners;
+    cylinders 16 points on each end circle of radius ``r / cos(pi / 16)`` (the polygon contains the
+    circle); spheres the 8 corners of their bounding cube.
+    """
+    size = np.atleast_1d(np.asarray(size, float))
+    if kind == "box":
+        h = 0.5 * size
+        pts = np.array([[sx * h[0], sy * h[1], sz * h[2]] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+    elif kind == "cylinder":
+        r, L = size[0] / np.cos(np.pi / 16), size[1]
+        ang = np.linspace(0.0, 2 * np.pi, 16, endpoint=False)
+        ring = np.column_stack([r * np.cos(ang), r * np.sin(ang), np.zeros(16)])
+        pts = np.vstack([ring + [0, 0, -0.5 * L], ring + [0, 0, 0.5 * L]])
+    elif kind == "sphere":
+        r = size[0]
+        pts = np.array([[sx * r, sy * r, sz * r] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+    else:
+        raise ValueError(f"unknown collision primitive {kind!r} (box, cylinder, sphere)")
+    if T is not None:
+        T = np.asarray(T, float)
+        pts = pts @ T[:3, :3].T + T[:3, 3]
+    return pts
+
+
+def _mass_level(pi_i: np.ndarray, S: Ellipsoid) -> float:
+    """Mean level ``E_mass[(x - c)^T Q_s (x - c)] = 1 - tr(E_i Q_i) / m`` of the body ``pi_i`` in ``S``."""
+    from jaxclutter.dynamics import pseudo_inertia
+
+    return 1.0 - float(np.trace(pseudo_inertia(pi_i) @ S.homogeneous())) / float(pi_i[0])
+
+
+def fit_regions_to_prior(S: Ellipsoid, pi_i: np.ndarray, com_scale: float = COM_SCALE) -> tuple[Ellipsoid, Ellipsoid, int]:
+    """Grows ``S`` about its centre until the prior body ``pi_i`` (10,) sits well inside: its COM at
+    level <= :data:`COM_LEVEL` of ``E = S`` scaled by ``com_scale``, its mass at mean level <=
+    :data:`MASS_LEVEL` of S.
+
+    Returns:
+      (E_i, S_i, growth steps taken). Raises ValueError for a massless prior.
+    """
+    pi_i = np.asarray(pi_i, float)
+    if not pi_i[0] > 0:
+        raise ValueError(f"the prior link has mass {pi_i[0]}: regions need a positive mass")
+    c = pi_i[1:4] / pi_i[0]
+    for step in range(MAX_GROW_STEPS):
+        E = S.scaled(com_scale)
+        if float(E.level(c)) <= COM_LEVEL and _mass_level(pi_i, S) <= MASS_LEVEL:
+            return E, S, step
+        S = S.scaled(GROW)
+    raise ValueError("the prior link does not fit any grown region (its inertia is not that of a body)")

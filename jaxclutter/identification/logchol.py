@@ -9,7 +9,9 @@ on their violation, so the output is checked like every other (``constraints.che
 
 The loss is CLS-3's objective on the triangular data form (``||z - R pi||^2 / n_rows +
 gamma_r ||pi - pi_CAD||^2``) plus the penalties; L-BFGS (``optax.lbfgs``) from the CAD parameters,
-a fixed number of steps in one ``lax.scan``. Pure functions; :func:`fit_logchol` jits at the edge.
+a fixed number of steps in one ``lax.scan``. Joint-side terms (friction, offset, rotor inertia), when
+the model has them, are plain coordinates beside the links' ``theta``; their bounds (friction and
+rotor inertia >= 0) enter as the same quadratic penalty. Pure functions; :func:`fit_logchol` jits at the edge.
 """
 
 from __future__ import annotations
@@ -67,18 +69,22 @@ def params_to_theta(P: np.ndarray) -> np.ndarray:
     return np.stack(out)
 
 
-def loss(theta, Rs, zs, cadv, gamma, Qs, xc, Qh):
-    """Scalar loss (module docstring). Rs, zs: R, z scaled by 1/sqrt(n_rows). Qs, xc, Qh: (n, 3, 3),
-    (n, 3), (n, 4, 4) COM-ellipsoid shapes, centres and link-ellipsoid homogeneous matrices."""
+def loss(params, Rs, zs, cadv, gamma, Qs, xc, Qh, lo, hi):
+    """Scalar loss (module docstring). params: (theta (n, 10), phi (k n,)). Rs, zs: R, z scaled by
+    1/sqrt(n_rows). Qs, xc, Qh: (n, 3, 3), (n, 3), (n, 4, 4) COM-ellipsoid shapes, centres and
+    link-ellipsoid homogeneous matrices. lo, hi: (k n,) bounds of phi (+-inf: none)."""
+    theta, phi = params
     E = theta_to_pseudo(theta)
     P = pseudo_to_params(E)
-    pi = P.reshape(-1)
+    pi = jnp.concatenate([P.reshape(-1), phi])
     r = Rs @ pi - zs
     c = P[:, 1:4] / P[:, :1]
     d = c - xc
     com = jnp.einsum("ni,nij,nj->n", d, Qs, d) - (1.0 - REGION_MARGIN)
     dens = jnp.einsum("nij,nji->n", E, Qh) - REGION_MARGIN**2
     pen = jnp.sum(jax.nn.relu(com) ** 2) + jnp.sum(jax.nn.relu(-dens) ** 2)
+    pen = pen + jnp.sum(jnp.where(jnp.isfinite(lo), jax.nn.relu(lo - phi), 0.0) ** 2)
+    pen = pen + jnp.sum(jnp.where(jnp.isfinite(hi), jax.nn.relu(phi - hi), 0.0) ** 2)
     return r @ r + gamma * jnp.sum((pi - cadv) ** 2) + PENALTY * pen
 
 
@@ -106,31 +112,44 @@ def jitted_run():
 
 
 def fit_logchol(ls: LSData, pi_cad: np.ndarray, com_regions, link_regions, gamma_r: float = 1e-5,
-                steps: int = 300) -> tuple[np.ndarray, dict]:
+                steps: int = 300, joint_cad=None, joint_lower=None, joint_upper=None) -> tuple[np.ndarray, dict]:
     """Log-Cholesky CLS-3 (module docstring), float64.
 
     Args:
       ls: data in triangular form. pi_cad: (n, 10) start and regularisation target.
       com_regions, link_regions: n ellipsoids each. gamma_r: regularisation. steps: L-BFGS steps.
+      joint_cad, joint_lower, joint_upper: (n, k) start / target and bounds of the joint-side terms
+        (None: none; the data's ``R`` must then be (10 n, 10 n)).
 
     Returns:
-      (pi_full (n, 10), info ``{"solve_s", "first_call_s", "loss_first", "loss_last", "steps"}``);
-      ``solve_s`` is the time of a compiled run, ``first_call_s`` that of the first call (with the
-      compilation when it is the process's first fit of this size).
+      (pi_full (n, 10), info ``{"solve_s", "first_call_s", "loss_first", "loss_last", "steps",
+      "pi_joint"}``); ``pi_joint`` (n, k) holds the joint-side terms; ``solve_s`` is the time of a
+      compiled run, ``first_call_s`` that of the first call (with the compilation when it is the
+      process's first fit of this size).
     """
+    P0 = np.asarray(pi_cad, float).reshape(-1, 10)
+    n = P0.shape[0]
+    phi0 = np.zeros((n, 0)) if joint_cad is None else np.asarray(joint_cad, float).reshape(n, -1)
+    k = phi0.shape[1]
+    lo = np.full((n, k), -np.inf) if joint_lower is None else np.asarray(joint_lower, float)
+    hi = np.full((n, k), np.inf) if joint_upper is None else np.asarray(joint_upper, float)
+    if ls.R.shape[0] != (10 + k) * n:
+        raise ValueError(f"ls has {ls.R.shape[0]} parameters but the prior {(10 + k) * n} (n = {n}, k = {k})")
     s = 1.0 / np.sqrt(ls.n_rows)
     with jax.enable_x64(True):
-        args = (jnp.asarray(s * ls.R), jnp.asarray(s * ls.z), jnp.asarray(np.asarray(pi_cad, float).reshape(-1)),
+        args = (jnp.asarray(s * ls.R), jnp.asarray(s * ls.z), jnp.asarray(np.concatenate([P0.reshape(-1), phi0.reshape(-1)])),
                 jnp.asarray(gamma_r, jnp.float64),
                 jnp.asarray(np.stack([e.Q_s for e in com_regions])), jnp.asarray(np.stack([e.centre for e in com_regions])),
-                jnp.asarray(np.stack([e.homogeneous() for e in link_regions])))
-        theta0 = jnp.asarray(params_to_theta(pi_cad))
+                jnp.asarray(np.stack([e.homogeneous() for e in link_regions])),
+                jnp.asarray(lo.reshape(-1)), jnp.asarray(hi.reshape(-1)))
+        x0 = (jnp.asarray(params_to_theta(P0)), jnp.asarray(np.clip(phi0, lo, hi).reshape(-1)))
         t0 = time.perf_counter()
-        th, values = jax.block_until_ready(jitted_run()(theta0, args, steps=steps))
+        x, values = jax.block_until_ready(jitted_run()(x0, args, steps=steps))
         t1 = time.perf_counter()
-        th, values = jax.block_until_ready(jitted_run()(theta0, args, steps=steps))
+        x, values = jax.block_until_ready(jitted_run()(x0, args, steps=steps))
         t2 = time.perf_counter()
-        P = np.asarray(pseudo_to_params(theta_to_pseudo(th)))
+        P = np.asarray(pseudo_to_params(theta_to_pseudo(x[0])))
+        phi = np.asarray(x[1]).reshape(n, k)
     values = np.asarray(values)
     return P, {"solve_s": t2 - t1, "first_call_s": t1 - t0, "loss_first": float(values[0]),
-               "loss_last": float(values[-1]), "steps": steps}
+               "loss_last": float(values[-1]), "steps": steps, "pi_joint": phi}

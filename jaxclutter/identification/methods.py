@@ -15,6 +15,11 @@ error [N^2 m^2]), so the regularisation weights below do not depend on the lengt
 * **CLS-3** (Eq. 2.55): data fit + ``gamma_r ||pi - pi_CAD||^2`` s.t. ``E_i > 0`` (2.48), ``V_i > 0``
   (2.56, COM in E_i) and ``tr(E_i Q_i) >= 0`` (2.58, mass inside S_i).
 
+With joint-side terms (:mod:`jaxclutter.identification.model`) the unknowns are ``[pi_links; phi]``:
+the link constraints above act on each link's 10 entries, the joint terms are bounded by
+``Prior.joint_lower`` / ``joint_upper`` (viscous and Coulomb friction and rotor inertia are >= 0, the
+offset is free) and regularised toward ``Prior.joint_cad`` like the links toward ``pi_CAD``.
+
 Strict inequalities use :data:`~jaxclutter.identification.constraints.STRICT_MARGIN`. A solve that
 does not end ``optimal`` raises :class:`SolveError` with the solver's status: no fallback.
 """
@@ -66,6 +71,8 @@ class Prior:
       pi_cad: (n, 10) CAD parameters. com_regions, link_regions: n ellipsoids E_i, S_i.
       m_lower, m_upper: (n,) mass bounds [kg]. mc_lower, mc_upper: (n, 3) first-moment bounds [kg m].
       lower, upper: (n, 10) CLS-1 box on every parameter.
+      joint_cad: (n, k) prior of the joint-side terms (the file's damping, friction, armature; else 0).
+      joint_lower, joint_upper: (n, k) their bounds in every method (+-inf: none).
     """
 
     pi_cad: np.ndarray
@@ -77,14 +84,39 @@ class Prior:
     mc_upper: np.ndarray
     lower: np.ndarray
     upper: np.ndarray
+    joint_cad: np.ndarray | None = None
+    joint_lower: np.ndarray | None = None
+    joint_upper: np.ndarray | None = None
+
+    def __post_init__(self):
+        n = self.pi_cad.shape[0]
+        for name, fill in (("joint_cad", 0.0), ("joint_lower", -np.inf), ("joint_upper", np.inf)):
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, np.full((n, 0), fill))
+        k = self.joint_cad.shape[1]
+        for name in ("joint_cad", "joint_lower", "joint_upper"):
+            if np.shape(getattr(self, name)) != (n, k):
+                raise ValueError(f"Prior.{name} must have shape ({n}, {k}), got {np.shape(getattr(self, name))}")
+
+    @property
+    def k(self) -> int:
+        """Joint-side parameters per joint."""
+        return int(self.joint_cad.shape[1])
+
+    def cad_vector(self) -> np.ndarray:
+        """((10 + k) n,) the prior as one vector ``[pi_links; phi]``."""
+        return np.concatenate([self.pi_cad.reshape(-1), self.joint_cad.reshape(-1)])
 
 
-def make_prior(pi_cad, com_regions, link_regions, mass_range=(0.5, 2.0)) -> Prior:
+def make_prior(pi_cad, com_regions, link_regions, mass_range=(0.5, 2.0), joint_cad=None, joint_lower=None,
+               joint_upper=None) -> Prior:
     """Bounds from the CAD masses and the link ellipsoids (heuristics of Eq. 2.53-2.54).
 
     Masses in ``mass_range`` x CAD; first moments ``m c`` with c in the bounding box of S_i and m in
     the mass bounds; CLS-1's inertia entries within what a body inside S_i can have
     (``0 <= l_kk <= m_UB r^2``, ``|l_jk| <= m_UB r^2 / 2``, r the farthest corner of the box).
+    ``joint_cad``, ``joint_lower``, ``joint_upper``: (n, k) prior and bounds of the joint-side terms
+    (None: no joint terms).
     """
     P = np.asarray(pi_cad, float).reshape(-1, 10)
     n = P.shape[0]
@@ -98,7 +130,10 @@ def make_prior(pi_cad, com_regions, link_regions, mass_range=(0.5, 2.0)) -> Prio
         lower[i] = [m_lo[i], *mc_lo[i], 0.0, -0.5 * m_hi[i] * r2, -0.5 * m_hi[i] * r2, 0.0, -0.5 * m_hi[i] * r2, 0.0]
         upper[i] = [m_hi[i], *mc_hi[i], m_hi[i] * r2, 0.5 * m_hi[i] * r2, 0.5 * m_hi[i] * r2, m_hi[i] * r2,
                     0.5 * m_hi[i] * r2, m_hi[i] * r2]
-    return Prior(P, list(com_regions), list(link_regions), m_lo, m_hi, mc_lo, mc_hi, lower, upper)
+    return Prior(P, list(com_regions), list(link_regions), m_lo, m_hi, mc_lo, mc_hi, lower, upper,
+                 None if joint_cad is None else np.asarray(joint_cad, float),
+                 None if joint_lower is None else np.asarray(joint_lower, float),
+                 None if joint_upper is None else np.asarray(joint_upper, float))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -106,9 +141,10 @@ class Estimate:
     """One method's output.
 
     Attributes:
-      method: name. pi_full: (n, 10) or None (ULS). pi_b: (n_b,) base parameters.
+      method: name. pi_full: (n, 10) link parameters or None (ULS). pi_b: (n_b,) base parameters.
       solve_s: wall time of the solve [s]. status: solver status ("optimal"; "closed form" for CAD/ULS).
-      solver: solver name or "".
+      solver: solver name or "". pi_joint: (n, k) joint-side parameters (None: ULS; (n, 0) without
+        joint terms).
     """
 
     method: str
@@ -117,11 +153,25 @@ class Estimate:
     solve_s: float
     status: str
     solver: str = ""
+    pi_joint: np.ndarray | None = None
+
+    def vector(self) -> np.ndarray | None:
+        """``[pi_links; phi]`` ((10 + k) n,), or None for a base-only estimate (ULS)."""
+        if self.pi_full is None:
+            return None
+        phi = np.zeros((self.pi_full.shape[0], 0)) if self.pi_joint is None else self.pi_joint
+        return np.concatenate([np.asarray(self.pi_full).reshape(-1), np.asarray(phi).reshape(-1)])
+
+
+def _estimate(method: str, x: np.ndarray, prior: Prior, K: np.ndarray, dt: float, status: str,
+              solver: str) -> Estimate:
+    n = prior.pi_cad.shape[0]
+    return Estimate(method, x[: 10 * n].reshape(n, 10), K @ x, dt, status, solver, x[10 * n:].reshape(n, prior.k))
 
 
 def cad(prior: Prior, K: np.ndarray) -> Estimate:
     """CAD: the prior itself."""
-    return Estimate("CAD", prior.pi_cad.copy(), K @ prior.pi_cad.reshape(-1), 0.0, "prior")
+    return _estimate("CAD", prior.cad_vector(), prior, K, 0.0, "prior", "")
 
 
 def uls(ls: LSData, base_idx) -> Estimate:
@@ -171,24 +221,40 @@ def cls1(pi_b_hat: np.ndarray, K: np.ndarray, prior: Prior, reg: Regularisation 
 
     p = K.shape[1]
     x = cp.Variable(p)
-    cadv = prior.pi_cad.reshape(-1)
+    cadv = prior.cad_vector()
     obj = cp.sum_squares(K @ x - pi_b_hat) + reg.gamma_1 * cp.sum_squares(x - cadv)
-    prob = cp.Problem(cp.Minimize(obj), [x >= prior.lower.reshape(-1), x <= prior.upper.reshape(-1)])
+    n = prior.pi_cad.shape[0]
+    cons = [x[: 10 * n] >= prior.lower.reshape(-1), x[: 10 * n] <= prior.upper.reshape(-1)] + _joint_bounds(prior, x)
+    prob = cp.Problem(cp.Minimize(obj), cons)
     dt = _solve(prob, "CLS-1", solver)
-    return Estimate("CLS-1", x.value.reshape(-1, 10), K @ x.value, dt, prob.status, solver)
+    return _estimate("CLS-1", x.value, prior, K, dt, prob.status, solver)
+
+
+def _joint_bounds(prior: Prior, x) -> list:
+    """cvxpy constraints of the joint-side terms' finite bounds (``x`` the whole vector)."""
+    n = prior.pi_cad.shape[0]
+    xj = x[10 * n:]
+    lo, hi = prior.joint_lower.reshape(-1), prior.joint_upper.reshape(-1)
+    cons = []
+    for bound, sel, sign in ((lo, np.isfinite(lo), 1), (hi, np.isfinite(hi), -1)):
+        idx = np.nonzero(sel)[0]
+        if idx.size:
+            cons.append(sign * (xj[idx] - bound[idx]) >= 0)
+    return cons
 
 
 def _fit(method: str, ls: LSData, K: np.ndarray, prior: Prior, gamma: float, link_constraints, solver: str) -> Estimate:
-    """``min ||z - R pi||^2 / n_rows + gamma ||pi - pi_CAD||^2`` s.t. ``link_constraints(i, x_i)`` per link."""
+    """``min ||z - R pi||^2 / n_rows + gamma ||pi - pi_CAD||^2`` s.t. ``link_constraints(i, x_i)`` per link
+    and the joint terms' bounds."""
     import cvxpy as cp
 
     n = prior.pi_cad.shape[0]
-    x = cp.Variable(10 * n)
-    cons = [c for i in range(n) for c in link_constraints(i, x[10 * i: 10 * i + 10])]
-    obj = _data_term(ls, x) + gamma * cp.sum_squares(x - prior.pi_cad.reshape(-1))
+    x = cp.Variable((10 + prior.k) * n)
+    cons = [c for i in range(n) for c in link_constraints(i, x[10 * i: 10 * i + 10])] + _joint_bounds(prior, x)
+    obj = _data_term(ls, x) + gamma * cp.sum_squares(x - prior.cad_vector())
     prob = cp.Problem(cp.Minimize(obj), cons)
     dt = _solve(prob, method, solver)
-    return Estimate(method, x.value.reshape(-1, 10), K @ x.value, dt, prob.status, solver)
+    return _estimate(method, x.value, prior, K, dt, prob.status, solver)
 
 
 def cls2(ls: LSData, K: np.ndarray, prior: Prior, reg: Regularisation = Regularisation(),

@@ -298,6 +298,33 @@ def figures(outdir: Path, data, evals: dict, cfg) -> dict[str, str]:
     return {k: p.name for k, p in out.items()}
 
 
+def joint_terms_text(metrics: dict) -> str:
+    """What the joint-side model is and which of its terms each data set identifies."""
+    md = metrics["model"]
+    lines = [f"Identified with the links, per joint: {', '.join(md['joint_terms'])}; "
+             f"`tau_j = fv qd + fc tanh(qd / {md['coulomb_width']:g} rad/s) + off + Ia qdd`."]
+    if md.get("merged_joint_terms"):
+        lines.append(f"Merged into link base parameters (same regressor column): {', '.join(md['merged_joint_terms'])}.")
+    for t in metrics["trajectories"]:
+        bad = [k for k, ok in t.get("joint_terms_identifiable", {}).items() if not ok]
+        lines.append(f"- {t['name']}: " + ("every joint term of its own is identifiable" if not bad else
+                                            f"not identifiable here: {', '.join(bad)}"))
+    return "\n".join(lines)
+
+
+def joint_terms_table(metrics: dict) -> str:
+    """The joint-side parameters of each method (rows: method and term; columns: joints)."""
+    rows = []
+    n = None
+    for m, r in metrics["methods"].items():
+        for term, vals in (r.get("joint_terms") or {}).items():
+            n = len(vals)
+            rows.append([m, term] + [f"{v:.4g}" for v in vals])
+    if not rows:
+        return ""
+    return markdown_table(["method", "term"] + [f"joint {j + 1}" for j in range(n)], rows)
+
+
 def base_heading(metrics: dict) -> str:
     """Heading of the base-parameter table (how many combinations and singles)."""
     return (f"Base parameters with standard deviations, Eq. (2.60) (Table 2.4; {metrics['n_b']} = "
@@ -316,10 +343,15 @@ def page_markdown(metrics: dict, figs: dict[str, str], base_md: str, fig_dir: st
         return f"![{alt}]({fig_dir}/{figs[key]})" if key in figs else ""
 
     cfg = metrics["config"]
-    data = ("Simulated robot (no arm here): the CAD prior against a documented 'true' arm "
-            f"({metrics['truth']['cad_total_mass']:.2f} kg vs {metrics['truth']['total_mass']:.2f} kg) with friction, "
-            f"a torque-sensor offset and sensor noise; {cfg['duration_s']:.0f} s per trajectory at {cfg['fs']:.0f} Hz."
-            if "truth" in metrics else f"Recording {metrics['data']} (validation: {metrics['validation_data']}).")
+    if "truth" in metrics and cfg.get("data") is None:
+        data = ("Simulated robot (no arm here): the CAD prior against a documented 'true' arm "
+                f"({metrics['truth']['cad_total_mass']:.2f} kg vs {metrics['truth']['total_mass']:.2f} kg) with friction, "
+                f"a torque-sensor offset and sensor noise; {cfg['duration_s']:.0f} s per trajectory at {cfg['fs']:.0f} Hz.")
+    else:
+        data = f"Recording {metrics['data']} (validation: {metrics['validation_data']})."
+        if "truth" in metrics:
+            data += (f" Its true arm is known ({cfg.get('truth')}): {metrics['truth']['total_mass']:.2f} kg against the "
+                     f"prior's {metrics['truth']['cad_total_mass']:.2f} kg.")
     parts = [
         f"{data} Identification on **{metrics['id_set']}**, validation on **{metrics['val_set']}**, solver "
         f"{metrics['solver']}, Butterworth cut-off {cfg['cutoff_hz']} Hz.",
@@ -346,6 +378,10 @@ def page_markdown(metrics: dict, figs: dict[str, str], base_md: str, fig_dir: st
                      else "No full parameters (base parameters only): the per-link constraints cannot be checked; "
                           "M(q) is tested on the base parameters.")
     parts += ["## Data", trajectory_table(metrics), img("trajectory", "trajectory"), img("filter", "filter")]
+    if metrics.get("model", {}).get("joint_terms"):
+        parts += ["## Joint-side terms", joint_terms_text(metrics), joint_terms_table(metrics)]
+    if metrics.get("model", {}).get("regions"):
+        parts += ["## Regions of the constrained methods", "\n".join(f"- {r}" for r in metrics["model"]["regions"])]
     if metrics.get("cross"):
         parts += ["## Identification / validation cross table (Table 2.5)", cross_summary_table(metrics),
                   cross_tables(metrics)]

@@ -25,9 +25,10 @@ class TrueRobot:
     """What the simulated arm really is.
 
     Attributes:
-      inertial: (n, 10) rigid-body parameters in the DH frames. viscous: (n,) [N m s/rad].
-      coulomb: (n,) [N m]; coulomb_width: tanh smoothing [rad/s]. sensor_offset: (n,) [N m].
-      torque_noise_std: (n,) [N m]. position_noise_std: [rad].
+      inertial: (n, 10) rigid-body parameters in the model's link frames. viscous: (n,) [N m s/rad].
+      coulomb: (n,) [N m]; coulomb_width: tanh smoothing [rad/s] (nan: not a tanh, e.g. MuJoCo's
+        dry friction). sensor_offset: (n,) [N m]. torque_noise_std: (n,) [N m]. position_noise_std: [rad].
+      armature: (n,) rotor inertias [kg m^2] (None: none).
     """
 
     inertial: np.ndarray
@@ -37,11 +38,51 @@ class TrueRobot:
     sensor_offset: np.ndarray
     torque_noise_std: np.ndarray
     position_noise_std: float
+    armature: np.ndarray | None = None
 
     def ideal(self) -> "TrueRobot":
         """The same rigid bodies without friction, offset or noise (known-answer tests)."""
         z = np.zeros_like(self.viscous)
         return TrueRobot(self.inertial, z, z, self.coulomb_width, z, z, 0.0)
+
+    def joint_vector(self, terms) -> np.ndarray:
+        """(n, k) the true joint-side parameters of ``terms`` (:mod:`jaxclutter.dynamics.friction`
+        order): viscous, Coulomb, the sensor offset, the rotor inertia (0 where the arm has none)."""
+        from jaxclutter.dynamics.friction import check_terms
+
+        n = self.inertial.shape[0]
+        vals = {"viscous": self.viscous, "coulomb": self.coulomb, "offset": self.sensor_offset,
+                "armature": np.zeros(n) if self.armature is None else self.armature}
+        cols = [np.asarray(vals[t], float) for t in check_terms(terms)]
+        return np.stack(cols, axis=1) if cols else np.zeros((n, 0))
+
+    def to_json(self) -> dict:
+        """The truth as JSON values (:func:`truth_from_json` reads it back)."""
+        f = lambda x: None if x is None else np.asarray(x, float).tolist()  # noqa: E731
+        return {"inertial": f(self.inertial), "viscous": f(self.viscous), "coulomb": f(self.coulomb),
+                "coulomb_width": None if not np.isfinite(self.coulomb_width) else float(self.coulomb_width),
+                "sensor_offset": f(self.sensor_offset), "torque_noise_std": f(self.torque_noise_std),
+                "position_noise_std": float(self.position_noise_std), "armature": f(self.armature)}
+
+
+def truth_from_json(d: dict, n: int, source: str = "truth") -> TrueRobot:
+    """A :class:`TrueRobot` from :meth:`TrueRobot.to_json` values (ValueError naming ``source`` and the field)."""
+    def arr(key, shape, default=None):
+        if d.get(key) is None:
+            if default is None:
+                raise ValueError(f"{source}: missing field {key!r}")
+            return default
+        a = np.asarray(d[key], float)
+        if a.shape != shape or not np.all(np.isfinite(a)):
+            raise ValueError(f"{source}: {key} must be finite with shape {shape}, got {a.shape}")
+        return a
+
+    z = np.zeros(n)
+    width = d.get("coulomb_width")
+    return TrueRobot(arr("inertial", (n, 10)), arr("viscous", (n,), z), arr("coulomb", (n,), z),
+                     float("nan") if width is None else float(width), arr("sensor_offset", (n,), z),
+                     arr("torque_noise_std", (n,), z), float(d.get("position_noise_std") or 0.0),
+                     arr("armature", (n,), z))
 
 
 def jaco2_truth() -> TrueRobot:

@@ -8,8 +8,11 @@ validation set, the constraint checks of Table 2.6 per link, M(q) > 0 on sampled
 :func:`jaxclutter.identification.experiment.run` strings them together and writes the outputs.
 
 A new robot plugs in at :func:`make_setup` (its :class:`Setup`: a float64 model with ``n``, joint
-limits and ratings, its base parameters and a :class:`~jaxclutter.identification.methods.Prior`);
-every later step only reads the setup.
+limits, its base parameters and a :class:`~jaxclutter.identification.methods.Prior`): the built-in
+Jaco2 of the thesis (:data:`SETUPS`) or any URDF arm (``config.urdf``,
+:func:`jaxclutter.identification.arm.urdf_setup`); every later step only reads the setup. The model
+identified is links plus the joint-side terms of ``Setup.joint``
+(:mod:`jaxclutter.identification.model`).
 
 Library code: no printing; ``progress(stage, done, total)`` is called as work proceeds.
 """
@@ -26,6 +29,7 @@ from jaxclutter.identification import methods as M
 from jaxclutter.utils.report import Progress, silent
 from jaxclutter.identification.config import LOGCHOL, IdentificationConfig
 from jaxclutter.identification.constraints import check_constraints
+from jaxclutter.identification.model import JointModel, extend_base, split, trajectory_identifiability
 from jaxclutter.identification.recordings import Recording, Samples, load_recording, preprocess
 from jaxclutter.identification.regressors import LSData, build_ls_data
 from jaxclutter.identification.validation import (
@@ -34,8 +38,8 @@ from jaxclutter.identification.validation import (
     full_from_base,
     joint_errors,
     min_mass_eigenvalues,
+    model_torques,
     pd_summary,
-    predicted_torques,
     sample_configurations,
 )
 
@@ -44,40 +48,55 @@ class Setup:
     """What every step reads about the robot.
 
     Attributes:
-      robot: concrete float64 robot model. bp: its base parameters (``jaxclutter.dynamics.BaseParameters``).
+      robot: concrete float64 robot model. bp: base parameters of links plus joint terms
+        (:class:`~jaxclutter.identification.model.ExtendedBase`).
       prior: the CAD parameters and the regions of the constrained methods.
+      joint: the joint-side terms identified with the links. notes: how the regions were made.
+      frame: the name of the frames the link parameters are about. joint_names: the model's joint names.
     """
 
     robot: object
     bp: object
     prior: M.Prior
+    joint: JointModel = JointModel()
+    notes: tuple[str, ...] = ()
+    frame: str = "DH"
+    joint_names: tuple[str, ...] = ()
 
 
-def jaco2_setup() -> Setup:
-    """The float64 Jaco2 model, its 43 base parameters and the CAD prior with the CLS regions."""
+def jaco2_setup(joint: JointModel = JointModel()) -> Setup:
+    """The float64 Jaco2 model, its base parameters (43 rigid) and the CAD prior with the CLS regions."""
     import jax
     import jax.numpy as jnp
 
     from jaxclutter import robots
     from jaxclutter.dynamics import base_parameters
+    from jaxclutter.identification.arm import joint_prior
     from jaxclutter.identification.geometry import jaco2_com_ellipsoids_dh, jaco2_link_ellipsoids_dh
 
     with jax.enable_x64(True):
         robot = robots.jaco2(jnp.float64)
-        bp = base_parameters(robot, jax.random.PRNGKey(0))
-    prior = M.make_prior(np.asarray(robot.inertial, float), jaco2_com_ellipsoids_dh(), jaco2_link_ellipsoids_dh())
-    return Setup(robot, bp, prior)
+        bp = extend_base(base_parameters(robot, jax.random.PRNGKey(0)), robot, joint)
+    prior = M.make_prior(np.asarray(robot.inertial, float), jaco2_com_ellipsoids_dh(), jaco2_link_ellipsoids_dh(),
+                         **joint_prior(robot, joint))
+    return Setup(robot, bp, prior, joint, ("link regions: the Jaco2 mesh ellipsoids (data/identification/jaco2.json)",))
 
 
-# Robot name -> setup builder; a new robot model adds its entry.
-SETUPS: dict[str, Callable[[], Setup]] = {"jaco2": jaco2_setup}
+# Robot name -> setup builder (given the joint model); a new built-in robot adds its entry. Any URDF
+# arm comes in through ``config.urdf`` instead.
+SETUPS: dict[str, Callable[[JointModel], Setup]] = {"jaco2": jaco2_setup}
 
 
 def make_setup(cfg: IdentificationConfig) -> Setup:
-    """The :class:`Setup` of ``cfg.robot``."""
+    """The :class:`Setup` of ``cfg.urdf`` (a URDF arm) or of the built-in ``cfg.robot``."""
+    joint = JointModel(cfg.model_terms(), cfg.coulomb_width)
+    if cfg.urdf is not None:
+        from jaxclutter.identification.arm import urdf_setup
+
+        return urdf_setup(cfg.urdf, cfg.base_link, cfg.tip_link, joint)
     if cfg.robot not in SETUPS:
         raise ValueError(f"robot must be one of {tuple(SETUPS)}, got {cfg.robot!r}")
-    return SETUPS[cfg.robot]()
+    return SETUPS[cfg.robot](joint)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -132,9 +151,31 @@ def load_data(setup: Setup, cfg: IdentificationConfig, progress: Progress = sile
         return DataSets(raws, sets, [f"trajectory {k + 1}" for k in range(len(sets))], cfg.id_traj - 1,
                         cfg.val_traj - 1, jaco2_truth())
     files = [cfg.data] + ([cfg.val_data] if cfg.val_data is not None else [])
-    raws = [load_recording(f, setup.robot.n, setup.bp.n_b, cfg.convention, cfg.robot) for f in files]
+    raws = [load_recording(f, setup.robot.n, setup.bp.n_b, cfg.convention, cfg.robot,
+                           joint_names=setup.joint_names or None) for f in files]
     sets = [preprocess(r, cfg.cutoff_hz) for r in raws]
-    return DataSets(raws, sets, [Path(f).name for f in files], 0, len(sets) - 1)
+    return DataSets(raws, sets, [Path(f).name for f in files], 0, len(sets) - 1, load_truth(cfg.truth, setup))
+
+
+def load_truth(path, setup: Setup):
+    """The true arm of a ``truth.json`` (:meth:`~jaxclutter.identification.simulate.TrueRobot.to_json`
+    under the key ``"truth"``), or None for ``path`` None."""
+    if path is None:
+        return None
+    import json
+
+    from jaxclutter.identification.simulate import truth_from_json
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"truth file {path} does not exist")
+    try:
+        d = json.loads(path.read_text())
+    except json.JSONDecodeError as err:
+        raise ValueError(f"{path}: not valid JSON ({err})") from None
+    if not isinstance(d, dict) or not isinstance(d.get("truth"), dict):
+        raise ValueError(f"{path}: expected an object with a 'truth' object (TrueRobot.to_json)")
+    return truth_from_json(d["truth"], setup.robot.n, str(path))
 
 
 def build_factors(setup: Setup, data: DataSets, cache_dir: str | Path | None,
@@ -142,7 +183,7 @@ def build_factors(setup: Setup, data: DataSets, cache_dir: str | Path | None,
     """The triangular form of every data set (through the cache); ``built[k]`` is False for a cache hit."""
     lss, built = [], []
     for name, s in zip(data.names, data.sets):
-        ls, b = build_ls_data(setup.robot, s, cache_dir, progress=progress, stage=f"regressor {name}")
+        ls, b = build_ls_data(setup.robot, s, cache_dir, progress=progress, stage=f"regressor {name}", joint=setup.joint)
         lss.append(ls)
         built.append(b)
     return lss, built
@@ -164,8 +205,10 @@ def _estimate(method: str, ls: LSData, setup: Setup, cfg: IdentificationConfig, 
         raise ValueError(f"unknown method {method!r}")
     from jaxclutter.identification.logchol import fit_logchol
 
-    P, info = fit_logchol(ls, prior.pi_cad, prior.com_regions, prior.link_regions, cfg.reg.gamma_r, cfg.lc_steps)
-    return M.Estimate(LOGCHOL, P, K @ P.reshape(-1), info["solve_s"], "fixed steps", "optax.lbfgs")
+    P, info = fit_logchol(ls, prior.pi_cad, prior.com_regions, prior.link_regions, cfg.reg.gamma_r, cfg.lc_steps,
+                          prior.joint_cad, prior.joint_lower, prior.joint_upper)
+    e = M.Estimate(LOGCHOL, P, np.zeros(0), info["solve_s"], "fixed steps", "optax.lbfgs", info["pi_joint"])
+    return dataclasses.replace(e, pi_b=K @ e.vector())
 
 
 def estimate_all(ls: LSData, setup: Setup, cfg: IdentificationConfig, methods=None, progress: Progress = silent,
@@ -187,10 +230,19 @@ def estimate_all(ls: LSData, setup: Setup, cfg: IdentificationConfig, methods=No
     return out
 
 
-def full_parameters(e: M.Estimate, setup: Setup) -> np.ndarray:
-    """(n, 10) full parameters of an estimate; for ULS the base values in the base columns (same ``pi_b``,
-    so the same torques and the same M(q))."""
-    return e.pi_full if e.pi_full is not None else full_from_base(e.pi_b, setup.bp.base_idx, setup.robot.n)
+def full_parameters(e: M.Estimate, setup: Setup) -> tuple[np.ndarray, np.ndarray]:
+    """(links (n, 10), joint terms (n, k)) of an estimate; for ULS the base values in the base columns
+    (same ``pi_b``, so the same torques and the same M(q))."""
+    n, k = setup.robot.n, setup.joint.k
+    if e.pi_full is not None:
+        return np.asarray(e.pi_full), (np.zeros((n, 0)) if e.pi_joint is None else np.asarray(e.pi_joint))
+    return split(full_from_base(e.pi_b, setup.bp.base_idx, n, 0) if k == 0 else
+                 np.concatenate([x.reshape(-1) for x in full_from_base(e.pi_b, setup.bp.base_idx, n, k)]), n, k)
+
+
+def armature(setup: Setup, phi: np.ndarray) -> np.ndarray | None:
+    """(n,) rotor inertias of joint parameters ``phi`` (n, k), or None when the model has none."""
+    return np.asarray(phi)[:, setup.joint.index("armature")] if "armature" in setup.joint.terms else None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -219,9 +271,9 @@ def evaluate(e: M.Estimate, setup: Setup, ls_id: LSData, ls_val: LSData, val: Sa
     bp, prior = setup.bp, setup.prior
     e_id = errors(ls_id, e.pi_b, bp.base_idx)
     e_val = errors(ls_val, e.pi_b, bp.base_idx)
-    full = full_parameters(e, setup)
-    tau_val = predicted_torques(setup.robot, full, val.q, val.qd, val.qdd)
-    lam = min_mass_eigenvalues(setup.robot, full, q_pd)
+    full, phi = full_parameters(e, setup)
+    tau_val = model_torques(setup.robot, full, val.q, val.qd, val.qdd, setup.joint, phi)
+    lam = min_mass_eigenvalues(setup.robot, full, q_pd, armature(setup, phi))
     pd = pd_summary(lam)
     row = {"status": e.status, "solver": e.solver, "solve_s": e.solve_s,
            "id_error": e_id["error"], "id_error_rel": e_id["error_rel"],
@@ -239,13 +291,38 @@ def evaluate(e: M.Estimate, setup: Setup, ls_id: LSData, ls_val: LSData, val: Sa
     else:
         row["constraints"] = None
         row["constraints_ok"] = None  # no full parameters to check (ULS)
+    if setup.joint.k:
+        row["joint_terms"] = {t: phi[:, c].tolist() for c, t in enumerate(setup.joint.terms)}
     if truth is not None:
-        pib_true = bp.K @ truth.inertial.reshape(-1)
-        row["param_error_to_truth"] = float(np.linalg.norm(e.pi_b - pib_true) / np.linalg.norm(pib_true))
-        if e.pi_full is not None:
-            row["param_error_full"] = float(np.linalg.norm(np.asarray(e.pi_full) - truth.inertial)
-                                            / np.linalg.norm(truth.inertial))
+        row.update(truth_errors(e, setup, truth))
     return Evaluation(row, base_std(ls_id, e.pi_b, bp.base_idx), tau_val, lam, checks)
+
+
+def truth_pi_b(setup: Setup, truth) -> np.ndarray:
+    """(n_b,) the true arm's base parameters (links and joint terms)."""
+    return setup.bp.K @ np.concatenate([truth.inertial.reshape(-1), truth.joint_vector(setup.joint.terms).reshape(-1)])
+
+
+def truth_errors(e: M.Estimate, setup: Setup, truth) -> dict:
+    """Errors of an estimate to the true arm: ``param_error_to_truth`` (relative, all base parameters),
+    ``link_base_error_to_truth`` (the base parameters that are not joint terms of their own),
+    ``param_error_full`` (full link parameters, when the estimate has them) and, per joint term,
+    ``joint_term_error`` ``{term: [estimate - truth per joint]}``."""
+    bp = setup.bp
+    pib_true = truth_pi_b(setup, truth)
+    out = {"param_error_to_truth": float(np.linalg.norm(e.pi_b - pib_true) / np.linalg.norm(pib_true))}
+    links = np.setdiff1d(np.arange(bp.n_b), bp.joint_base)
+    if setup.joint.k:
+        out["link_base_error_to_truth"] = float(np.linalg.norm(e.pi_b[links] - pib_true[links])
+                                                / np.linalg.norm(pib_true[links]))
+    if e.pi_full is not None:
+        out["param_error_full"] = float(np.linalg.norm(np.asarray(e.pi_full) - truth.inertial)
+                                        / np.linalg.norm(truth.inertial))
+    if setup.joint.k:
+        _, phi = full_parameters(e, setup)
+        tv = truth.joint_vector(setup.joint.terms)
+        out["joint_term_error"] = {t: (phi[:, c] - tv[:, c]).tolist() for c, t in enumerate(setup.joint.terms)}
+    return out
 
 
 def failed_row(err: M.SolveError) -> dict:
@@ -286,22 +363,34 @@ def param_json(e: M.Estimate, setup: Setup, std: np.ndarray) -> dict:
     """The ``params/<METHOD>.json`` document of an estimate (frame, order, base values and std, inertials)."""
     from jaxclutter.dynamics import PARAM_NAMES
 
-    d = {"method": e.method, "frame": "DH", "order": list(PARAM_NAMES),
+    d = {"method": e.method, "frame": setup.frame, "order": list(PARAM_NAMES),
          "base": {"names": list(setup.bp.labels), "expressions": list(setup.bp.numeric),
                   "values": e.pi_b.tolist(), "std": std.tolist()},
          "solver": e.solver, "status": e.status, "solve_s": e.solve_s}
+    if setup.joint_names:
+        d["joint_names"] = list(setup.joint_names)
     if e.pi_full is not None:
         d["inertial"] = np.asarray(e.pi_full).tolist()
+    if setup.joint.k:
+        d["joint_terms"] = {"terms": list(setup.joint.terms), "coulomb_width": setup.joint.width,
+                            "model": "tau_j = fv qd + fc tanh(qd / coulomb_width) + off + Ia qdd"}
+        if e.pi_full is not None:
+            d["joint_terms"]["values"] = np.asarray(e.pi_joint).tolist()
     return d
 
 
 def trajectory_stats(data: DataSets, lss: list[LSData], setup: Setup) -> list[dict]:
-    """Per data set: samples, rows and the singular values of its stacked base regressor (thesis 2.1.9)."""
+    """Per data set: samples, rows, the singular values of its stacked base regressor (thesis 2.1.9)
+    and which base parameters it identifies (:func:`~jaxclutter.identification.model.trajectory_identifiability`:
+    ``not_identifiable`` labels, ``scaled_cond``, and per joint term of its own whether it is identifiable)."""
     out = []
     for name, ls in zip(data.names, lss):
         sv = ls.base_singular_values(setup.bp.base_idx)
+        ident = trajectory_identifiability(ls, setup.bp)
         out.append({"name": name, "samples": int(ls.n_samples), "rows": int(ls.n_rows),
-                    "cond": float(sv[0] / sv[-1]), "sigma_min": float(sv[-1]), "sigma_max": float(sv[0])})
+                    "cond": float(sv[0] / sv[-1]), "sigma_min": float(sv[-1]), "sigma_max": float(sv[0]),
+                    "not_identifiable": ident["not_identifiable"], "scaled_cond": ident["scaled_cond"],
+                    "joint_terms_identifiable": {k: v["identifiable"] for k, v in ident["joint_terms"].items()}})
     return out
 
 

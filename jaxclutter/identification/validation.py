@@ -5,12 +5,14 @@
 * :func:`base_std`: ``H = sigma^2 (Y_b^T Y_b)^-1`` with ``sigma^2 = chi^2 / (N_rows - n_b)`` (Eq. 2.60),
   on the base representation for every method (the full estimates through ``pi_b = K pi_full``).
 * :func:`predicted_torques` and :func:`joint_errors`: the torques an estimate predicts on a data set
-  (``jax.vmap`` of :func:`jaxclutter.dynamics.rnea`) and their error joint by joint (the measured vs
-  predicted curves of Figs. 2.6-2.10).
+  (``jax.vmap`` of :func:`jaxclutter.dynamics.rnea`; :func:`model_torques` adds the joint-side terms of
+  :mod:`jaxclutter.dynamics.friction`) and their error joint by joint (the measured vs predicted
+  curves of Figs. 2.6-2.10).
 * :func:`pd_fraction`: the share of sampled configurations with ``M(q)`` positive definite
   (``jax.vmap`` of :func:`jaxclutter.dynamics.mass_matrix`, jitted here at the edge). ``M(q)`` depends
   on the parameters only through ``pi_b``, so ULS is tested with :func:`full_from_base` (the base
   values in the base columns, zeros elsewhere), which has the same ``pi_b`` (and the same torques).
+  Rotor inertias (the ``armature`` joint term) add ``diag(Ia)`` to ``M(q)``.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxclutter.dynamics import mass_matrix, rnea
+from jaxclutter.dynamics.friction import joint_torques
 from jaxclutter.identification.regressors import LSData
 
 # Smallest eigenvalue of M(q) counted as positive definite [kg m^2] (float64 round-off of M ~ 1e-15).
@@ -46,11 +49,14 @@ def base_std(ls: LSData, pi_b: np.ndarray, base_idx) -> np.ndarray:
     return np.sqrt(chi2 / nu * np.sum(Rinv**2, axis=1))
 
 
-def full_from_base(pi_b: np.ndarray, base_idx, n: int) -> np.ndarray:
-    """(n, 10) parameters with ``K pi == pi_b`` (base columns = pi_b, others 0)."""
-    P = np.zeros(10 * n)
+def full_from_base(pi_b: np.ndarray, base_idx, n: int, k: int = 0):
+    """Parameters with ``K pi == pi_b`` (base columns = pi_b, others 0): (n, 10) links, and with
+    ``k > 0`` joint-side terms per joint the pair ((n, 10), (n, k))."""
+    P = np.zeros((10 + k) * n)
     P[np.asarray(base_idx)] = pi_b
-    return P.reshape(n, 10)
+    if k == 0:
+        return P.reshape(n, 10)
+    return P[: 10 * n].reshape(n, 10), P[10 * n:].reshape(n, k)
 
 
 def sample_configurations(robot, n_samples: int, seed: int) -> np.ndarray:
@@ -71,6 +77,22 @@ def predicted_torques(robot, pi_full: np.ndarray, q, qd, qdd) -> np.ndarray:
         return np.asarray(jax.jit(_batched_rnea)(robot, P, *(jnp.asarray(np.asarray(x, float)) for x in (q, qd, qdd))))
 
 
+_batched_joint_torques = jax.vmap(joint_torques, in_axes=(None, 0, 0, None, None))
+
+
+def model_torques(robot, pi_full: np.ndarray, q, qd, qdd, joint=None, pi_joint=None) -> np.ndarray:
+    """(T, n) torques of the identified model: rigid bodies (:func:`predicted_torques`) plus the
+    joint-side terms ``pi_joint`` (n, k) of ``joint`` (a :class:`~jaxclutter.identification.model.JointModel`;
+    None: rigid bodies only) [N m]."""
+    tau = predicted_torques(robot, pi_full, q, qd, qdd)
+    if joint is None or joint.k == 0:
+        return tau
+    with jax.enable_x64(True):
+        f = jax.jit(_batched_joint_torques, static_argnums=(3, 4))
+        return tau + np.asarray(f(jnp.asarray(np.asarray(pi_joint, float)), jnp.asarray(np.asarray(qd, float)),
+                                  jnp.asarray(np.asarray(qdd, float)), joint.terms, joint.width))
+
+
 def joint_errors(tau: np.ndarray, tau_hat: np.ndarray) -> dict[str, list[float]]:
     """Per joint: ``{"rms": sqrt(mean (tau_j - tau_hat_j)^2) [N m], "error_rel": ||tau_j - tau_hat_j|| / ||tau_j||}``
     for measured and predicted torques (T, n); Eq. (2.59)'s relative error restricted to one joint."""
@@ -85,11 +107,14 @@ def joint_errors(tau: np.ndarray, tau_hat: np.ndarray) -> dict[str, list[float]]
 _batched_mass_matrix = jax.vmap(mass_matrix, in_axes=(None, None, 0))
 
 
-def min_mass_eigenvalues(robot, pi_full: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """(B,) smallest eigenvalue of M(q) at each of the configurations q (B, n) [kg m^2]."""
+def min_mass_eigenvalues(robot, pi_full: np.ndarray, q: np.ndarray, armature=None) -> np.ndarray:
+    """(B,) smallest eigenvalue of ``M(q) + diag(armature)`` at each of the configurations q (B, n)
+    [kg m^2] (``armature`` (n,) rotor inertias, None: none)."""
     with jax.enable_x64(True):
         M = jax.jit(_batched_mass_matrix)(robot, jnp.asarray(np.asarray(pi_full, float).reshape(-1)),
                                           jnp.asarray(q, jnp.float64))
+        if armature is not None:
+            M = M + jnp.diag(jnp.asarray(np.asarray(armature, float)))
         return np.asarray(jnp.linalg.eigvalsh(M)[:, 0])
 
 
