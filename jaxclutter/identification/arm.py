@@ -45,21 +45,40 @@ from jaxclutter.utils.se3 import dh_poses, homogeneous, rpy_to_matrix
 _TERM_ATTR = {"viscous": "damping", "coulomb": "friction", "offset": None, "armature": "armature"}
 
 
-def _chain_poses(robot) -> tuple[list[np.ndarray], list[np.ndarray], np.ndarray]:
-    """At q = 0: (joint poses J_i (n), link-frame poses L_i (n), tool pose) in the world frame, (4, 4) each."""
+def _joint_motion(axis: np.ndarray, qi: float, revolute: bool) -> np.ndarray:
+    """(4, 4) motion of one joint: rotation by ``qi`` about the unit ``axis`` or translation ``axis qi``."""
+    X = np.eye(4)
+    if revolute:
+        k = axis / np.linalg.norm(axis)
+        K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+        X[:3, :3] = np.eye(3) + np.sin(qi) * K + (1.0 - np.cos(qi)) * K @ K
+    else:
+        X[:3, 3] = axis * qi
+    return X
+
+
+def chain_poses(robot, q=None) -> tuple[list[np.ndarray], list[np.ndarray], np.ndarray]:
+    """(joint frames J_i (n), link frames L_i (n), tool frame) in the world frame at ``q`` (n,) (default
+    0), (4, 4) each, NumPy (host-side). A joint frame sits on its joint's axis."""
     n = robot.n
+    q = np.zeros(n) if q is None else np.asarray(q, float)
     if hasattr(robot, "T_parent_joint"):
         T = np.asarray(robot.T_base, float)
-        Tp, Tl = np.asarray(robot.T_parent_joint, float), np.asarray(robot.T_joint_link, float)
+        Tp, Tl, ax = (np.asarray(x, float) for x in (robot.T_parent_joint, robot.T_joint_link, robot.axis))
         joints, links = [], []
         for i in range(n):
             T = T @ Tp[i]
             joints.append(T)
+            T = T @ _joint_motion(ax[i], q[i], robot.joint_types[i] != "prismatic")
             links.append(T @ Tl[i])
         return joints, links, T @ np.asarray(robot.T_tool, float)
     # Standard DH: joint i turns about z of DH frame i - 1; link frame i is DH frame i.
-    T = dh_poses(*(np.asarray(x, float) for x in (robot.a, robot.alpha, robot.d, robot.offset)), np.zeros(n))
+    T = dh_poses(*(np.asarray(x, float) for x in (robot.a, robot.alpha, robot.d, robot.offset)), q)
     return [T[i] for i in range(n)], [T[i + 1] for i in range(n)], T[n]
+
+
+def _chain_poses(robot):
+    return chain_poses(robot)
 
 
 def link_skeleton(robot) -> list[tuple[np.ndarray, np.ndarray]]:

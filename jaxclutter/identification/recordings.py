@@ -277,8 +277,10 @@ def load_recording(path, n: int, n_min: int, convention: str = "dh", robot_name:
     return Recording(t, q, tau, qd, qdd, source=str(path))
 
 
-def save_recording(path, rec: Recording, convention: str = "dh", robot_name: str = "jaco2") -> Path:
-    """Writes a recording as CSV or NPZ (by suffix), in the given convention (the inverse of loading)."""
+def save_recording(path, rec: Recording, convention: str = "dh", robot_name: str = "jaco2",
+                   joint_names=None) -> Path:
+    """Writes a recording as CSV or NPZ (by suffix), in the given convention (the inverse of loading);
+    CSV columns are named ``q_<joint>`` etc. when ``joint_names`` (n,) are given, else numbered."""
     path = Path(path)
     q, tau, qd, qdd = rec.q, rec.tau, rec.qd, rec.qdd
     if convention == "kinova":
@@ -292,8 +294,12 @@ def save_recording(path, rec: Recording, convention: str = "dh", robot_name: str
         np.savez(path, **arrays)
     else:
         cols = [rec.t[:, None], q, tau] + ([qd, qdd] if qd is not None else [])
-        np.savetxt(path, np.hstack(cols), delimiter=",", header=",".join(_columns(n, qd is not None)),
-                   comments="", fmt="%.17g")
+        header = _columns(n, qd is not None)
+        if joint_names is not None:
+            names = list(joint_names)
+            header = ["t"] + [f"{kind}_{names[int(h[len(kind):]) - 1]}" for h in header[1:]
+                              for kind in [next(k for k in _KINDS if h.startswith(k) and h[len(k):].isdigit())]]
+        np.savetxt(path, np.hstack(cols), delimiter=",", header=",".join(header), comments="", fmt="%.17g")
     return path
 
 
