@@ -117,7 +117,7 @@ def write_predictions(path: Path, t: np.ndarray, tau_hat: np.ndarray) -> Path:
 
     n = tau_hat.shape[1]
     buf = io.StringIO()
-    np.savetxt(buf, np.column_stack([t, tau_hat]), delimiter=",", fmt="%.10g",
+    np.savetxt(buf, np.column_stack([t, tau_hat]), delimiter=",", fmt=["%.17g"] + ["%.10g"] * n,
                header=",".join(["t"] + [f"tau{j + 1}" for j in range(n)]), comments="")
     return atomic_write_text(path, buf.getvalue())
 

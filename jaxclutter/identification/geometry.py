@@ -185,8 +185,8 @@ def segment_ellipsoid(p_a, p_b, radius: float = DEFAULT_LINK_RADIUS) -> Ellipsoi
 
 
 def enclosing_ellipsoid(points, tol: float = 1e-7, max_iter: int = 10000) -> Ellipsoid:
-    """Minimum-volume ellipsoid around points (P, 3) [m] (Khachiyan's algorithm to ``tol``); the points
-    must span 3-D (add a margin to flat sets first)."""
+    """Minimum-volume ellipsoid around points (P, 3) [m] (Khachiyan's algorithm to ``tol``, then scaled
+    to contain every point); the points must span 3-D (add a margin to flat sets first)."""
     X = np.asarray(points, float)
     if X.ndim != 2 or X.shape[1] != 3 or X.shape[0] < 4:
         raise ValueError(f"points must have shape (P >= 4, 3), got {X.shape}")
@@ -206,7 +206,9 @@ def enclosing_ellipsoid(points, tol: float = 1e-7, max_iter: int = 10000) -> Ell
             break
     c = X.T @ u
     S = (X - c).T @ (u[:, None] * (X - c))
-    return Ellipsoid(c, np.linalg.inv(S) / 3.0)
+    E = Ellipsoid(c, np.linalg.inv(S) / 3.0)
+    worst = float(np.max(E.level(X)))  # an iterate short of the optimum may leave points a little outside
+    return E if worst <= 1.0 else Ellipsoid(c, E.Q_s / worst)
 
 
 def primitive_points(kind: str, size, T=None) -> np.ndarray:
