@@ -238,7 +238,7 @@ def _setup(urdf: Path, joint, with_hand: bool):
 
 def run(gaz: Path, urdf: Path, out: Path, cfg: GazConfig) -> dict:
     from jaxclutter.dynamics.friction import JOINT_TERMS
-    from jaxclutter.identification import experiment, toolbox as tb
+    from jaxclutter.identification import experiment
     from jaxclutter.identification.config import IdentificationConfig
     from jaxclutter.identification.model import JointModel
     from jaxclutter.identification.recordings import load_recording, preprocess
@@ -264,9 +264,10 @@ def run(gaz: Path, urdf: Path, out: Path, cfg: GazConfig) -> dict:
                                      cutoff_hz=fc, coulomb_width=width, joint_terms=JOINT_TERMS, n_pd=100,
                                      figures=False, cross=False)
             m = experiment.run(c, scratch / f"sel_{fc}_{width}", setup=setups[width][0])
-            selection.append({"cutoff_hz": fc, "coulomb_width": width,
-                              "score_error_rel": m["methods"]["CLS-3"]["val_error_rel"]})
-    best = min(selection, key=lambda r: r["score_error_rel"])
+            r = m["methods"]["CLS-3"]
+            selection.append({"cutoff_hz": fc, "coulomb_width": width, "score_error_rel": r["val_error_rel"],
+                              "status": r["status"]})
+    best = min((r for r in selection if r["score_error_rel"] is not None), key=lambda r: r["score_error_rel"])
     setup, model_source = setups[best["coulomb_width"]]
 
     # 2. the final run: identification part -> held-out part.

@@ -333,3 +333,44 @@ def test_config_rejects_bad_arm_fields():
             IdentificationConfig(**change).check()
     assert IdentificationConfig().model_terms() == ()
     assert IdentificationConfig(urdf="a.urdf", data="d.csv").model_terms() == fr.JOINT_TERMS
+
+
+# --- the command line on a URDF arm ------------------------------------------------------------------
+
+PANDA_URDF = "tests/fixtures/panda/panda.urdf"
+
+
+def _has_urdf_importer() -> bool:
+    from jaxclutter import robots
+
+    return hasattr(robots, "from_urdf")
+
+
+@pytest.mark.skipif(not _has_urdf_importer(), reason="this build has no jaxclutter.robots.from_urdf")
+def test_cli_identify_urdf_on_mujoco_recordings(tmp_path, capsys):
+    """``jaxclutter identify --urdf`` end to end on recordings MuJoCo made of a perturbed Panda."""
+    from pathlib import Path
+
+    from jaxclutter import robots
+    from jaxclutter.cli import main
+
+    urdf = Path(PANDA_URDF)
+    with jax.enable_x64(True):
+        panda = robots.from_urdf(str(urdf), tip_link="panda_link7", dtype=jnp.float64)
+    sim = ms.write_simulated_recordings(panda, urdf.read_text(), tmp_path, durations_s=(20.0, 10.0),
+                                        cfg=ms.SimConfig(log_every=5))
+    header = sim["recordings"][0].read_text().splitlines()[0]
+    assert "q_panda_joint1" in header  # joints named after the URDF
+    out = tmp_path / "out"
+    rc_ = main(["identify", "--urdf", str(urdf), "--tip-link", "panda_link7", "--data", str(sim["recordings"][0]),
+                "--val-data", str(sim["recordings"][1]), "--truth", str(sim["truth"]), "--method", "CAD,ULS,CLS-3",
+                "--cutoff-hz", "10", "--quick", "--out", str(out)])
+    assert rc_ == 0
+    m = json.loads((out / "metrics.json").read_text())
+    cad, cls3 = m["methods"]["CAD"], m["methods"]["CLS-3"]
+    assert cls3["constraints_ok"] and cls3["val_error_rel"] < 0.3 * cad["val_error_rel"]
+    assert cls3["link_base_error_to_truth"] < cad["link_base_error_to_truth"]
+    assert m["model"]["joint_names"] == [f"panda_joint{j}" for j in range(1, 8)]
+    for meth in ("CAD", "ULS", "CLS-3"):
+        assert (out / "predictions" / f"{meth}_val.csv").is_file()
+    assert "CLS-3" in capsys.readouterr().out

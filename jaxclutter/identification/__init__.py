@@ -10,18 +10,26 @@ The chapter's rooms:
   (:mod:`.methods`, cvxpy) and a solver-free log-Cholesky CLS-3 (:mod:`.logchol`, optax), the link
   regions (:mod:`.geometry`), the constraint checks (:mod:`.constraints`) and validation
   (:mod:`.validation`: Eq. 2.59/2.60, per-joint torques, M(q) > 0);
+* any arm from its file (:mod:`.arm`: a URDF's inertials as the prior, CLS-3 regions derived from its
+  collision primitives or a documented default), links identified with joint-side terms (:mod:`.model`:
+  viscous and smooth-sign Coulomb friction, an offset and the rotor inertia per joint, and the base
+  parameters of the whole), and recordings MuJoCo makes of a perturbed copy of the arm
+  (:mod:`.mujoco_sim`);
 * the workflow's steps (:mod:`.toolbox`: setup, data, factors, estimates, evaluation), the run
   (:func:`run` / :func:`reproduce` of :mod:`.experiment`) and its tables, figures and report page
   (:mod:`.report`).
 """
 
 from jaxclutter.identification import (
+    arm,
     config,
     constraints,
     experiment,
     geometry,
     logchol,
     methods,
+    model,
+    mujoco_sim,
     recordings,
     regressors,
     report,
@@ -30,6 +38,7 @@ from jaxclutter.identification import (
     trajectories,
     validation,
 )
+from jaxclutter.identification.arm import arm_setup, urdf_setup
 from jaxclutter.identification.config import ALL_METHODS, LOGCHOL, IdentificationConfig, parse_methods
 from jaxclutter.identification.constraints import check_constraints
 from jaxclutter.identification.experiment import reproduce, reproduce_config, run
@@ -48,9 +57,11 @@ from jaxclutter.identification.methods import (
     make_prior,
     uls,
 )
+from jaxclutter.identification.model import COULOMB_WIDTH, ExtendedBase, JointModel, extend_base, trajectory_identifiability
+from jaxclutter.identification.mujoco_sim import JointDynamics, Perturbation, SimConfig, write_simulated_recordings
 from jaxclutter.identification.recordings import Recording, Samples, load_recording, preprocess, save_recording
 from jaxclutter.identification.regressors import LSData, build_ls_data
-from jaxclutter.identification.simulate import TrueRobot, jaco2_truth, simulate_recording
+from jaxclutter.identification.simulate import TrueRobot, jaco2_truth, simulate_recording, truth_from_json
 from jaxclutter.identification.toolbox import (
     DataSets,
     Evaluation,
@@ -62,12 +73,16 @@ from jaxclutter.identification.toolbox import (
     make_setup,
 )
 from jaxclutter.identification.trajectories import FourierTrajectory, jaco2_trajectories, optimise_trajectory
-from jaxclutter.identification.validation import errors, joint_errors, pd_fraction, predicted_torques
+from jaxclutter.identification.validation import errors, joint_errors, model_torques, pd_fraction, predicted_torques
 
 __all__ = [
     # modules
-    "config", "constraints", "experiment", "geometry", "logchol", "methods", "recordings", "regressors", "report",
-    "simulate", "toolbox", "trajectories", "validation",
+    "arm", "config", "constraints", "experiment", "geometry", "logchol", "methods", "model", "mujoco_sim",
+    "recordings", "regressors", "report", "simulate", "toolbox", "trajectories", "validation",
+    # any arm, joint-side terms, MuJoCo recordings
+    "arm_setup", "urdf_setup", "JointModel", "ExtendedBase", "extend_base", "trajectory_identifiability",
+    "COULOMB_WIDTH", "JointDynamics", "Perturbation", "SimConfig", "write_simulated_recordings", "truth_from_json",
+    "model_torques",
     # settings and the run
     "IdentificationConfig", "ALL_METHODS", "LOGCHOL", "parse_methods", "run", "reproduce", "reproduce_config",
     # workflow steps

@@ -47,11 +47,11 @@ _TERM_ATTR = {"viscous": "damping", "coulomb": "friction", "offset": None, "arma
 
 def _joint_motion(axis: np.ndarray, qi: float, revolute: bool) -> np.ndarray:
     """(4, 4) motion of one joint: rotation by ``qi`` about the unit ``axis`` or translation ``axis qi``."""
+    from scipy.spatial.transform import Rotation
+
     X = np.eye(4)
     if revolute:
-        k = axis / np.linalg.norm(axis)
-        K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
-        X[:3, :3] = np.eye(3) + np.sin(qi) * K + (1.0 - np.cos(qi)) * K @ K
+        X[:3, :3] = Rotation.from_rotvec(qi * axis / np.linalg.norm(axis)).as_matrix()
     else:
         X[:3, 3] = axis * qi
     return X
@@ -77,14 +77,10 @@ def chain_poses(robot, q=None) -> tuple[list[np.ndarray], list[np.ndarray], np.n
     return [T[i] for i in range(n)], [T[i + 1] for i in range(n)], T[n]
 
 
-def _chain_poses(robot):
-    return chain_poses(robot)
-
-
 def link_skeleton(robot) -> list[tuple[np.ndarray, np.ndarray]]:
     """Per link i: (position of joint i, position of joint i + 1 or the tool for the last link), both
     in link frame i [m]. The axis of a link's default region runs between them."""
-    joints, links, tool = _chain_poses(robot)
+    joints, links, tool = chain_poses(robot)
     nxt = joints[1:] + [tool]
     out = []
     for J, L, N in zip(joints, links, nxt):

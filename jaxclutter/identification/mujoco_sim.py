@@ -92,17 +92,10 @@ class SimConfig:
     seed: int = 0
 
 
-def _rot(axis_angle: np.ndarray) -> np.ndarray:
-    th = float(np.linalg.norm(axis_angle))
-    if th < 1e-15:
-        return np.eye(3)
-    k = axis_angle / th
-    K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
-    return np.eye(3) + np.sin(th) * K + (1.0 - np.cos(th)) * K @ K
-
-
 def perturb_inertials(P, pert: Perturbation = Perturbation()) -> np.ndarray:
     """(n, 10) true link parameters: the prior ``P`` (n, 10, link frames) changed by ``pert`` (module docstring)."""
+    from scipy.spatial.transform import Rotation
+
     from jaxclutter.dynamics import inertial_from_com, inertial_to_com
 
     rng = np.random.default_rng(pert.seed)
@@ -120,7 +113,7 @@ def perturb_inertials(P, pert: Perturbation = Perturbation()) -> np.ndarray:
                 break
             lam[big] = 0.99 * (lam.sum() - lam[big])
         ax = rng.normal(size=3)
-        R = _rot(np.deg2rad(rng.uniform(0.0, pert.rot_deg)) * ax / np.linalg.norm(ax)) @ V
+        R = Rotation.from_rotvec(np.deg2rad(rng.uniform(0.0, pert.rot_deg)) * ax / np.linalg.norm(ax)).as_matrix() @ V
         out.append(inertial_from_com(m2, c2, R @ np.diag(lam) @ R.T))
     return np.stack(out)
 

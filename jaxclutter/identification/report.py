@@ -66,7 +66,9 @@ def error_table(metrics: dict) -> str:
 
 def joint_error_table(metrics: dict) -> str:
     """Relative torque error of each joint on the validation set, ``||tau_j - tau_hat_j|| / ||tau_j||`` [%]."""
-    n = next(len(r["val_joint_error_rel"]) for r in metrics["methods"].values() if _ok(r))
+    n = next((len(r["val_joint_error_rel"]) for r in metrics["methods"].values() if _ok(r)), None)
+    if n is None:
+        return "No method produced an estimate."
     header = ["method"] + [f"joint {j + 1} [%]" for j in range(n)]
     rows = [[m] + ([_pct(x) for x in r["val_joint_error_rel"]] if _ok(r) else ["failed"] * n)
             for m, r in metrics["methods"].items()]
