@@ -127,3 +127,16 @@ def test_sample_scene_valid():
         Scene.from_dict(sc.to_dict())  # passes the file checks
     with pytest.raises(ValueError, match="n_obstacles"):
         sample_scene(-1, np.random.default_rng(0))
+
+
+def test_package_face_lists_the_planner_modules():
+    import types
+
+    import jaxclutter.planning as planning
+    from jaxclutter.planning import baselines, benchmark, qtree, synthetic  # noqa: F401
+
+    assert {"qtree", "baselines", "benchmark", "synthetic", "feasibility_oracle", "Scene",
+            "load_scenario"} <= set(planning.__all__)
+    for name in planning.__all__:
+        assert hasattr(planning, name), name
+    assert all(isinstance(getattr(planning, m), types.ModuleType) for m in ("qtree", "baselines", "benchmark"))

@@ -1,15 +1,28 @@
-"""Shelf-clutter scenes and the motion-planner feasibility oracle of thesis ch. 3.1 (Fig. 3.2).
+"""Clutter planning (thesis ch. 3): shelf scenes, the motion-planner feasibility oracle, task planners.
 
-* :class:`Scene` / :class:`Shelf`: scenario files (``data/scenarios``), checks, random scenes.
-* :func:`feasibility_oracle`: ``oracle(relocated, obj) -> bool`` with ``stats``, ``many``, ``plan``,
-  backends "mujoco" (CPU) and "mjx" (batched).
+* :class:`Scene` / :class:`Shelf`: scenario files (``data/scenarios``), checks, random scenes;
+  :func:`load_scenario` takes a bundled name or a JSON path.
+* :func:`feasibility_oracle`: ``oracle(relocated, obj) -> bool`` with ``stats``, ``many``, ``plan``
+  (the motion planner of Fig. 3.2; collision checks by CPU MuJoCo or batched MJX).
+* Task planners: :mod:`qtree` (the thesis's Q-Tree, Algorithm 3.1), :mod:`baselines` (exact search,
+  greedy, RND_b, DQN), :mod:`synthetic` (instant geometric stand-in oracles), :mod:`benchmark`
+  (Tables 3.1-3.6 as code).
 """
 
+from jaxclutter.planning import baselines, benchmark, qtree, synthetic
+from jaxclutter.planning.baselines import DQNConfig, PlanResult
 from jaxclutter.planning.oracle import (G_O, G_T, G_U, FeasibilityOracle, Plan, feasibility_oracle,
                                         random_scene, solvable)
+from jaxclutter.planning.qtree import QTreeResult
 from jaxclutter.planning.scene import Scene, Shelf, load_scenario, object_name, sample_scene, scenario_names
+from jaxclutter.planning.synthetic import SyntheticOracle, SyntheticScene
 
 __all__ = [
+    # scenes
     "Scene", "Shelf", "load_scenario", "scenario_names", "sample_scene", "random_scene", "object_name",
+    # the motion-planner oracle
     "feasibility_oracle", "FeasibilityOracle", "Plan", "solvable", "G_U", "G_O", "G_T",
+    # task planners and their results
+    "qtree", "baselines", "benchmark", "synthetic", "QTreeResult", "PlanResult", "DQNConfig",
+    "SyntheticScene", "SyntheticOracle",
 ]
