@@ -10,6 +10,7 @@ so a cut-off run keeps what it finished) and the Markdown tables beside it (``.m
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 from pathlib import Path
 
@@ -63,18 +64,20 @@ def main() -> None:
             opts[prob.name, obj] = opt
             payload["optimum"][f"{prob.name}/{obj}"] = {"cost": opt.cost, "sequence": list(opt.sequence),
                                                         "exact_unique_queries": opt.mp_queries.unique}
-    say = lambda s: print(f"[{time.perf_counter() - t_start:7.1f}s] {s}", flush=True)  # noqa: E731
+    def say(stage: str, done: int = 0, total: int = 0) -> None:
+        count = f" {done}/{total}" if total else ""
+        print(f"[{time.perf_counter() - t_start:7.1f}s] {stage}{count}", flush=True)
+
     if "default" in sections:
         rows = []
         for prob in probs:
             for obj in b.OBJECTIVES:
                 opt = opts[prob.name, obj]
                 known = {"thesis method": b.THESIS_METHOD, "default (fixed)": b.FIXED_METHOD,
-                         "set-keyed ablation": {"key": "set"}}
+                         "set-keyed ablation": dataclasses.replace(b.FIXED_METHOD, key="set")}
                 for label in a.methods.split(","):
-                    m = known[label]
                     say(f"default {prob.name} {obj} {label}")
-                    r = b.summarise(prob, obj, opt.cost, runs=runs_for(prob), keep_qbar=True, **m)
+                    r = b.summarise(prob, obj, opt.cost, runs=runs_for(prob), keep_qbar=True, config=known[label])
                     rows.append({"scene": prob.name, "objective": obj, "method": label,
                                  "exact_unique": opt.mp_queries.unique, **r})
                     payload["sections"]["default"] = rows
@@ -131,8 +134,7 @@ def main() -> None:
             prob = b.synthetic_problem(all_scenes[name])
             for obj in b.OBJECTIVES:
                 rows = b.sweep(prob, obj, opts.get((prob.name, obj), b.optimum(prob, obj)).cost, runs=a.runs,
-                               method={k: v for k, v in b.THESIS_METHOD.items() if k not in ("alpha", "gamma")},
-                               progress=say)
+                               method=b.THESIS_METHOD, progress=say)
                 payload["sections"][f"sweep/{name}/{obj}"] = rows
                 md.append(f"### alpha x gamma sweep, {name}, {obj} (thesis method otherwise)\n\n" + b.markdown_table(
                     rows, [("alpha", "alpha"), ("gamma", "gamma")] + b.VARIANT_COLUMNS))

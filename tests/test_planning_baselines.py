@@ -87,10 +87,20 @@ def test_quick_section_runs(tmp_path):
     assert metrics["problems"][sc.name]["count"]["default"]["optimal_fraction"] == 1.0
 
 
-def test_plan_cli(capsys):
+def test_plan_cli_writes_its_out_folder(capsys, tmp_path):
+    import json
+
     from jaxclutter.cli import main
 
-    assert main(["plan", "train", "--scenario", "synthetic-5", "--objective", "weight"]) == 0
-    out = capsys.readouterr().out
-    assert "exact optimum" in out and "MP_q raw" in out
-    assert main(["plan", "train", "--scenario", "no_such_file.json"]) == 2
+    out = tmp_path / "train"
+    assert main(["plan", "train", "--scenario", "synthetic-5", "--objective", "weight", "--quick",
+                 "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "exact optimum" in text and "MP_q raw" in text
+    saved = json.loads((out / "train.json").read_text())
+    sc = synthetic.thesis_like_scenes()["synthetic-5"]
+    ref = _brute_force(synthetic.SyntheticOracle(sc), 5, sc.weights)
+    assert saved["exact"]["cost"] == pytest.approx(ref) and saved["sequence"][-1] == 5
+    assert saved["MP_q_unique"] > 0 and saved["qtree_config"]["max_episodes"] == 500
+    assert (out / saved["figure"]).stat().st_size > 10_000
+    assert main(["planning", "train", "--scenario", "no_such_file.json", "--out", str(tmp_path / "x")]) == 2

@@ -28,11 +28,10 @@ VARIANTS = tuple((p, s) for s in ("breadth", "depth") for p in qtree.POLICIES)
 ALPHAS = (0.3, 0.5, 1.0)
 GAMMAS = (0.9, 0.5, 0.1)
 OBJECTIVES = ("count", "weight")
-# Thesis-faithful method: edges start at 0, alpha 0.5, gamma 0.9 for both rewards, eps0 = 1 (thesis 3.2),
-# no pruning or replay.
-THESIS_METHOD = {"q_init": "zero", "gamma": 0.9, "prune": False, "replay": False, "alpha": 0.5, "eps0": 1.0}
-# This project's fixed method = qtree.train's defaults (optimistic edges, gamma 0.9 / 1.0 for r1 / r2).
-FIXED_METHOD: dict[str, Any] = {}
+THESIS_METHOD = qtree.QTreeConfig.thesis()
+"""The thesis's method: edges start at 0, alpha 0.5, gamma 0.9 for both rewards, eps0 = 1, no pruning or replay."""
+FIXED_METHOD = qtree.QTreeConfig()
+"""This project's fixed method (optimistic edges, gamma 0.9 / 1.0 for r1 / r2, pruning, replay)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -44,12 +43,14 @@ class Problem:
       oracle: ``oracle(relocated, obj) -> bool`` (may be shared and cached across trainings).
       n_obstacles: N_o.
       weights: phi_i [kg] per obstacle.
+      scene: the shelf scene behind a motion-planner oracle (None for a synthetic one).
     """
 
     name: str
     oracle: Callable[[frozenset, int], bool]
     n_obstacles: int
     weights: tuple[float, ...]
+    scene: Any = None
 
 
 def synthetic_problem(scene: synthetic.SyntheticScene) -> Problem:
@@ -67,7 +68,7 @@ def real_problem(name: str, *, backend: str = "mujoco", seed: int = 0) -> Proble
 
     scene = planning.load_scenario(name)
     return Problem(name, planning.feasibility_oracle(scene, backend=backend, seed=seed), scene.n_obstacles,
-                   tuple(float(x) for x in scene.weights))
+                   tuple(float(x) for x in scene.weights), scene)
 
 
 def file_problem(path: str, *, oracle: str = "mujoco", seed: int = 0) -> Problem:
@@ -97,7 +98,7 @@ def file_problem(path: str, *, oracle: str = "mujoco", seed: int = 0) -> Problem
         return synthetic_problem(synthetic.make_scene(xy, scene.weights, name=f"{name} (synthetic oracle)",
                                                       radius=float(scene.radius)))
     return Problem(name, planning.feasibility_oracle(scene, seed=seed), scene.n_obstacles,
-                   tuple(float(x) for x in scene.weights))
+                   tuple(float(x) for x in scene.weights), scene)
 
 
 def objective_weights(problem: Problem, objective: str) -> tuple[float, ...] | None:
@@ -116,9 +117,9 @@ def _mean(xs: Sequence[float]) -> float:
     return float(statistics.fmean(xs)) if xs else math.nan
 
 
-def summarise(problem: Problem, objective: str, opt_cost: float, *, runs: int = 50, policy: str = "H-eps-G",
-              search: str = "depth", keep_qbar: bool = False, **train_kwargs: Any) -> dict[str, Any]:
-    """Trains ``runs`` Q-Trees (seeds 0..runs-1) on one setting and summarises them.
+def summarise(problem: Problem, objective: str, opt_cost: float, *, runs: int = 50,
+              config: qtree.QTreeConfig = FIXED_METHOD, keep_qbar: bool = False) -> dict[str, Any]:
+    """Trains ``runs`` Q-Trees (seeds 0..runs-1) with one :class:`~qtree.QTreeConfig` and summarises them.
 
     Returns:
       dict with E_ss, MP_q_raw, MP_q_unique (means), E_1st (mean over runs that found the optimum),
@@ -129,12 +130,12 @@ def summarise(problem: Problem, objective: str, opt_cost: float, *, runs: int = 
     res = []
     t0 = time.perf_counter()
     for seed in range(runs):
-        res.append(qtree.train(problem.oracle, problem.n_obstacles, policy=policy, search=search, weights=w,
-                               optimal_cost=opt_cost, seed=seed, **train_kwargs))
+        res.append(qtree.train(problem.oracle, problem.n_obstacles, config, weights=w, optimal_cost=opt_cost,
+                               seed=seed))
     wall = (time.perf_counter() - t0) / runs
     solved = [r for r in res if r.solved]
     out = {
-        "policy": policy, "search": search, "runs": runs,
+        "policy": config.policy, "search": config.search, "runs": runs,
         "E_ss": _mean([r.episodes_to_converge for r in res]),
         "converged_fraction": sum(r.converged for r in res) / runs,
         "MP_q_raw": _mean([r.mp_queries.raw for r in res]),
@@ -147,34 +148,36 @@ def summarise(problem: Problem, objective: str, opt_cost: float, *, runs: int = 
         "tree_nodes": _mean([r.tree_nodes for r in res]),
         "wall_s": wall,
         "gamma": res[0].gamma,
-        "settings": {k: v for k, v in train_kwargs.items() if isinstance(v, (int, float, str, type(None)))},
+        "settings": dataclasses.asdict(config),
     }
     if keep_qbar:
         out["qbar"] = list(res[0].qbar)
     return out
 
 
-def variants(problem: Problem, objective: str, opt_cost: float, *, runs: int = 50, method: dict | None = None,
-             progress: Callable[[str], None] | None = None, **kw: Any) -> list[dict[str, Any]]:
-    """The six policy x search variants of one problem and objective (thesis Tables 3.1-3.3, 3.4-3.6 rows)."""
+def variants(problem: Problem, objective: str, opt_cost: float, *, runs: int = 50,
+             method: qtree.QTreeConfig = FIXED_METHOD, progress: Callable[..., None] | None = None
+             ) -> list[dict[str, Any]]:
+    """The six policy x search variants of one method, problem and objective (thesis Tables 3.1-3.3,
+    3.4-3.6 rows); ``progress(stage, done, total)`` after each variant."""
     rows = []
-    for policy, search in VARIANTS:
+    for k, (policy, search) in enumerate(VARIANTS):
+        rows.append(summarise(problem, objective, opt_cost, runs=runs,
+                              config=dataclasses.replace(method, policy=policy, search=search)))
         if progress:
-            progress(f"{problem.name} {objective} {policy}_{search[0]}")
-        rows.append(summarise(problem, objective, opt_cost, runs=runs, policy=policy, search=search,
-                              **{**(method or {}), **kw}))
+            progress(f"{problem.name} {objective} variants", k + 1, len(VARIANTS))
     return rows
 
 
-def sweep(problem: Problem, objective: str, opt_cost: float, *, runs: int = 50, method: dict | None = None,
-          alphas: Sequence[float] = ALPHAS, gammas: Sequence[float] = GAMMAS,
-          progress: Callable[[str], None] | None = None, **kw: Any) -> list[dict[str, Any]]:
-    """The alpha x gamma parametric analysis (thesis Tables 3.4-3.6) over the six variants."""
+def sweep(problem: Problem, objective: str, opt_cost: float, *, runs: int = 50,
+          method: qtree.QTreeConfig = THESIS_METHOD, alphas: Sequence[float] = ALPHAS,
+          gammas: Sequence[float] = GAMMAS, progress: Callable[..., None] | None = None) -> list[dict[str, Any]]:
+    """The alpha x gamma parametric analysis (thesis Tables 3.4-3.6) over the six variants of ``method``."""
     rows = []
     for a in alphas:
         for g in gammas:
-            for row in variants(problem, objective, opt_cost, runs=runs, method={**(method or {}), "alpha": a,
-                                                                                  "gamma": g}, progress=progress, **kw):
+            for row in variants(problem, objective, opt_cost, runs=runs,
+                                method=dataclasses.replace(method, alpha=a, gamma=g), progress=progress):
                 rows.append({**row, "alpha": a, "gamma": g})
     return rows
 
@@ -210,9 +213,9 @@ def baseline_rows(problem: Problem, objective: str, opt: baselines.PlanResult, *
 
 
 def random_scenes(sizes: Sequence[int] = (5, 10, 15), scenes: int = 100, *, runs: int = 5, objective: str = "count",
-                  seed0: int = 1000, progress: Callable[[str], None] | None = None,
-                  **train_kwargs: Any) -> list[dict[str, Any]]:
-    """Seeded random synthetic scenes per size, default Q-Tree ``runs`` times each, grouped by optimum.
+                  seed0: int = 1000, config: qtree.QTreeConfig = FIXED_METHOD,
+                  progress: Callable[..., None] | None = None) -> list[dict[str, Any]]:
+    """Seeded random synthetic scenes per size, a Q-Tree (``config``) ``runs`` times each, grouped by optimum.
 
     Returns:
       one row per (size, optimal number of relocations): scenes, optimal fraction over all runs, mean
@@ -220,13 +223,13 @@ def random_scenes(sizes: Sequence[int] = (5, 10, 15), scenes: int = 100, *, runs
     """
     groups: dict[tuple[int, int], list[dict[str, Any]]] = {}
     for n in sizes:
-        if progress:
-            progress(f"random scenes n={n} ({objective})")
         for k in range(scenes):
+            if progress:
+                progress(f"random scenes n={n} ({objective})", k, scenes)
             prob = synthetic_problem(synthetic.random_scene(n, seed0 + k))
             opt = optimum(prob, objective)
             count_opt = optimum(prob, "count").cost
-            s = summarise(prob, objective, opt.cost, runs=runs, **train_kwargs)
+            s = summarise(prob, objective, opt.cost, runs=runs, config=config)
             groups.setdefault((n, int(count_opt)), []).append({**s, "exact_unique": opt.mp_queries.unique})
     rows = []
     for (n, m), g in sorted(groups.items()):
@@ -326,7 +329,7 @@ def default_quick_problems(real: bool = True) -> list[Problem]:
 
 
 def quick_section(outdir: Path, problems: Sequence[Problem] | None = None, *, runs: int = 10,
-                  progress: Callable[[str], None] | None = None) -> tuple[str, dict[str, Any]]:
+                  progress: Callable[..., None] | None = None) -> tuple[str, dict[str, Any]]:
     """The reproduction chapter's quick planning benchmark (about 15 s on 2 idle cores for the default).
 
     For each problem (default :func:`default_quick_problems`: synthetic 5 and 10 obstacles, plus the
@@ -341,7 +344,7 @@ def quick_section(outdir: Path, problems: Sequence[Problem] | None = None, *, ru
     outdir = Path(outdir)
     if problems is None:
         problems = default_quick_problems()
-    say = progress or (lambda s: None)
+    say = progress or (lambda stage, done=0, total=0: None)
     metrics: dict[str, Any] = {"runs": runs, "problems": {}}
     rows = []
     histories = {}
@@ -350,9 +353,10 @@ def quick_section(outdir: Path, problems: Sequence[Problem] | None = None, *, ru
         for objective in OBJECTIVES:
             say(f"quick planning: {prob.name} {objective}")
             opt = optimum(prob, objective)
-            thesis = summarise(prob, objective, opt.cost, runs=runs, keep_qbar=True, **THESIS_METHOD)
-            fixed = summarise(prob, objective, opt.cost, runs=runs, keep_qbar=True)
-            by_set = summarise(prob, objective, opt.cost, runs=runs, key="set")
+            thesis = summarise(prob, objective, opt.cost, runs=runs, keep_qbar=True, config=THESIS_METHOD)
+            fixed = summarise(prob, objective, opt.cost, runs=runs, keep_qbar=True, config=FIXED_METHOD)
+            by_set = summarise(prob, objective, opt.cost, runs=runs,
+                               config=dataclasses.replace(FIXED_METHOD, key="set"))
             base = baseline_rows(prob, objective, opt, runs=runs)
             histories[f"{prob.name} {objective} default"] = fixed.pop("qbar")
             thesis.pop("qbar")

@@ -1,51 +1,53 @@
-"""``jaxclutter plan train|bench --scenario FILE [--quick]`` (thesis ch. 3.1.1-3.2: Q-Tree task planner)."""
+"""``jaxclutter planning train|bench ...`` (alias ``plan``): argument parsing only (thesis ch. 3)."""
 
 from __future__ import annotations
 
 import argparse
-import json
+import dataclasses
 from pathlib import Path
 
 
-def _problem(args):
-    from jaxclutter.planning.benchmark import file_problem
+def _config(args):
+    from jaxclutter.planning.experiment import PlanningConfig
 
-    return file_problem(args.scenario, oracle=args.oracle, seed=args.seed)
+    return PlanningConfig.quick() if args.quick else PlanningConfig()
 
 
 def _cmd_train(args) -> int:
-    from jaxclutter.planning import baselines, qtree
+    from jaxclutter.planning import benchmark
+    from jaxclutter.planning.experiment import train_one
 
-    prob = _problem(args)
-    w = prob.weights if args.objective == "weight" else None
-    opt = baselines.exact(prob.oracle, prob.n_obstacles, weights=w)
-    r = qtree.train(prob.oracle, prob.n_obstacles, policy=args.policy, search=args.search, weights=w,
-                    alpha=args.alpha, gamma=args.gamma, seed=args.seed, optimal_cost=opt.cost,
-                    max_episodes=500 if args.quick else qtree.DEFAULT_MAX_EPISODES)
-    print(f"{prob.name}: Q-Tree {args.policy}_{args.search[0]} sequence {list(r.sequence)} cost {r.cost:.3g} "
-          f"(exact optimum {opt.cost:.3g}: {list(opt.sequence)}, {opt.mp_queries.unique} queries)")
-    print(f"E_ss {r.episodes_to_converge} (converged {r.converged}), E_1st {r.first_optimal_episode}, "
-          f"MP_q raw {r.mp_queries.raw} unique {r.mp_queries.unique}, tree {r.tree_nodes} nodes")
+    cfg = _config(args)
+    qcfg = dataclasses.replace(cfg.qtree, policy=args.policy, search=args.search, alpha=args.alpha, gamma=args.gamma)
+    prob = benchmark.file_problem(args.scenario, oracle=args.oracle, seed=args.seed)
+    m = train_one(prob, qcfg, Path(args.out), objective=args.objective, seed=args.seed, scene=prob.scene)
+    ex = m["exact"]
+    print(f"{prob.name}: Q-Tree {args.policy}_{args.search[0]} sequence {m['sequence']} cost {m['cost']:.3g} "
+          f"(exact optimum {ex['cost']:.3g}: {ex['sequence']}, {ex['unique_queries']} queries)")
+    print(f"E_ss {m['E_ss']} (converged {m['converged']}), E_1st {m['E_1st']}, "
+          f"MP_q raw {m['MP_q_raw']} unique {m['MP_q_unique']}, tree {m['tree_nodes']} nodes")
+    print(f"written to {args.out}")
     return 0
 
 
 def _cmd_bench(args) -> int:
     from jaxclutter.planning import benchmark
+    from jaxclutter.utils.io import atomic_write_json, atomic_write_text
 
-    prob = _problem(args)
+    prob = benchmark.file_problem(args.scenario, oracle=args.oracle, seed=args.seed)
     out = Path(args.out)
-    md, metrics = benchmark.quick_section(out, [prob], runs=5 if args.quick else 50,
-                                          progress=lambda s: print(s, flush=True))
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "planning_bench.md").write_text(md)
-    (out / "planning_bench.json").write_text(json.dumps(metrics, indent=1, default=float))
+    md, metrics = benchmark.quick_section(out, [prob], runs=_config(args).runs,
+                                          progress=lambda s, *_: print(s, flush=True))
+    atomic_write_text(out / "planning_bench.md", md)
+    atomic_write_json(out / "planning_bench.json", metrics)
     print(md)
     print(f"written to {out}")
     return 0
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    p = subparsers.add_parser("plan", help="Q-Tree task planner (thesis ch. 3): train one planner or benchmark")
+    p = subparsers.add_parser("planning", aliases=["plan"],
+                              help="clutter planning (thesis ch. 3): train one Q-Tree or benchmark the task planners")
     sub = p.add_subparsers(dest="plan_command", required=True)
     for name, fn, help_ in (("train", _cmd_train, "train one Q-Tree and compare with the exact optimum"),
                             ("bench", _cmd_bench, "Q-Tree (thesis and fixed) vs baselines, both objectives")):
@@ -54,9 +56,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                        help="synthetic-5|synthetic-10|synthetic-15, a data/scenarios name (thesis_5) or a JSON file")
         s.add_argument("--oracle", default="mujoco", choices=["mujoco", "synthetic"],
                        help="motion planner (CPU MuJoCo) or the geometric stand-in, for scenario files")
-        s.add_argument("--quick", action="store_true", help="fewer episodes / runs")
+        s.add_argument("--quick", action="store_true", help="the chapter's quick config (fewer episodes / runs)")
         s.add_argument("--seed", type=int, default=0)
-        s.add_argument("--out", default="runs/plan")
+        s.add_argument("--out", default=f"runs/plan_{name}", help=f"output folder (default runs/plan_{name})")
         if name == "train":
             s.add_argument("--policy", default="H-eps-G", choices=["LRND", "H-LRND", "H-eps-G"])
             s.add_argument("--search", default="depth", choices=["breadth", "depth"])

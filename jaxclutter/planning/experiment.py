@@ -1,14 +1,22 @@
-"""Reproduction chapter ``planning``: the shelf scenarios, pictures like Fig. 3.5 / 3.16, a planned
-relocation and the feasibility oracle's statistics (thesis ch. 3.1, Fig. 3.2)."""
+"""The planning chapter (thesis ch. 3): its config, ``run`` and ``reproduce``, and one Q-Tree training
+with its outputs (``jaxclutter planning train``).
+
+``run`` draws the bundled shelf scenes like Fig. 3.5 / 3.16 with a planned reach, relocates them with
+the greedy planner on the CPU feasibility oracle (Fig. 3.2) and records the oracle's statistics, then
+runs the Q-Tree benchmark (:func:`~jaxclutter.planning.benchmark.quick_section`).
+"""
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from pathlib import Path
+from typing import Any, Callable
 
 import numpy as np
 
-from jaxclutter.planning.geometry import capsule_segments, dh_frames, jaco2_capsules
+from jaxclutter.planning import baselines, benchmark, qtree
+from jaxclutter.planning.figures import draw_scene
 from jaxclutter.planning.oracle import feasibility_oracle
 from jaxclutter.planning.scene import Scene, load_scenario, object_name
 from jaxclutter.utils.io import atomic_write_json
@@ -16,54 +24,30 @@ from jaxclutter.utils.io import atomic_write_json
 SCENARIOS = ("thesis_5", "thesis_10", "thesis_15")
 
 
-def draw_scene(scene: Scene, path: Path, plan=None, robot=None, title: str = "") -> None:
-    """Top view and view from the robot; target red, obstacles shaded by weight; optional plan."""
-    import matplotlib
+@dataclasses.dataclass(frozen=True)
+class PlanningConfig:
+    """The planning chapter's knobs (the CLI's ``--quick`` and ``reproduce --quick`` both use :meth:`quick`).
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.patches import Circle, Rectangle
+    Attributes:
+      scenarios: bundled scenes drawn and relocated greedily on the CPU oracle.
+      runs: Q-Tree trainings (seeds 0..runs-1) per benchmark row.
+      qtree: the Q-Tree method of ``planning train`` and of the benchmark's "default" rows.
+      oracle_seed: seed of the motion planner's sampling.
+    """
 
-    s = scene.shelf
-    xy = scene.world_xy()
-    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(11, 4.6))
-    cmap = plt.get_cmap("Greys")
-    ax.add_patch(Rectangle((-0.5 * s.width, s.front_y), s.width, s.depth, fill=False, lw=2, ec="saddlebrown"))
-    for i, (x, y) in enumerate(xy):
-        tgt = i == scene.n_obstacles
-        fc = "tab:red" if tgt else cmap(0.25 + 0.7 * scene.weights[i])
-        ax.add_patch(Circle((x, y), scene.radius, fc=fc, ec="k", lw=0.8))
-        ax.text(x, y, object_name(scene, i), ha="center", va="center", fontsize=7,
-                color="w" if tgt or scene.weights[i] > 0.5 else "k")
-        z0 = s.top_z
-        ax2.add_patch(Rectangle((x - scene.radius, z0), 2 * scene.radius, s.bottle_height, fc=fc, ec="k",
-                                lw=0.6, alpha=0.85, zorder=2 + float(-y)))
-    ax2.add_patch(Rectangle((-0.5 * s.width, s.top_z), s.width, s.clearance, fill=False, lw=2, ec="saddlebrown"))
-    ax2.add_patch(Rectangle((-0.5 * s.width, s.bottom_z), s.width, s.top_z - s.bottom_z - s.board, fill=False,
-                            lw=1, ec="saddlebrown", ls="--"))
-    ax2.text(0, s.bottom_z + 0.02, "bottom shelf (relocated objects)", ha="center", fontsize=8)
-    if plan is not None and robot is not None:
-        ee = plan.ee
-        ax.plot(ee[:, 0], ee[:, 1], "-", c="tab:orange", lw=2.5, zorder=10, label=f"EE path to {object_name(scene, plan.obj)}")
-        caps = jaco2_capsules()
-        for k in (0, len(plan.q) // 2, len(plan.q) - 1):
-            a, b = capsule_segments(caps, dh_frames(robot, plan.q[k]))
-            for p0, p1 in zip(a, b):
-                ax.plot([p0[0], p1[0]], [p0[1], p1[1]], c="tab:blue", alpha=0.3 + 0.7 * k / len(plan.q), lw=3)
-                ax2.plot([p0[0], p1[0]], [p0[2], p1[2]], c="tab:blue", alpha=0.3 + 0.7 * k / len(plan.q), lw=3)
-        g = scene.world_xy()[plan.obj]
-        ax2.annotate("", xy=(g[0], s.bottom_z + 0.1), xytext=(g[0], s.grasp_z),
-                     arrowprops=dict(arrowstyle="->", color="tab:green", lw=2))
-        ax.legend(loc="lower left", fontsize=8)
-    ax.plot(0, 0, "ks")
-    ax.set(xlim=(-0.5 * s.width - 0.05, 0.5 * s.width + 0.05), ylim=(-0.05, s.front_y + s.depth + 0.05),
-           aspect="equal", xlabel="x [m]", ylabel="y [m] (robot base at the square)", title="top view")
-    ax2.set(xlim=(-0.5 * s.width - 0.05, 0.5 * s.width + 0.05), ylim=(s.bottom_z - 0.05, s.top_z + s.clearance + 0.1),
-            aspect="equal", xlabel="x [m]", ylabel="z [m]", title="view from the robot")
-    fig.suptitle(title or scene.name)
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    scenarios: tuple[str, ...] = SCENARIOS
+    runs: int = 50
+    qtree: qtree.QTreeConfig = qtree.QTreeConfig()
+    oracle_seed: int = 0
+
+    def __post_init__(self) -> None:
+        if isinstance(self.runs, bool) or not isinstance(self.runs, int) or self.runs < 1:
+            raise ValueError(f"runs must be an int >= 1, got {self.runs!r}")
+
+    @classmethod
+    def quick(cls, **changes) -> "PlanningConfig":
+        """10 trainings per row and E_max = 500 (about a minute on 2 cores)."""
+        return cls(**{"runs": 10, "qtree": qtree.QTreeConfig.quick(), **changes})
 
 
 def _greedy(orc, scene: Scene) -> tuple[list[int], list[frozenset]]:
@@ -80,23 +64,28 @@ def _greedy(orc, scene: Scene) -> tuple[list[int], list[frozenset]]:
     return order, [rel]
 
 
-def reproduce(outdir: Path, quick: bool = True, progress=None):
-    """The planning chapter (quick path about a minute on 2 cores, CPU oracle only)."""
-    from jaxclutter.reproduce import ChapterResult
+def _silent(stage: str, done: int = 0, total: int = 0) -> None:
+    return None
 
-    say = progress or (lambda s: None)
-    outdir = Path(outdir)
-    outdir.mkdir(parents=True, exist_ok=True)
+
+def run(config: PlanningConfig, out: Path, progress: Callable[..., None] = _silent) -> dict[str, Any]:
+    """Runs the chapter into ``out`` (pictures, ``metrics.json``) and returns the metrics.
+
+    Returns:
+      dict with ``scenarios`` (per bundled scene: feasible objects at the start, the greedy order,
+      oracle statistics, wall time), ``qtree`` (the benchmark's metrics) and ``markdown`` (the
+      chapter's text: tables and figure links relative to the report folder).
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
     metrics: dict = {"scenarios": {}}
     lines = ["Shelf scenes (thesis Fig. 3.5/3.16 style; target red, obstacles darker = heavier) and the "
              "CPU feasibility oracle of Fig. 3.2 (Cartesian RRT-Connect, STPIK check, MuJoCo collision check).", "",
              "| scenario | obstacles | feasible at start | greedy solution (lightest feasible first) | unique queries | median query [ms] | total [s] |",
              "|---|---|---|---|---|---|---|"]
-    robot = None
-    for name in SCENARIOS:
+    for k, name in enumerate(config.scenarios):
         sc = load_scenario(name)
-        orc = feasibility_oracle(sc)
-        robot = orc.planner.robot
+        orc = feasibility_oracle(sc, seed=config.oracle_seed)
         t0 = time.perf_counter()
         start = [o for o in range(sc.n_objects) if orc(frozenset(), o)]
         order, _ = _greedy(orc, sc)
@@ -110,16 +99,72 @@ def reproduce(outdir: Path, quick: bool = True, progress=None):
         lines.append(f"| {name} | {sc.n_obstacles} | {', '.join(object_name(sc, o) for o in start)} | {seq} | "
                      f"{st['unique_queries']} | {med:.1f} | {dt:.1f} |")
         first = next((orc.plan(frozenset(), o) for o in start), None)
-        draw_scene(sc, outdir / f"{name}.png", plan=first, robot=robot,
+        draw_scene(sc, out / f"{name}.png", plan=first, robot=orc.planner.robot,
                    title=f"{name}: planned reach of {object_name(sc, first.obj)}" if first else name)
-        say(f"{name}: {len(start)} feasible at start, greedy {seq}, {st['unique_queries']} queries, {dt:.1f} s")
-    lines += ["", *[f"![{n}]({outdir.name}/{n}.png)" for n in SCENARIOS], ""]
-    summary = [l for l in lines[4:7]]
-    from jaxclutter.planning.benchmark import quick_section
-
-    md, qm = quick_section(outdir, progress=say)
-    lines += ["", "### Q-Tree task planner (quick benchmark)", "", md]
+        progress(f"planning: {name}: {len(start)} feasible at start, greedy {seq}, "
+                 f"{st['unique_queries']} queries, {dt:.1f} s", k + 1, len(config.scenarios))
+    lines += ["", *[f"![{n}]({out.name}/{n}.png)" for n in config.scenarios], ""]
+    md, qm = benchmark.quick_section(out, runs=config.runs, progress=progress)
+    lines += ["", "### Q-Tree task planner", "", md]
     metrics["qtree"] = qm
-    atomic_write_json(outdir / "metrics.json", metrics)
+    metrics["markdown"] = "\n".join(lines)
+    atomic_write_json(out / "metrics.json", {"config": dataclasses.asdict(config), **metrics})
+    return metrics
+
+
+def reproduce(out: Path, quick: bool = True, progress: Callable[..., None] = _silent):
+    """The chapter entry of ``jaxclutter reproduce``: :func:`run` with :meth:`PlanningConfig.quick` or the full config."""
+    from jaxclutter.reproduce import ChapterResult
+
+    m = run(PlanningConfig.quick() if quick else PlanningConfig(), out, progress)
+    md = m.pop("markdown")
+    summary = [f"{n}: greedy {v['greedy_order']} -> T, {v['unique_queries']} oracle queries"
+               for n, v in m["scenarios"].items()]
     return ChapterResult(title="Clutter planning: shelf scenes, feasibility oracle and Q-Tree (thesis ch. 3)",
-                         markdown="\n".join(lines), summary=summary, metrics=metrics)
+                         markdown=md, summary=summary, metrics=m)
+
+
+def train_one(problem: benchmark.Problem, config: qtree.QTreeConfig, out: Path | None, *, objective: str = "count",
+              seed: int = 0, scene: Scene | None = None, progress: Callable[..., None] = _silent) -> dict[str, Any]:
+    """One Q-Tree training against the exact optimum (``jaxclutter planning train``).
+
+    With ``out``: writes ``out/train.json`` (the sequence, its cost, the exact optimum, E_ss, E_1st,
+    MP_q, the tree's size, the config) and ``out/train.png`` (Qbar_h / Qbar_inf and the relocation
+    order drawn on the scene).
+
+    Args:
+      problem: the oracle and its scene's counts. config: the Q-Tree method. out: folder or None.
+      objective: "count" or "weight". seed: the policy's seed. scene: the shelf scene drawn (None for
+        a synthetic problem: its discs are drawn). progress: a Progress callback.
+
+    Returns:
+      the metrics written to ``train.json``.
+    """
+    w = benchmark.objective_weights(problem, objective)
+    t0 = time.perf_counter()
+    opt = baselines.exact(problem.oracle, problem.n_obstacles, weights=w)
+    t_exact = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    r = qtree.train(problem.oracle, problem.n_obstacles, config, weights=w, seed=seed, optimal_cost=opt.cost,
+                    progress=progress)
+    t_qtree = time.perf_counter() - t0
+    metrics = {
+        "problem": problem.name, "objective": objective, "seed": seed,
+        "sequence": list(r.sequence), "cost": r.cost, "solved": r.solved,
+        "optimal": r.solved and abs(r.cost - opt.cost) <= qtree.COST_TOL,
+        "exact": {"sequence": list(opt.sequence), "cost": opt.cost, "solved": opt.solved,
+                  "unique_queries": opt.mp_queries.unique, "wall_s": t_exact},
+        "E_ss": r.episodes_to_converge, "converged": r.converged, "E_1st": r.first_optimal_episode,
+        "MP_q_raw": r.mp_queries.raw, "MP_q_unique": r.mp_queries.unique, "tree_nodes": r.tree_nodes,
+        "tree_edges": r.tree_edges, "gamma": r.gamma, "wall_s": t_qtree, "qbar": list(r.qbar),
+        "qtree_config": dataclasses.asdict(config),
+    }
+    if out is not None:
+        from jaxclutter.planning.figures import draw_training
+
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        draw_training(problem, r, opt, out / "train.png", scene=scene)
+        metrics["figure"] = "train.png"
+        atomic_write_json(out / "train.json", metrics)
+    return metrics

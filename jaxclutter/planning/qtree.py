@@ -37,11 +37,11 @@ the *shortest* sequence, not the lightest. ``gamma=None`` (the default) therefor
 for r1 and gamma = 1 for r2; gamma = 1 is well defined because every episode ends within
 n_obstacles + 1 relocations (the tree is finite) and it makes the root value exactly 100 - Phi.
 
-Beyond the thesis (the defaults; ``q_init="zero", alpha=0.5, gamma=0.9, eps0=1, prune=False,
-replay=False`` is the thesis's method): untried edges start optimistic (an upper bound of Q*), alpha = 1
+Beyond the thesis (the defaults of :class:`QTreeConfig`; :meth:`QTreeConfig.thesis` is the thesis's
+method: ``q_init="zero", alpha=0.5, gamma=0.9, eps0=1, prune=False, replay=False``): untried edges start optimistic (an upper bound of Q*), alpha = 1
 (exact for a deterministic oracle), eps0 = 1e-4 (optimism explores), exact branch-and-bound and
 transposition pruning of the tree, and a backward replay of each episode's edges. On the benchmark
-(``planning.benchmark``, RESULTS.md) these reach the exact optimum in every run where the thesis's
+(``planning.benchmark``) these reach the exact optimum in every run where the thesis's
 method misses it, with several times fewer motion-planner queries.
 
 Feasibility is cached inside :func:`train` by (relocated set, object), which is exact under the
@@ -69,6 +69,7 @@ R_TARGET = 100.0
 DEFAULT_BETA = 1e-3
 DEFAULT_PATIENCE = 20
 DEFAULT_MAX_EPISODES = 5000
+QUICK_MAX_EPISODES = 500
 # Relative Q difference under which two edges tie in the read-off (float rounding of equal returns).
 READ_OFF_TIE = 1e-9
 # Two returns closer than this are the same objective value (weights are typed with 2 decimals).
@@ -239,45 +240,15 @@ class _Tree:
         return best if best > -math.inf else 0.0  # a dead end bootstraps like a terminal state
 
 
-def _check_args(policy: str, search: str, key: str, alpha: float, eps0: float, eps_min: float,
-                beta: float, max_episodes: int, patience: int) -> None:
-    if policy not in POLICIES:
-        raise ValueError(f"policy must be one of {POLICIES}, got {policy!r}")
-    if search not in SEARCHES:
-        raise ValueError(f"search must be one of {SEARCHES}, got {search!r}")
-    if key not in KEYS:
-        raise ValueError(f"key must be one of {KEYS}, got {key!r}")
-    if not (isinstance(alpha, (int, float)) and 0.0 < alpha <= 1.0):
-        raise ValueError(f"alpha must be in (0, 1], got {alpha!r}")
-    if not (isinstance(eps0, (int, float)) and 0.0 < eps0 <= 1.0):
-        raise ValueError(f"eps0 must be in (0, 1], got {eps0!r}")
-    if not (isinstance(eps_min, (int, float)) and 0.0 < eps_min <= eps0):
-        raise ValueError(f"eps_min must be in (0, eps0={eps0}], got {eps_min!r}")
-    if not (isinstance(beta, (int, float)) and beta > 0 and math.isfinite(beta)):
-        raise ValueError(f"beta must be a finite number > 0, got {beta!r}")
-    for name, v in (("max_episodes", max_episodes), ("patience", patience)):
-        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-            raise ValueError(f"{name} must be an int >= 1, got {v!r}")
+@dataclasses.dataclass(frozen=True)
+class QTreeConfig:
+    """The Q-Tree's method settings (defaults: this project's fixed method; :meth:`thesis`: the thesis's).
 
+    Checked when built: a bad value raises a ValueError naming the field.
 
-def train(oracle: Callable[[frozenset, int], bool], n_obstacles: int, *, policy: str = "H-eps-G",
-          search: str = "depth", weights: Sequence[float] | None = None, alpha: float = 1.0,
-          gamma: float | None = None, eps0: float = 1e-4, eps_min: float = 1e-4,
-          beta: float = DEFAULT_BETA, patience: int = DEFAULT_PATIENCE,
-          max_episodes: int = DEFAULT_MAX_EPISODES, max_steps: int | None = None, key: str = "sequence",
-          q_init: str | float = "optimistic", prune: bool = True, replay: bool = True,
-          optimal_cost: float | None = None, seed: int = 0,
-          progress: Callable[[int, float], None] | None = None) -> QTreeResult:
-    """Trains a Q-Tree from scratch (Algorithm 3.1) and reads off its sequence (Eq. 3.15).
-
-    Args:
-      oracle: feasibility, ``oracle(relocated: frozenset[int], obj: int) -> bool`` (obstacles
-        0..n_obstacles-1, target n_obstacles); any callable (counts are kept here, not by the oracle).
-      n_obstacles: N_o.
+    Attributes:
       policy: "LRND", "H-LRND" or "H-eps-G" (thesis 3.1.2).
       search: "breadth" (an unfeasible action ends the episode) or "depth" (keep choosing).
-      weights: phi_i [kg] per obstacle (reward r2, Eq. 3.18, cost Eq. 3.17); None: reward r1 (Eq. 3.16),
-        cost = number of relocations.
       alpha: learning rate in (0, 1] (Eq. 2.67); 1 (the thesis used 0.5) is exact for a deterministic
         oracle: an edge holds its backed-up value after one visit.
       gamma: discount in (0, 1]; None: 0.9 for r1, 1.0 for r2 (see the module docstring).
@@ -288,8 +259,8 @@ def train(oracle: Callable[[frozenset, int], bool], n_obstacles: int, *, policy:
         edge never counts as steady.
       patience: consecutive episodes that must satisfy Eq. (3.7) (1 = the thesis's single test).
       max_episodes: E_max.
-      max_steps: I_max, actions per episode (default (N_o + 1)(N_o + 2) / 2: depth search can try every
-        object left at every level).
+      max_steps: I_max, actions per episode (None: (N_o + 1)(N_o + 2) / 2, so depth search can try
+        every object left at every level).
       key: "sequence" (the thesis's tree) or "set" (ablation: nodes keyed by the relocated set).
       q_init: value of an edge not tried yet: "optimistic" (an upper bound of its optimal Q, see
         :func:`initial_q`), "zero" (the thesis's Q-matrix convention) or a number.
@@ -303,9 +274,82 @@ def train(oracle: Callable[[frozenset, int], bool], n_obstacles: int, *, policy:
         edges from the last to the first (backward replay), so a value that fell deep in the tree (an
         unfeasible target, a pruned branch) reaches the root in the same episode instead of staying
         stale above it.
+    """
+
+    policy: str = "H-eps-G"
+    search: str = "depth"
+    alpha: float = 1.0
+    gamma: float | None = None
+    eps0: float = 1e-4
+    eps_min: float = 1e-4
+    beta: float = DEFAULT_BETA
+    patience: int = DEFAULT_PATIENCE
+    max_episodes: int = DEFAULT_MAX_EPISODES
+    max_steps: int | None = None
+    key: str = "sequence"
+    q_init: str | float = "optimistic"
+    prune: bool = True
+    replay: bool = True
+
+    def __post_init__(self) -> None:
+        if self.policy not in POLICIES:
+            raise ValueError(f"policy must be one of {POLICIES}, got {self.policy!r}")
+        if self.search not in SEARCHES:
+            raise ValueError(f"search must be one of {SEARCHES}, got {self.search!r}")
+        if self.key not in KEYS:
+            raise ValueError(f"key must be one of {KEYS}, got {self.key!r}")
+        if not (_real(self.alpha) and 0.0 < self.alpha <= 1.0):
+            raise ValueError(f"alpha must be in (0, 1], got {self.alpha!r}")
+        if self.gamma is not None and not (_real(self.gamma) and 0.0 < self.gamma <= 1.0):
+            raise ValueError(f"gamma must be in (0, 1] (or None for the objective's default), got {self.gamma!r}")
+        if not (_real(self.eps0) and 0.0 < self.eps0 <= 1.0):
+            raise ValueError(f"eps0 must be in (0, 1], got {self.eps0!r}")
+        if not (_real(self.eps_min) and 0.0 < self.eps_min <= self.eps0):
+            raise ValueError(f"eps_min must be in (0, eps0={self.eps0}], got {self.eps_min!r}")
+        if not (_real(self.beta) and self.beta > 0 and math.isfinite(self.beta)):
+            raise ValueError(f"beta must be a finite number > 0, got {self.beta!r}")
+        for name in ("max_episodes", "patience") + (("max_steps",) if self.max_steps is not None else ()):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ValueError(f"{name} must be an int >= 1, got {v!r}")
+        initial_q(self.q_init, [], 1.0)  # raises on a bad q_init
+        for name in ("prune", "replay"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} must be a bool, got {getattr(self, name)!r}")
+
+    @classmethod
+    def quick(cls, **changes) -> "QTreeConfig":
+        """The fixed method with E_max = 500 (seconds on the bundled scenes)."""
+        return cls(**{"max_episodes": QUICK_MAX_EPISODES, **changes})
+
+    @classmethod
+    def thesis(cls, **changes) -> "QTreeConfig":
+        """The thesis's method (ch. 3.2): edges start at 0, alpha 0.5, gamma 0.9 for both rewards,
+        eps0 = 1, no pruning or replay."""
+        return cls(**{"q_init": "zero", "gamma": 0.9, "prune": False, "replay": False, "alpha": 0.5,
+                      "eps0": 1.0, **changes})
+
+
+def _real(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def train(oracle: Callable[[frozenset, int], bool], n_obstacles: int, config: QTreeConfig = QTreeConfig(), *,
+          weights: Sequence[float] | None = None, optimal_cost: float | None = None, seed: int = 0,
+          progress: Callable[..., None] | None = None) -> QTreeResult:
+    """Trains a Q-Tree from scratch (Algorithm 3.1) and reads off its sequence (Eq. 3.15).
+
+    Args:
+      oracle: feasibility, ``oracle(relocated: frozenset[int], obj: int) -> bool`` (obstacles
+        0..n_obstacles-1, target n_obstacles); any callable (counts are kept here, not by the oracle).
+      n_obstacles: N_o.
+      config: the method (:class:`QTreeConfig`).
+      weights: phi_i [kg] per obstacle (reward r2, Eq. 3.18, cost Eq. 3.17); None: reward r1 (Eq. 3.16),
+        cost = number of relocations.
       optimal_cost: the known optimum of the objective, to record E_1st (None: not recorded).
       seed: seed of the policy's random choices (same seed, same result for a deterministic oracle).
-      progress: called as progress(h, qbar_h) after each episode.
+      progress: a ``Progress`` callback, called as ``progress("qtree", h, max_episodes)`` after
+        episode h (Qbar_h is in the result's ``qbar``).
 
     Returns:
       :class:`QTreeResult`.
@@ -314,12 +358,13 @@ def train(oracle: Callable[[frozenset, int], bool], n_obstacles: int, *, policy:
     w = check_weights(weights, n)
     if not callable(oracle):
         raise ValueError(f"oracle must be callable (relocated, obj) -> bool, got {type(oracle).__name__}")
-    _check_args(policy, search, key, alpha, eps0, eps_min, beta, max_episodes, patience)
-    g = _resolve_gamma(gamma, w is not None)
-    if max_steps is None:
-        max_steps = (n + 1) * (n + 2) // 2
-    elif isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 1:
-        raise ValueError(f"max_steps must be an int >= 1, got {max_steps!r}")
+    if not isinstance(config, QTreeConfig):
+        raise ValueError(f"config must be a QTreeConfig, got {type(config).__name__}")
+    c = config
+    policy, search, key, alpha, beta, patience = c.policy, c.search, c.key, c.alpha, c.beta, c.patience
+    eps0, eps_min, max_episodes, q_init, prune, replay = c.eps0, c.eps_min, c.max_episodes, c.q_init, c.prune, c.replay
+    g = _resolve_gamma(c.gamma, w is not None)
+    max_steps = (n + 1) * (n + 2) // 2 if c.max_steps is None else c.max_steps
 
     target = n
     n_objects = n + 1
@@ -435,7 +480,7 @@ def train(oracle: Callable[[frozenset, int], bool], n_obstacles: int, *, policy:
             first_opt = h
         qbar_hist.append(tree.qbar)
         if progress is not None:
-            progress(h, tree.qbar)
+            progress("qtree", h, max_episodes)
         if h >= 2 and abs(qbar_hist[-1] - qbar_hist[-2]) <= beta and shape == (tree.n_edges, tree.n_kills):
             calm += 1
             if calm >= patience:
