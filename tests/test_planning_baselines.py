@@ -104,3 +104,28 @@ def test_plan_cli_writes_its_out_folder(capsys, tmp_path):
     assert saved["MP_q_unique"] > 0 and saved["qtree_config"]["max_episodes"] == 500
     assert (out / saved["figure"]).stat().st_size > 10_000
     assert main(["planning", "train", "--scenario", "no_such_file.json", "--out", str(tmp_path / "x")]) == 2
+
+
+def test_registry_runs_every_planner_on_any_oracle():
+    """Each registered planner answers a synthetic scene with a feasible sequence no cheaper than the
+    brute-force optimum; "exact" and "auto" reach it."""
+    from jaxclutter.planning import TASK_PLANNERS, task_planner
+    from jaxclutter.planning.planners import AUTO
+
+    assert {"exact", "qtree", "qtree_thesis", "greedy", "rnd_b", "auto"} <= set(TASK_PLANNERS)
+    assert TASK_PLANNERS["auto"] is TASK_PLANNERS[AUTO]
+    sc = synthetic.random_scene(5, 41)
+    o = synthetic.SyntheticOracle(sc)
+    for weights in (None, sc.weights):
+        ref = _brute_force(o, 5, weights)
+        for name, planner in TASK_PLANNERS.items():
+            r = planner(o, 5, weights=weights, seed=1)
+            assert r.sequence[-1] == 5 and r.cost >= ref - 1e-9 and r.mp_queries.unique > 0, name
+            done = set()
+            for a in r.sequence:
+                assert o(frozenset(done), a), name
+                done.add(a)
+            if name in ("exact", "auto"):
+                assert r.cost == pytest.approx(ref)
+    with pytest.raises(ValueError, match="unknown task planner"):
+        task_planner("astar")

@@ -4,16 +4,18 @@
   :func:`load_scenario` takes a bundled name or a JSON path.
 * :func:`feasibility_oracle`: ``oracle(relocated, obj) -> bool`` with ``stats``, ``many``, ``plan``
   (the motion planner of Fig. 3.2; collision checks by CPU MuJoCo or batched MJX).
-* Task planners: :mod:`qtree` (the thesis's Q-Tree, Algorithm 3.1), :mod:`baselines` (exact search,
+* Task planners: :data:`TASK_PLANNERS` (every planner as ``planner(oracle, n_obstacles, *,
+  weights=None, seed=0) -> result``, by name; "auto" is the one ``solve`` uses), :mod:`qtree` (the thesis's Q-Tree, Algorithm 3.1), :mod:`baselines` (exact search,
   greedy, RND_b, DQN), :mod:`synthetic` (instant geometric stand-in oracles), :mod:`benchmark`
   (Tables 3.1-3.6 as code).
 """
 
-from jaxclutter.planning import baselines, benchmark, qtree, synthetic
+from jaxclutter.planning import baselines, benchmark, planners, qtree, synthetic
 from jaxclutter.planning.baselines import DQNConfig, PlanResult
 from jaxclutter.planning.oracle import (G_O, G_T, G_U, FeasibilityOracle, Plan, feasibility_oracle,
                                         random_scene, solvable)
-from jaxclutter.planning.qtree import QTreeResult
+from jaxclutter.planning.planners import TASK_PLANNERS, task_planner
+from jaxclutter.planning.qtree import QTreeConfig, QTreeResult
 from jaxclutter.planning.scene import Scene, Shelf, load_scenario, object_name, sample_scene, scenario_names
 from jaxclutter.planning.synthetic import SyntheticOracle, SyntheticScene
 
@@ -23,6 +25,7 @@ __all__ = [
     # the motion-planner oracle
     "feasibility_oracle", "FeasibilityOracle", "Plan", "solvable", "G_U", "G_O", "G_T",
     # task planners and their results
-    "qtree", "baselines", "benchmark", "synthetic", "QTreeResult", "PlanResult", "DQNConfig",
+    "TASK_PLANNERS", "task_planner", "planners", "qtree", "baselines", "benchmark", "synthetic",
+    "QTreeConfig", "QTreeResult", "PlanResult", "DQNConfig",
     "SyntheticScene", "SyntheticOracle",
 ]
