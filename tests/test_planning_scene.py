@@ -72,6 +72,20 @@ def test_bad_json_and_missing(tmp_path):
         Scene.load(_write(tmp_path, {"obstacles": []}))
     with pytest.raises(ValueError, match="unknown scenario"):
         load_scenario("nope")
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        load_scenario(str(tmp_path / "mine.json"))
+
+
+def test_load_scenario_takes_names_and_files(tmp_path):
+    """A bundled name and a scenario file (as str or Path) load the same scene, as the CLI accepts both."""
+    ref = load_scenario("thesis_5")
+    path = ref.save(tmp_path / "mine.json")
+    for source in (str(path), path):
+        got = load_scenario(source)
+        np.testing.assert_array_equal(got.obstacles, ref.obstacles)
+        np.testing.assert_array_equal(got.target, ref.target)
+    with pytest.raises(ValueError, match="scenario must be"):
+        load_scenario(5)
 
 
 def test_mjcf_frames_match_link_poses():

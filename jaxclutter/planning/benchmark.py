@@ -86,13 +86,8 @@ def file_problem(path: str, *, oracle: str = "mujoco", seed: int = 0) -> Problem
         raise ValueError(f"oracle must be 'mujoco' or 'synthetic', got {oracle!r}")
     from jaxclutter import planning
 
-    p = Path(path)
-    if p.suffix == ".json" or p.exists():
-        scene = planning.Scene.load(p)
-        name = p.stem
-    else:
-        scene = planning.load_scenario(path)
-        name = path
+    scene = planning.load_scenario(path)
+    name = Path(path).stem
     if oracle == "synthetic":
         xy = [tuple(map(float, o)) for o in scene.obstacles] + [tuple(map(float, scene.target))]
         return synthetic_problem(synthetic.make_scene(xy, scene.weights, name=f"{name} (synthetic oracle)",

@@ -269,11 +269,23 @@ def scenario_names() -> list[str]:
     return sorted(p.stem for p in folder.glob("*.json"))
 
 
-def load_scenario(name: str) -> Scene:
-    """A shipped scenario by name (e.g. "thesis_10"), checked like :meth:`Scene.load`."""
-    if name not in scenario_names():
-        raise ValueError(f"unknown scenario {name!r}; known: {scenario_names()}")
-    return Scene.from_dict(read_json("scenarios", f"{name}.json"), source=f"data/scenarios/{name}.json")
+def load_scenario(scenario: str | Path) -> Scene:
+    """A scene from a bundled scenario name (e.g. "thesis_10", see :func:`scenario_names`) or a path to
+    a scenario file (anything ending in ``.json``, or an existing file), checked like :meth:`Scene.load`.
+
+    Raises:
+      FileNotFoundError: a ``.json`` path that does not exist.
+      ValueError: neither a bundled name nor a file; or the file's first problem (see :meth:`Scene.load`).
+    """
+    if not isinstance(scenario, (str, Path)):
+        raise ValueError(f"scenario must be a bundled name or a path, got {type(scenario).__name__}")
+    path = Path(scenario)
+    if isinstance(scenario, Path) or path.suffix == ".json" or path.is_file():
+        return Scene.load(path)
+    if scenario not in scenario_names():
+        raise ValueError(f"unknown scenario {scenario!r}: not a bundled name {scenario_names()} "
+                         "and not a .json file")
+    return Scene.from_dict(read_json("scenarios", f"{scenario}.json"), source=f"data/scenarios/{scenario}.json")
 
 
 def sample_scene(n_obstacles: int, rng: np.random.Generator, *, radius: float = DEFAULT_RADIUS,
