@@ -74,19 +74,19 @@ def test_bad_queries():
         orc(frozenset({1}), 1)
     with pytest.raises(ValueError, match="relocated must hold"):
         orc(frozenset({9}), 1)
-    with pytest.raises(ValueError, match="backend must be"):
-        feasibility_oracle(load_scenario("thesis_5"), backend="gpu")
+    with pytest.raises(ValueError, match="checker must be"):
+        feasibility_oracle(load_scenario("thesis_5"), checker="gpu")
     with pytest.raises(ValueError, match="budget"):
         feasibility_oracle(load_scenario("thesis_5"), budget=0)
 
 
 @pytest.mark.slow
 def test_mjx_agrees_with_cpu():
-    """The MJX backend (one vmapped kinematics + collision call) gives the CPU backend's answers,
+    """The MJX checker (one vmapped kinematics + collision call) gives the CPU checker's answers,
     for raw configurations (capsule-capsule, capsule-box and self pairs) and for oracle queries."""
     sc = load_scenario("thesis_5")
     robot = jc.robots.jaco2()
-    orc, omjx = feasibility_oracle(sc), feasibility_oracle(sc, backend="mjx")
+    orc, omjx = feasibility_oracle(sc), feasibility_oracle(sc, checker="mjx")
     cpu, mjx = orc.planner.checker, omjx.planner.checker  # one MJX compilation for the whole test
     plan = next(p for p in (orc.plan(frozenset(), o) for o in range(sc.n_objects)) if p is not None)
     rng = np.random.default_rng(0)

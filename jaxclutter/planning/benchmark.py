@@ -58,7 +58,7 @@ def synthetic_problem(scene: synthetic.SyntheticScene) -> Problem:
     return Problem(scene.name, synthetic.SyntheticOracle(scene), scene.n_obstacles, tuple(scene.weights))
 
 
-def real_problem(name: str, *, backend: str = "mujoco", seed: int = 0) -> Problem:
+def real_problem(name: str, *, checker: str = "mujoco", seed: int = 0) -> Problem:
     """A :class:`Problem` on the motion-planner oracle of a shipped scenario (``data/scenarios/<name>.json``).
 
     One cached ``planning.feasibility_oracle`` per problem: trainings that share it pay each (set, object)
@@ -67,7 +67,7 @@ def real_problem(name: str, *, backend: str = "mujoco", seed: int = 0) -> Proble
     from jaxclutter import planning
 
     scene = planning.load_scenario(name)
-    return Problem(name, planning.feasibility_oracle(scene, backend=backend, seed=seed), scene.n_obstacles,
+    return Problem(name, planning.feasibility_oracle(scene, checker=checker, seed=seed), scene.n_obstacles,
                    tuple(float(x) for x in scene.weights), scene)
 
 

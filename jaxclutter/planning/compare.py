@@ -13,7 +13,7 @@ import time
 import numpy as np
 
 from jaxclutter.planning import motion as mo
-from jaxclutter.planning.backends import MjxChecker, MujocoChecker
+from jaxclutter.planning.collision_check import MjxChecker, MujocoChecker
 from jaxclutter.planning.mjcf import mocap_positions
 from jaxclutter.planning.oracle import feasibility_oracle
 from jaxclutter.planning.scene import Scene

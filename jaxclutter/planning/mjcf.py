@@ -3,7 +3,7 @@ bottles as capsules on mocap bodies (so one compiled model serves every relocate
 grasped bottle is moved to :data:`AWAY`). Collision pairs are listed explicitly (robot-bottle,
 robot-cabinet, non-adjacent robot self pairs), every geom has contype = conaffinity = 0, so MuJoCo and
 MJX check exactly these pairs. Only capsule-capsule and capsule-box pairs occur (both supported by
-MJX's JAX backend, see ``tests/test_planning_mjx.py``).
+MJX's JAX collision functions, see ``tests/test_planning_oracle.py``).
 """
 
 from __future__ import annotations

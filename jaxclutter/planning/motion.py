@@ -8,7 +8,8 @@
   state is (x, y, yaw) in the world frame; the hand (palm, fingers, wrist) is checked against the
   bottles still present and the cabinet walls in that plane (:class:`HandChecker`).
 * STPIK check (:mod:`jaxclutter.planning.stpik`) of the candidate path, then a collision check of the
-  whole arm's joint trajectory by the backend (CPU MuJoCo or batched MJX, :mod:`~.backends`).
+  whole arm's joint trajectory by a collision checker (CPU MuJoCo or batched MJX,
+  :mod:`~.collision_check`).
 
 Everything here is host-side NumPy; randomness comes from explicit ``np.random.Generator`` objects.
 """

@@ -10,12 +10,12 @@ the clutter? One query runs:
    are collision-free): Cartesian RRT-Connect from the staging pose to the pre-grasp, a straight
    approach to the grasp, shortcut smoothing;
 3. the STPIK check of the path (joint limits > self-collision > obstacle avoidance > EE pose);
-4. the backend's collision check of the whole arm at every waypoint (CPU MuJoCo, or MJX in batches).
+4. the collision checker's test of the whole arm at every waypoint (CPU MuJoCo, or MJX in batches).
 
 The first attempt that passes is the plan. Each attempt draws from its own generator seeded by
 (seed, obj, attempt), so the planner's answers do not depend on the order of queries, and the MJX
-backend (which runs all attempts of many queries and checks them in one call) gives the same answers
-as the CPU backend. Answers are cached by (obj, relocated set); a failed query reuses a cached plan of
+checker (which runs all attempts of many queries and checks them in one call) gives the same answers
+as the CPU checker. Answers are cached by (obj, relocated set); a failed query reuses a cached plan of
 a subset (monotonicity repair, :class:`FeasibilityOracle`).
 """
 
@@ -29,7 +29,7 @@ import numpy as np
 
 from jaxclutter import robots
 from jaxclutter.planning import motion as mo
-from jaxclutter.planning.backends import MjxChecker, MujocoChecker, backend_names
+from jaxclutter.planning.collision_check import MjxChecker, MujocoChecker, checker_names
 from jaxclutter.planning.geometry import jaco2_capsules
 from jaxclutter.planning.mjcf import mocap_positions
 from jaxclutter.planning.scene import Scene
@@ -64,17 +64,17 @@ class Plan:
 class Planner:
     """Motion planner of one scene (host-side state: compiled model, caches)."""
 
-    def __init__(self, scene: Scene, *, backend: str = "mujoco", seed: int = 0, budget: int = 6,
+    def __init__(self, scene: Scene, *, checker: str = "mujoco", seed: int = 0, budget: int = 6,
                  cfg: mo.PlannerConfig = mo.PlannerConfig(), stpik: STPIKConfig = STPIKConfig()):
-        if backend not in backend_names():
-            raise ValueError(f"backend must be one of {backend_names()}, got {backend!r}")
+        if checker not in checker_names():
+            raise ValueError(f"checker must be one of {checker_names()}, got {checker!r}")
         if not isinstance(budget, int) or budget < 1:
             raise ValueError(f"budget must be a positive int (attempts per query), got {budget!r}")
         self.scene, self.seed, self.budget, self.cfg, self.stpik_cfg = scene, int(seed), budget, cfg, stpik
         self.robot = robots.jaco2()
         self.caps = jaco2_capsules()
-        self.backend = backend
-        self.checker = MujocoChecker(scene, self.robot) if backend == "mujoco" else MjxChecker(scene, self.robot)
+        self.checker_name = checker
+        self.checker = MujocoChecker(scene, self.robot) if checker == "mujoco" else MjxChecker(scene, self.robot)
         d_last = float(np.asarray(self.robot.d)[-1])
         self.hand = mo.HandChecker(scene, self.caps, d_last)
         s = scene.shelf
@@ -166,7 +166,7 @@ class Planner:
         """Many queries: every attempt's Cartesian path, ONE vectorised STPIK call over all of them,
         then the collision check of the paths that pass (MJX: one batched call; CPU MuJoCo: in attempt
         order, stopping at each query's first collision-free path). The first attempt (in order) that
-        passes both is a query's plan, whatever the backend."""
+        passes both is a query's plan, whatever the checker."""
         jobs = []  # (query index, attempt, path)
         for qi, (rel, obj) in enumerate(queries):
             grasps = self.candidates(rel, obj)
@@ -295,13 +295,13 @@ class FeasibilityOracle:
 
     def many(self, queries: Iterable[tuple[Iterable[int], int]]) -> np.ndarray:
         """Answers (Q,) bool for a list of (relocated, obj); uncached ones are planned together
-        (one STPIK call and one batched collision call with the MJX backend)."""
+        (one STPIK call and one batched collision call with the MJX checker)."""
         keys = [self._key(r, o) for r, o in queries]
         self.stats["raw_queries"] += len(keys)
         todo = list(dict.fromkeys(k for k in keys if k not in self._cache))
         if todo:
             t0 = time.perf_counter()
-            if self.planner.backend == "mujoco":
+            if self.planner.checker_name == "mujoco":
                 for k in sorted(todo, key=lambda k: len(k[1])):  # small sets first: their plans can be reused
                     t1 = time.perf_counter()
                     self._record(k, self._reuse(k, self.planner.plan(k[1], k[0])), time.perf_counter() - t1)
@@ -314,18 +314,19 @@ class FeasibilityOracle:
         return np.array([self._cache[k] is not None for k in keys], bool)
 
 
-def feasibility_oracle(scene: Scene, *, backend: str = "mujoco", seed: int = 0, budget: int = 6,
+def feasibility_oracle(scene: Scene, *, checker: str = "mujoco", seed: int = 0, budget: int = 6,
                        cfg: mo.PlannerConfig = mo.PlannerConfig(),
                        stpik: STPIKConfig = STPIKConfig(), monotone: bool = True) -> FeasibilityOracle:
     """The motion planner of ``scene`` as a cached feasibility oracle (see the module docstring).
 
     Args:
-      scene: the shelf scene. backend: "mujoco" (CPU, default) or "mjx" (batched MuJoCo MJX).
+      scene: the shelf scene. checker: whole-arm collision checker, "mujoco" (CPU, default) or "mjx"
+        (batched MuJoCo MJX).
       seed: planner seed (answers are deterministic per seed). budget: attempts per query.
       cfg: Cartesian planner settings. stpik: STPIK settings. monotone: reuse cached plans of subsets
         when planning fails (see :class:`FeasibilityOracle`).
     """
-    return FeasibilityOracle(Planner(scene, backend=backend, seed=seed, budget=budget, cfg=cfg, stpik=stpik),
+    return FeasibilityOracle(Planner(scene, checker=checker, seed=seed, budget=budget, cfg=cfg, stpik=stpik),
                              monotone=monotone)
 
 

@@ -1,6 +1,6 @@
-"""Collision checks of joint trajectories: CPU MuJoCo (default) and batched MuJoCo MJX.
+"""Whole-arm collision checkers of joint trajectories: CPU MuJoCo (default) and batched MuJoCo MJX.
 
-Both backends check the same compiled model (:func:`jaxclutter.planning.mjcf.build_mjcf`, explicit
+Both checkers test the same compiled model (:func:`jaxclutter.planning.mjcf.build_mjcf`, explicit
 pairs only) at the same configurations, with the bottles that are not in the clutter moved away, and
 report a configuration as colliding when any listed pair has a contact deeper than COLLISION_TOL.
 ``MjxChecker`` runs every configuration of every candidate path, query and scene of a call as ONE
@@ -64,7 +64,7 @@ class MjxChecker:
     name = "mjx"
 
     def __init__(self, scene: Scene, robot: Robot):
-        from mujoco import mjx  # imported here: the CPU backend does not need JAX's MJX
+        from mujoco import mjx  # imported here: the CPU checker does not need JAX's MJX
 
         self.scene = scene
         self.model = mujoco.MjModel.from_xml_string(build_mjcf(scene, robot))
@@ -127,6 +127,6 @@ def _mjx_collides_fn(mx):
 
 
 @functools.lru_cache(maxsize=None)
-def backend_names() -> tuple[str, ...]:
-    """The backends :func:`jaxclutter.planning.feasibility_oracle` accepts."""
+def checker_names() -> tuple[str, ...]:
+    """The collision checkers :func:`jaxclutter.planning.feasibility_oracle` accepts (``checker=``)."""
     return ("mujoco", "mjx")
