@@ -1,4 +1,4 @@
-"""Benchmark of the planning oracle (issue 12).
+"""Benchmark of the planning oracle and its collision checkers.
 
 1. Trajectory feasibility checks per second: one batched MJX call against sequential CPU MuJoCo.
 2. The CPU oracle's median query time on the 15-obstacle scenario.
@@ -6,7 +6,7 @@
 
     python experiments/bench_planning.py --smoke --out /tmp/bench_planning_smoke.json  # ~1-2 min on 2 CPU cores (MJX compile)
     python experiments/bench_planning.py --out $OUT/bench_planning.json                   # GPU, < 5 min
-    python experiments/bench_planning.py --cpu-oracle --out results/bench_planning_cpu.json # parts 2-3 only
+    python experiments/bench_planning.py --cpu-oracle --out results/planning/bench_planning_cpu.json  # parts 2-3 only
 """
 
 import argparse
