@@ -8,6 +8,7 @@ import pytest
 
 import jaxclutter as jc
 from jaxclutter.planning import Scene, load_scenario, sample_scene, scenario_names
+from jaxclutter.planning.scene import PlaceArea, place_spots
 from jaxclutter.planning.geometry import dh_frames, jaco2_capsules, segment_segment
 from jaxclutter.planning.mjcf import build_mjcf
 
@@ -29,12 +30,32 @@ def test_shipped_scenarios():
 
 
 def test_round_trip(tmp_path):
+    import dataclasses
+
     sc = sample_scene(7, np.random.default_rng(4))
+    sc = dataclasses.replace(sc, place=PlaceArea("side_table", (0.55, 0.75), (-0.45, -0.25), -0.1), target_weight=0.7)
     back = Scene.load(sc.save(tmp_path / "s.json"))
     np.testing.assert_array_equal(back.obstacles, sc.obstacles)
     np.testing.assert_array_equal(back.weights, sc.weights)
     np.testing.assert_array_equal(back.target, sc.target)
     assert back.shelf == sc.shelf and back.radius == sc.radius
+    assert back.place == sc.place and back.target_weight == 0.7
+
+
+def test_place_spots_fill_from_the_far_end():
+    """Spots lie on the area's grid at its spacing, farthest from the robot base first."""
+    sc = load_scenario("thesis_5")
+    area = sc.place_area
+    assert area.kind == "bottom_board" and area.z == pytest.approx(sc.shelf.bottom_z - sc.shelf.top_z)
+    spots = place_spots(sc)
+    assert len(spots) >= 8
+    assert np.all((spots[:, 0] >= area.x[0] - 1e-9) & (spots[:, 0] <= area.x[1] + 1e-9))
+    assert np.all((spots[:, 1] >= area.y[0] - 1e-9) & (spots[:, 1] <= area.y[1] + 1e-9))
+    d = np.linalg.norm(spots[:, None, :2] - spots[None, :, :2], axis=-1) + np.eye(len(spots))
+    assert d.min() >= area.spacing - 1e-9
+    w = sc.to_world(spots)
+    reach = np.hypot(w[:, 0], w[:, 1])
+    assert np.all(np.diff(reach) <= 1e-9)
 
 
 def _write(tmp_path, raw):
@@ -53,7 +74,18 @@ GOOD = {"target": {"x": 0.0, "y": 0.25}, "obstacles": [{"x": 0.1, "y": 0.1, "wei
     ({"obstacles": [{"x": 0.1, "y": 0.1}]}, "no 'weight'"),
     ({"obstacles": [{"x": 0.02, "y": 0.25, "weight": 0.5}]}, "overlap"),
     ({"obstacles": [{"x": 0.9, "y": 0.1, "weight": 0.5}]}, "outside the shelf"),
-    ({"obstacles": [{"x": 0.39, "y": 0.1, "weight": 0.5}]}, "overlaps a wall"),
+    ({"obstacles": [{"x": 0.39, "y": 0.1, "weight": 0.5}]}, r"obstacles\[0\]\.x = 0.390 m .* overlaps a side wall"),
+    ({"obstacles": [{"x": 0.1, "y": 0.34, "weight": 0.5}]}, r"obstacles\[0\]\.y .* back wall"),
+    ({"obstacles": [{"x": 0.01, "y": 0.25, "weight": 0.5}]}, r"target\.x/y .* lies inside obstacles\[0\]"),
+    ({"obstacles": [{"x": 0.1, "y": 0.1, "weight": 0.5}, {"x": 0.1, "y": 0.1655, "weight": 0.5}]},
+     r"obstacles\[1\]\.x/y .* overlaps obstacles\[0\] by 0.5 mm"),
+    ({"obstacles": [{"x": float("nan"), "y": 0.1, "weight": 0.5}]}, r"obstacles\[0\]\.x must be a finite number"),
+    ({"target": {"x": 0.0, "y": 0.25, "weight": -1}}, r"target\.weight"),
+    ({"place": {"kind": "roof"}}, r"place\.kind"),
+    ({"place": {"kind": "side_table", "x": [0.5, 0.7]}}, r"place \(side_table\) needs \['y', 'z'\]"),
+    ({"place": {"kind": "side_table", "x": [-0.1, 0.1], "y": [0.1, 0.2], "z": 0.0}}, "inside the cabinet"),
+    ({"place": {"x": [-0.5, 0.3]}}, "leave the bottom board"),
+    ({"place": {"colour": 1}}, "place has unknown field"),
     ({"target": {"x": 0.0, "y": 0.25, "z": 1}}, "unknown field"),
     ({"shelf": {"hight": 1}}, "unknown shelf field"),
     ({"radius": -0.01}, "radius"),
