@@ -12,7 +12,7 @@
 
 from jaxclutter.planning import baselines, benchmark, planners, qtree, synthetic
 from jaxclutter.planning.baselines import DQNConfig, PlanResult
-from jaxclutter.planning.oracle import (G_O, G_T, G_U, FeasibilityOracle, Plan, feasibility_oracle,
+from jaxclutter.planning.oracle import (G_O, G_T, G_U, FeasibilityOracle, Reach, feasibility_oracle,
                                         random_scene, solvable)
 from jaxclutter.planning.planners import TASK_PLANNERS, task_planner
 from jaxclutter.planning.qtree import QTreeConfig, QTreeResult
@@ -23,7 +23,7 @@ __all__ = [
     # scenes
     "Scene", "Shelf", "load_scenario", "scenario_names", "sample_scene", "random_scene", "object_name",
     # the motion-planner oracle
-    "feasibility_oracle", "FeasibilityOracle", "Plan", "solvable", "G_U", "G_O", "G_T",
+    "feasibility_oracle", "FeasibilityOracle", "Reach", "solvable", "G_U", "G_O", "G_T",
     # task planners and their results
     "TASK_PLANNERS", "task_planner", "planners", "qtree", "baselines", "benchmark", "synthetic",
     "QTreeConfig", "QTreeResult", "PlanResult", "DQNConfig",

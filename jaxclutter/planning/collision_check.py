@@ -14,7 +14,7 @@ import functools
 import mujoco
 import numpy as np
 
-from jaxclutter.planning.mjcf import build_mjcf, mocap_positions
+from jaxclutter.planning.mjcf import CARRIED, CARRIED_AWAY, PAYLOAD, build_mjcf, mocap_positions
 from jaxclutter.planning.scene import Scene
 from jaxclutter.robot import Robot
 
@@ -124,6 +124,97 @@ def _mjx_collides_fn(mx):
         return (contact.dist < -COLLISION_TOL).any()
 
     return jax.jit(jax.vmap(one))
+
+
+class MotionChecker:
+    """CPU MuJoCo check of a relocation plan's motions: every object where it is (on the shelf, in the
+    place area, or away), a carried object that follows the hand, and ``mj_inverse`` torques.
+
+    The model is :func:`~jaxclutter.planning.mjcf.build_mjcf` with the carried body, all boxes (the
+    bottom board and a side table included) and the robot's inertials; ``links`` picks the planner's
+    capsules or the link meshes' ellipsoids (the re-simulation's finer model).
+    """
+
+    def __init__(self, scene: Scene, robot: Robot, *, links: str = "capsules", timestep: float = 0.002):
+        self.scene = scene
+        self.model = mujoco.MjModel.from_xml_string(build_mjcf(scene, robot, carried=True, all_boxes=True,
+                                                               links=links, inertials=True, timestep=timestep))
+        self.data = mujoco.MjData(self.model)
+        self.carried = self.model.body(CARRIED).mocapid[0]
+        self.payload = self.model.body(PAYLOAD).id
+        self.dyn = mujoco.MjModel.from_xml_string(build_mjcf(scene, robot, links=links, inertials=True,
+                                                             timestep=timestep))
+        self.dyn.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT | mujoco.mjtDisableBit.mjDSBL_LIMIT
+        self.dyn_data = mujoco.MjData(self.dyn)
+        self.dyn_payload = self.dyn.body(PAYLOAD).id
+
+    def hand_pose(self, q: np.ndarray) -> np.ndarray:
+        """(K, 4, 4) pose of the last DH frame in the base frame at configurations q (K, n), by MuJoCo."""
+        m, d = self.model, self.data
+        out = np.tile(np.eye(4), (len(q), 1, 1))
+        for k, qk in enumerate(q):
+            d.qpos[:] = qk
+            mujoco.mj_kinematics(m, d)
+            out[k, :3, :3] = d.xmat[self.payload].reshape(3, 3)
+            out[k, :3, 3] = d.xpos[self.payload]
+        return out
+
+    def collisions(self, q: np.ndarray, positions: np.ndarray, T_hand_obj: np.ndarray | None = None,
+                   stop_early: bool = False) -> tuple[np.ndarray, list[str]]:
+        """Which configurations collide.
+
+        Args:
+          q: (K, n) configurations [rad]. positions: (N_o + 1, 3) world centres of the objects
+            (:data:`~.mjcf.AWAY` for one that is not there). T_hand_obj: (4, 4) pose of a carried object in
+            the last DH frame, or None (nothing carried). stop_early: stop at the first collision.
+
+        Returns:
+          ((K,) bool, the geom pairs of the deepest contact of each colliding configuration).
+        """
+        m, d = self.model, self.data
+        d.mocap_pos[:len(positions)] = positions
+        d.mocap_pos[self.carried] = CARRIED_AWAY
+        d.mocap_quat[:] = [1.0, 0.0, 0.0, 0.0]
+        hit = np.zeros(len(q), bool)
+        what: list[str] = []
+        for k, qk in enumerate(q):
+            d.qpos[:] = qk
+            mujoco.mj_kinematics(m, d)
+            if T_hand_obj is not None:
+                T = np.eye(4)
+                T[:3, :3] = d.xmat[self.payload].reshape(3, 3)
+                T[:3, 3] = d.xpos[self.payload]
+                T = T @ T_hand_obj
+                d.mocap_pos[self.carried] = T[:3, 3]
+                quat = np.zeros(4)
+                mujoco.mju_mat2Quat(quat, T[:3, :3].ravel())
+                d.mocap_quat[self.carried] = quat
+                mujoco.mj_kinematics(m, d)
+            mujoco.mj_collision(m, d)
+            if d.ncon:
+                dist = d.contact.dist[:d.ncon]
+                if np.any(dist < -COLLISION_TOL):
+                    hit[k] = True
+                    c = d.contact[int(np.argmin(dist))]
+                    what.append(f"{m.geom(c.geom1).name}-{m.geom(c.geom2).name}")
+                    if stop_early:
+                        break
+        return hit, what
+
+    def inverse(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, payload_mass: float = 0.0,
+                payload_com: np.ndarray | None = None) -> np.ndarray:
+        """(K, n) joint torques [N m] by MuJoCo's ``mj_inverse`` (no contacts, no joint limits), with a
+        point mass [kg] at payload_com (3,) in the last DH frame [m]."""
+        m, d = self.dyn, self.dyn_data
+        m.body_mass[self.dyn_payload] = max(payload_mass, 1e-9)
+        m.body_ipos[self.dyn_payload] = np.zeros(3) if payload_com is None else payload_com
+        m.body_inertia[self.dyn_payload] = 1e-12
+        out = np.empty_like(np.asarray(q, float))
+        for k in range(len(q)):
+            d.qpos[:], d.qvel[:], d.qacc[:] = q[k], qd[k], qdd[k]
+            mujoco.mj_inverse(m, d)
+            out[k] = d.qfrc_inverse
+        return out
 
 
 @functools.lru_cache(maxsize=None)

@@ -2,7 +2,9 @@
 
 * Action-object mapping (:func:`grasp_candidates`): an object -> side grasps (Assumption 3) from
   several approach yaws around the front of the shelf, each with a pre-grasp pose ``PREGRASP`` metres
-  back along the approach.
+  back along the approach; optionally at several heights and small downward pitches, and top grasps
+  (approach straight down from above the clutter) where the shelf's clearance leaves room for the
+  vertical hand and wrist (``TOP_HEADROOM``).
 * Sampling algorithm (:func:`rrt_connect`): bidirectional RRT-Connect (thesis [99]) for the end
   effector in Cartesian space. Side grasps keep the hand horizontal at the grasp height, so the EE
   state is (x, y, yaw) in the world frame; the hand (palm, fingers, wrist) is checked against the
@@ -36,6 +38,16 @@ YAW_WEIGHT = 0.15
 MARGIN = 0.004
 """Clearance the Cartesian planner keeps between the hand and the bottles / walls [m]."""
 
+TOP_DEPTH = 0.04
+"""A top grasp holds the bottle this far below its top (the TCP's depth) [m]."""
+
+TOP_CLEAR = 0.02
+"""Height by which the fingertips pass over the bottle tops on a top grasp's way in and out [m]."""
+
+TOP_HEADROOM = 0.45
+"""Free height a top grasp needs above the bottle tops: fingertips' margin, the vertical hand, wrist
+and the forearm's start (about 0.02 + 0.26 + 0.14 m from the capsule model) [m]."""
+
 
 @dataclasses.dataclass(frozen=True)
 class PlannerConfig:
@@ -46,6 +58,10 @@ class PlannerConfig:
       rrt_iters: RRT-Connect iterations per attempt. step: tree extension step (metric units) [m].
       resolution: edge collision-check resolution [m]. waypoint_step: spacing of the path handed to
         STPIK [m]. shortcut: shortcut-smoothing tries per path. grid: cell of the reachability grid [m].
+      heights: side-grasp heights as fractions of the bottle height (0.5: mid-height).
+      pitches: downward tilts of the side-grasp approach [rad] (0: horizontal hand).
+      top_yaws: finger orientations of top grasps [rad]; empty: no top grasps (they are also left
+        out where the shelf's clearance is below the bottle height + ``TOP_HEADROOM``).
     """
 
     yaws: tuple[float, ...] = (0.0, 0.35, -0.35, 0.7, -0.7)
@@ -55,6 +71,17 @@ class PlannerConfig:
     waypoint_step: float = 0.05
     shortcut: int = 20
     grid: float = 0.01
+    heights: tuple[float, ...] = (0.5,)
+    pitches: tuple[float, ...] = (0.0,)
+    top_yaws: tuple[float, ...] = ()
+
+    def __post_init__(self) -> None:
+        if not self.yaws:
+            raise ValueError("yaws must hold at least one approach yaw")
+        if not self.heights or any(not 0.15 <= h <= 0.85 for h in self.heights):
+            raise ValueError(f"heights must be fractions of the bottle height in [0.15, 0.85], got {self.heights}")
+        if not self.pitches or any(not 0.0 <= p <= 0.5 for p in self.pitches):
+            raise ValueError(f"pitches must be downward tilts in [0, 0.5] rad, got {self.pitches}")
 
 
 class HandChecker:
@@ -64,7 +91,7 @@ class HandChecker:
     horizontal) become 2-D capsules in the grasp plane: (along0, along1, lateral, radius).
     """
 
-    def __init__(self, scene: Scene, caps: RobotCapsules, d_last: float):
+    def __init__(self, scene: Scene, caps: RobotCapsules, d_last: float, carried: bool = False):
         s = scene.shelf
         rows = []
         for c, f in enumerate(caps.frame):
@@ -72,9 +99,11 @@ class HandChecker:
                 rows.append((caps.p0[c, 2], caps.p1[c, 2], caps.p0[c, 1], caps.radius[c]))
             elif f == caps.frame.max() - 1:  # the wrist, on z_{n-1} = z_n, d_last behind the TCP
                 rows.append((caps.p0[c, 2] - d_last, caps.p1[c, 2] - d_last, 0.0, caps.radius[c]))
+        if carried:  # the object in the hand: a disc around the TCP
+            rows.append((0.0, 0.0, 0.0, scene.radius))
         segs = {}
         for r in rows:  # fingers that coincide in the plane are checked once
-            segs[(round(r[0], 6), round(r[1], 6), round(r[2], 6))] = r[3]
+            segs[(round(r[0], 6), round(r[1], 6), round(r[2], 6))] = max(r[3], segs.get((round(r[0], 6), round(r[1], 6), round(r[2], 6)), 0.0))
         self.seg = np.array([[k[0], k[1], k[2]] for k in segs])
         self.rad = np.array(list(segs.values()))
         self.xy = scene.world_xy()
@@ -248,23 +277,51 @@ def densify(path: np.ndarray, step: float) -> np.ndarray:
 
 @dataclasses.dataclass(frozen=True)
 class Grasp:
-    """One side grasp of an object: grasp and pre-grasp EE states (x, y, yaw) in the world frame."""
+    """One grasp of an object.
+
+    Attributes:
+      yaw: approach yaw in the world frame [rad] (finger orientation for a top grasp).
+      grasp, pregrasp: EE states (x, y, yaw) of the grasp and the pre-grasp [m, m, rad].
+      z, z_pre: world TCP heights at the grasp and the pre-grasp [m].
+      pitch: downward tilt of the approach [rad] (pi/2 for a top grasp).
+      kind: "side" or "top".
+    """
 
     yaw: float
     grasp: np.ndarray
     pregrasp: np.ndarray
+    z: float = 0.0
+    z_pre: float = 0.0
+    pitch: float = 0.0
+    kind: str = "side"
+
+
+def top_grasps_allowed(scene: Scene) -> bool:
+    """Whether the shelf's clearance leaves room for a top grasp's vertical hand (``TOP_HEADROOM``)."""
+    return scene.shelf.clearance >= scene.shelf.bottle_height + TOP_HEADROOM
 
 
 def grasp_candidates(scene: Scene, obj: int, cfg: PlannerConfig) -> list[Grasp]:
-    """Action-object mapping: side grasps of object ``obj`` from the configured approach yaws."""
+    """Action-object mapping: the side grasps of object ``obj`` (yaws x heights x pitches), then its
+    top grasps (``cfg.top_yaws``) where :func:`top_grasps_allowed`."""
+    s = scene.shelf
     xy = scene.world_xy()[obj]
     out = []
-    for dpsi in cfg.yaws:
-        psi = np.pi / 2 + dpsi
-        a = np.array([np.cos(psi), np.sin(psi)])
-        g = np.array([xy[0], xy[1], psi])
-        pg = np.array([*(xy - PREGRASP * a), psi])
-        out.append(Grasp(float(psi), g, pg))
+    for frac in cfg.heights:
+        z = s.top_z + frac * s.bottle_height
+        for pitch in cfg.pitches:
+            for dpsi in cfg.yaws:
+                psi = np.pi / 2 + dpsi
+                a = np.array([np.cos(psi), np.sin(psi)])
+                g = np.array([xy[0], xy[1], psi])
+                pg = np.array([*(xy - PREGRASP * np.cos(pitch) * a), psi])
+                out.append(Grasp(float(psi), g, pg, float(z), float(z + PREGRASP * np.sin(pitch)), float(pitch)))
+    if cfg.top_yaws and top_grasps_allowed(scene):
+        z = s.top_z + s.bottle_height - TOP_DEPTH
+        z_over = s.top_z + s.bottle_height + TOP_CLEAR
+        for psi in cfg.top_yaws:
+            st = np.array([xy[0], xy[1], float(psi)])
+            out.append(Grasp(float(psi), st, st.copy(), float(z), float(z_over), float(np.pi / 2), "top"))
     return out
 
 

@@ -30,13 +30,19 @@ import numpy as np
 from jaxclutter import robots
 from jaxclutter.planning import motion as mo
 from jaxclutter.planning.collision_check import MjxChecker, MujocoChecker, checker_names
-from jaxclutter.planning.geometry import jaco2_capsules
+from jaxclutter.planning.geometry import dh_frames, jaco2_capsules, segment_segment
 from jaxclutter.planning.mjcf import mocap_positions
 from jaxclutter.planning.scene import Scene
-from jaxclutter.planning.stpik import Geometry, STPIKConfig, side_grasp_rotation, stpik_track
+from jaxclutter.planning.stpik import Geometry, STPIKConfig, grasp_rotation, side_grasp_rotation, stpik_track
 
 G_U, G_O, G_T = "g_U", "g_O", "g_T"
 """Feasibility labels of Eq. (3.3): unfeasible, feasible obstacle relocation, feasible target relocation."""
+
+TOP_SEEDS = 32
+"""IK starts tried for the top grasps' staging configuration (:meth:`Planner.top_home`)."""
+
+TURN_STEP = 0.05
+"""Largest EE rotation between two waypoints of a top grasp's route [rad] (the STPIK's tracking)."""
 
 HOME_SEED = np.array([2.17, -1.19, -2.27, 0.60, -0.14, -1.85, 0.84])
 """Nominal configuration [rad] from which the staging configuration is solved (elbow up, found once
@@ -44,13 +50,15 @@ by IK from random starts for the default shelf)."""
 
 
 @dataclasses.dataclass(frozen=True)
-class Plan:
-    """A feasible reach of one object.
+class Reach:
+    """A feasible reach of one object: staging pose -> pre-grasp -> grasp.
 
     Attributes:
       obj: object index. relocated: objects already relocated. yaw: approach yaw [rad].
-      ee: (W, 3) EE states (x, y, yaw) along the path (world frame, grasp height). q: (W, n) joint
-      trajectory [rad]. attempt: which attempt succeeded.
+      ee: (W, 3) EE states (x, y, yaw) along the path (world frame). q: (W, n) joint trajectory
+      [rad]. attempt: which attempt succeeded. p: (W, 3) TCP positions [m, world]. R: (W, 3, 3) EE
+      rotations. pregrasp_index: waypoint of the pre-grasp (approach before it, the grasp motion
+      after it). grasp: the :class:`~jaxclutter.planning.motion.Grasp` used.
     """
 
     obj: int
@@ -59,6 +67,31 @@ class Plan:
     ee: np.ndarray
     q: np.ndarray
     attempt: int
+    p: np.ndarray | None = None
+    R: np.ndarray | None = None
+    pregrasp_index: int = 0
+    grasp: mo.Grasp | None = None
+
+
+@dataclasses.dataclass(frozen=True)
+class Route:
+    """A candidate Cartesian path of one attempt: EE states (W, 3) (x, y, yaw), TCP positions (W, 3),
+    rotations (W, 3, 3), the pre-grasp's waypoint and the grasp."""
+
+    ee: np.ndarray
+    p: np.ndarray
+    R: np.ndarray
+    pregrasp_index: int
+    grasp: mo.Grasp
+    q_prefix: np.ndarray | None = None
+    """(K, n) joint-space motion from the staging configuration to where tracking starts (top grasps)."""
+
+
+def slerp_rotations(R0: np.ndarray, R1: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """(K, 3, 3) rotations from R0 to R1 (3, 3) at fractions t (K,) along the geodesic."""
+    from scipy.spatial.transform import Rotation, Slerp
+
+    return Slerp([0.0, 1.0], Rotation.from_matrix(np.stack([R0, R1])))(np.clip(t, 0.0, 1.0)).as_matrix()
 
 
 class Planner:
@@ -68,7 +101,7 @@ class Planner:
                  cfg: mo.PlannerConfig = mo.PlannerConfig(), stpik: STPIKConfig = STPIKConfig()):
         if checker not in checker_names():
             raise ValueError(f"checker must be one of {checker_names()}, got {checker!r}")
-        if not isinstance(budget, int) or budget < 1:
+        if isinstance(budget, bool) or not isinstance(budget, int) or budget < 1:
             raise ValueError(f"budget must be a positive int (attempts per query), got {budget!r}")
         self.scene, self.seed, self.budget, self.cfg, self.stpik_cfg = scene, int(seed), budget, cfg, stpik
         self.robot = robots.jaco2()
@@ -85,19 +118,34 @@ class Planner:
         self.bounds = mo.state_bounds(scene)
         self.z = s.grasp_z
         self.q_home = self._home()
+        self._grasps: dict[int, list[mo.Grasp]] = {}
         self._grasp_ok: dict[int, np.ndarray] = {}
 
     def _home(self) -> np.ndarray:
-        """Staging configuration: STPIK from HOME_SEED to the staging pose in the empty shelf."""
+        """Staging configuration: STPIK from HOME_SEED to the staging pose in the empty shelf (held
+        there; if that does not converge, along the straight path from HOME_SEED's own pose)."""
         W = 30
         none = np.zeros((1, self.scene.n_objects), bool)
-        p = np.broadcast_to(np.array([self.start[0], self.start[1], self.z]), (1, W, 3))
-        R = np.broadcast_to(side_grasp_rotation(self.start[2]), (1, W, 3, 3))
+        goal_p, goal_R = np.array([self.start[0], self.start[1], self.z]), side_grasp_rotation(self.start[2])
+        p = np.broadcast_to(goal_p, (1, W, 3))
+        R = np.broadcast_to(goal_R, (1, W, 3, 3))
         tr = stpik_track(self.robot, self.geo, none, HOME_SEED[None], p, R, self.stpik_cfg)
+        if not (tr.pos_err[0, -1] < 1e-3 and tr.joint_ok[0] and tr.min_self[0] > 0):
+            T0 = dh_frames(self.robot, HOME_SEED)[-1]
+            t = np.linspace(0.0, 1.0, W)
+            p = (T0[:3, 3] + t[:, None] * (goal_p - T0[:3, 3]))[None]
+            R = slerp_rotations(T0[:3, :3], goal_R, t)[None]
+            tr = stpik_track(self.robot, self.geo, none, HOME_SEED[None], p, R, self.stpik_cfg)
         if not (tr.pos_err[0, -1] < 1e-3 and tr.joint_ok[0] and tr.min_self[0] > 0):
             raise ValueError("the staging pose in front of this shelf is not reachable from the robot "
                              f"(IK error {tr.pos_err[0, -1]:.3f} m); move the shelf (shelf.front_y)")
         return tr.q[0, -1]
+
+    def grasps(self, obj: int) -> list[mo.Grasp]:
+        """The object's grasp candidates (cached): :func:`~jaxclutter.planning.motion.grasp_candidates`."""
+        if obj not in self._grasps:
+            self._grasps[obj] = mo.grasp_candidates(self.scene, obj, self.cfg)
+        return self._grasps[obj]
 
     def present(self, relocated: frozenset, obj: int) -> np.ndarray:
         """(N_o+1,) bool objects in the way: not relocated and not the one being grasped."""
@@ -111,87 +159,203 @@ class Planner:
         removing obstacles rarely changes the path found (monotonicity, Assumption 2)."""
         return np.random.default_rng([self.seed, self.scene.n_objects, obj, attempt])
 
+    def top_fingers_free(self, g: mo.Grasp, present: np.ndarray, z: float | None = None) -> bool:
+        """Whether the hand of a top grasp, pointing down with its TCP at height ``z`` (default the
+        grasp's), keeps MARGIN from the present bottles (capsule distances in 3D)."""
+        T = np.eye(4)
+        T[:3, :3] = grasp_rotation(g.yaw, g.pitch)
+        T[:3, 3] = [g.grasp[0], g.grasp[1], g.z if z is None else z]
+        hand = self.caps.hand
+        a = (T[:3, :3] @ self.caps.p0[hand].T).T + T[:3, 3]
+        b = (T[:3, :3] @ self.caps.p1[hand].T).T + T[:3, 3]
+        idx = np.flatnonzero(present)
+        if not len(idx):
+            return True
+        z0, z1 = self.geo.bottle_z
+        xy = self.scene.world_xy()[idx]
+        b0 = np.column_stack([xy, np.full(len(idx), z0)])
+        b1 = np.column_stack([xy, np.full(len(idx), z1)])
+        d = segment_segment(a[:, None], b[:, None], b0[None], b1[None])[0]
+        return bool(np.all(d - self.caps.radius[hand][:, None] - self.scene.radius > mo.MARGIN))
+
     def candidates(self, relocated: frozenset, obj: int) -> list[mo.Grasp]:
         """Grasps whose pre-grasp and grasp poses are free and whose palm can get there (early rejection)."""
         present = self.present(relocated, obj)
-        gr = mo.grasp_candidates(self.scene, obj, self.cfg)
-        st = np.array([g.pregrasp for g in gr] + [g.grasp for g in gr])
-        ok = self.hand.free(st, present)
-        ok = ok[:len(gr)] & ok[len(gr):]
-        if not ok.any():
-            return []
-        cells, origin = self.hand.reachable_cells(present, self.cfg.grid)
-        ok &= self.hand.palm_cell_reachable(st[:len(gr)], cells, origin, self.cfg.grid)
-        return [g for g, k in zip(gr, ok) if k
-                and mo.edge_free(self.hand, present, g.pregrasp, g.grasp, self.cfg.resolution)]
+        gr = [g for g in self.grasps(obj) if g.kind == "side"]
+        out: list[mo.Grasp] = []
+        if gr:
+            st = np.array([g.pregrasp for g in gr] + [g.grasp for g in gr])
+            ok = self.hand.free(st, present)
+            ok = ok[:len(gr)] & ok[len(gr):]
+            if ok.any():
+                cells, origin = self.hand.reachable_cells(present, self.cfg.grid)
+                ok &= self.hand.palm_cell_reachable(st[:len(gr)], cells, origin, self.cfg.grid)
+                out = [g for g, k in zip(gr, ok) if k
+                       and mo.edge_free(self.hand, present, g.pregrasp, g.grasp, self.cfg.resolution)]
+        for g in self.grasps(obj):
+            if g.kind == "top" and all(self.top_fingers_free(g, present, z)
+                                       for z in np.linspace(g.z, g.z_pre, 4)):
+                out.append(g)
+        return out
 
-    def cartesian_path(self, relocated: frozenset, obj: int, attempt: int, grasps: list[mo.Grasp]) -> np.ndarray | None:
-        """EE states (W, 3) staging -> pre-grasp -> grasp of one attempt, or None."""
-        g = grasps[attempt % len(grasps)]
+    def side_route(self, states: np.ndarray, g: mo.Grasp) -> Route:
+        """Poses of a side grasp's EE path (W, 3) ending staging ... pre-grasp -> grasp: the height goes
+        from the staging height to the pre-grasp's and the pitch from 0 to the grasp's along the way
+        to the pre-grasp (by path length), then both follow the straight grasp motion."""
+        k = int(np.flatnonzero(mo.metric(states, g.pregrasp[None]) < 1e-9)[-1])
+        seg = np.r_[0.0, np.cumsum(mo.metric(states[1:], states[:-1]))]
+        u = np.clip(seg / max(seg[k], 1e-12), 0.0, 1.0)
+        v = np.clip((seg - seg[k]) / max(seg[-1] - seg[k], 1e-12), 0.0, 1.0)
+        z = np.where(np.arange(len(states)) <= k, self.z + (g.z_pre - self.z) * u, g.z_pre + (g.z - g.z_pre) * v)
+        p = np.column_stack([states[:, :2], z])
+        return Route(states, p, grasp_rotation(states[:, 2], g.pitch * u), k, g)
+
+    def top_home(self) -> np.ndarray | None:
+        """The configuration (n,) that holds the hand pointing down in front of the shelf's centre at
+        the top grasps' pre-grasp height (cached; None if no IK start reaches it within the limits).
+
+        Found by STPIK from TOP_SEEDS seeded starts (each along the straight path from its own pose);
+        of the solutions the one nearest to the staging configuration is kept."""
+        if not hasattr(self, "_top_home"):
+            s = self.scene.shelf
+            goal_p = np.array([self.start[0], self.start[1], s.top_z + s.bottle_height + mo.TOP_CLEAR])
+            goal_R = grasp_rotation(self.start[2], np.pi / 2)
+            rng = np.random.default_rng([self.seed, 7])
+            lo = np.where(np.isfinite(self.robot.lower), self.robot.lower, -np.pi)
+            hi = np.where(np.isfinite(self.robot.upper), self.robot.upper, np.pi)
+            seeds = lo + (hi - lo) * rng.uniform(0.1, 0.9, (TOP_SEEDS, len(lo)))
+            W = 40
+            t = np.linspace(0.0, 1.0, W)
+            T0 = dh_frames(self.robot, seeds)[:, -1]
+            ps = T0[:, None, :3, 3] + t[None, :, None] * (goal_p - T0[:, None, :3, 3])
+            Rs = np.stack([slerp_rotations(T[:3, :3], goal_R, t) for T in T0])
+            none = np.zeros((TOP_SEEDS, self.scene.n_objects), bool)
+            cfg = dataclasses.replace(self.stpik_cfg, tol_track=np.inf)
+            tr = stpik_track(self.robot, self.geo, none, seeds, ps, Rs, cfg)
+            ok = tr.ok & (tr.min_self > 0.01)
+            self._top_home = None
+            for k in np.argsort(np.abs(tr.q[:, -1] - self.q_home).max(1)):
+                if ok[k]:
+                    prefix = joint_path(self.q_home, tr.q[k, -1])
+                    if not self.checker.collides(prefix, np.zeros(self.scene.n_objects, bool)).any():
+                        self._top_home = tr.q[k, -1]
+                        break
+        return self._top_home
+
+    def top_route(self, g: mo.Grasp) -> Route | None:
+        """A top grasp's path: a joint-space move from the staging configuration to :meth:`top_home`
+        (hand pointing down in front of the shelf), over to the front of the object while the hand
+        turns to the grasp's yaw, over the clutter to above the object, then straight down; None if
+        there is no :meth:`top_home`."""
+        q_top = self.top_home()
+        if q_top is None:
+            return None
+        x0, y0, _ = self.start
+        step = self.cfg.waypoint_step
+        front = np.array([g.grasp[0], y0, g.z_pre])
+        pts = [np.array([x0, y0, g.z_pre]), front, np.array([g.grasp[0], g.grasp[1], g.z_pre]),
+               np.array([g.grasp[0], g.grasp[1], g.z])]
+        turn = abs((g.yaw - self.start[2] + np.pi) % (2 * np.pi) - np.pi)
+        p, k_pre = [pts[0]], 0
+        for i, (a, b) in enumerate(zip(pts[:-1], pts[1:])):
+            n = max(1, int(np.ceil(np.linalg.norm(b - a) / step)), int(np.ceil(turn / TURN_STEP)) if i == 0 else 1)
+            p += [a + (b - a) * t for t in np.linspace(0.0, 1.0, n + 1)[1:]]
+            if i == 1:
+                k_pre = len(p) - 1
+        p = np.array(p)
+        R0, R1 = grasp_rotation(self.start[2], g.pitch), grasp_rotation(g.yaw, g.pitch)
+        k_front = int(np.argmin(np.linalg.norm(p - front, axis=1)))
+        R = slerp_rotations(R0, R1, np.arange(len(p)) / max(k_front, 1))
+        ee = np.column_stack([p[:, :2], np.full(len(p), g.yaw)])
+        return Route(ee, p, R, k_pre, g, joint_path(self.q_home, q_top))
+
+    def cartesian_path(self, relocated: frozenset, obj: int, attempt: int, grasps: list[mo.Grasp]) -> Route | None:
+        """The route of one attempt: side grasps cycle over the attempts (RRT-Connect to the pre-grasp,
+        shortcut, straight to the grasp), each top grasp has one attempt of its own (deterministic
+        route) after ``budget`` side attempts; None if the attempt finds no path."""
+        side = [g for g in grasps if g.kind == "side"]
+        if attempt >= self.budget:
+            top = [g for g in grasps if g.kind == "top"]
+            return self.top_route(top[attempt - self.budget])
+        if not side:
+            return None
+        g = side[attempt % len(side)]
         present = self.present(relocated, obj)
         rng = self._rng(relocated, obj, attempt)
         path = mo.rrt_connect(self.hand, present, self.start, g.pregrasp, self.bounds, rng, self.cfg)
         if path is None:
             return None
         path = mo.shortcut(self.hand, present, path, rng, self.cfg)
-        return mo.densify(np.vstack([path, g.grasp[None]]), self.cfg.waypoint_step)
+        return self.side_route(mo.densify(np.vstack([path, g.grasp[None]]), self.cfg.waypoint_step), g)
 
-    def stpik(self, relocated_obj: list[tuple[frozenset, int]], paths: list[np.ndarray]):
-        """STPIK check of many paths in one vectorised call (padded to a common length)."""
-        W = max(len(p) for p in paths)
-        pp = np.stack([np.vstack([p, np.repeat(p[-1:], W - len(p), 0)]) for p in paths])
-        pos = np.concatenate([pp[..., :2], np.full(pp.shape[:2] + (1,), self.z)], -1)
-        R = side_grasp_rotation(pp[..., 2])
+    def stpik(self, relocated_obj: list[tuple[frozenset, int]], paths: list[Route]):
+        """STPIK check of many routes in one vectorised call (padded to a common length)."""
+        W = max(len(r.p) for r in paths)
+        pos = np.stack([np.vstack([r.p, np.repeat(r.p[-1:], W - len(r.p), 0)]) for r in paths])
+        R = np.stack([np.concatenate([r.R, np.repeat(r.R[-1:], W - len(r.R), 0)]) for r in paths])
         present = np.stack([self.present(r, o) for r, o in relocated_obj])
-        q0 = np.broadcast_to(self.q_home, (len(paths), len(self.q_home)))
+        q0 = np.stack([self.q_home if r.q_prefix is None else r.q_prefix[-1] for r in paths])
         tr = stpik_track(self.robot, self.geo, present, q0, pos, R, self.stpik_cfg)
-        return tr, [len(p) for p in paths]
+        return tr, [len(r.p) for r in paths]
+
+    def nominal_route(self, g: mo.Grasp) -> Route | None:
+        """The straight staging -> pre-grasp -> grasp route of a side grasp (the top route for a top grasp)."""
+        if g.kind == "top":
+            return self.top_route(g)
+        return self.side_route(mo.densify(np.stack([self.start, g.pregrasp, g.grasp]), self.cfg.waypoint_step), g)
 
     def reachable_grasps(self, obj: int) -> np.ndarray:
-        """(G,) bool, cached per object: the grasp is kinematically reachable (STPIK along the straight
-        staging -> pre-grasp -> grasp path in the empty shelf; independent of the relocated set)."""
+        """(G,) bool over :meth:`grasps`, cached per object: the grasp is kinematically reachable (STPIK
+        along its nominal route in the empty shelf; independent of the relocated set)."""
         if obj not in self._grasp_ok:
-            gr = mo.grasp_candidates(self.scene, obj, self.cfg)
-            paths = [mo.densify(np.stack([self.start, g.pregrasp, g.grasp]), self.cfg.waypoint_step) for g in gr]
-            rel = frozenset(range(self.scene.n_objects)) - {obj}
-            tr, _ = self.stpik([(rel, obj)] * len(paths), paths)
-            self._grasp_ok[obj] = tr.ok
+            gr = self.grasps(obj)
+            paths = [self.nominal_route(g) for g in gr]
+            have = [k for k, r in enumerate(paths) if r is not None]
+            ok = np.zeros(len(gr), bool)
+            if have:
+                rel = frozenset(range(self.scene.n_objects)) - {obj}
+                tr, _ = self.stpik([(rel, obj)] * len(have), [paths[k] for k in have])
+                ok[have] = tr.ok
+            self._grasp_ok[obj] = ok
         return self._grasp_ok[obj]
 
-    def plan(self, relocated: frozenset, obj: int) -> Plan | None:
+    def plan(self, relocated: frozenset, obj: int) -> Reach | None:
         """One query (see the module docstring)."""
         return self.plan_many([(relocated, obj)])[0]
 
-    def plan_many(self, queries: list[tuple[frozenset, int]]) -> list[Plan | None]:
+    def plan_many(self, queries: list[tuple[frozenset, int]]) -> list[Reach | None]:
         """Many queries: every attempt's Cartesian path, ONE vectorised STPIK call over all of them,
         then the collision check of the paths that pass (MJX: one batched call; CPU MuJoCo: in attempt
         order, stopping at each query's first collision-free path). The first attempt (in order) that
         passes both is a query's plan, whatever the checker."""
-        jobs = []  # (query index, attempt, path)
+        jobs = []  # (query index, attempt, route)
         for qi, (rel, obj) in enumerate(queries):
             grasps = self.candidates(rel, obj)
             if grasps:
                 ok = self.reachable_grasps(obj)
-                yaws = {round(g.yaw, 9): k for k, g in enumerate(mo.grasp_candidates(self.scene, obj, self.cfg))}
-                grasps = [g for g in grasps if ok[yaws[round(g.yaw, 9)]]]
+                index = {id(g): k for k, g in enumerate(self.grasps(obj))}
+                grasps = [g for g in grasps if ok[index[id(g)]]]
             if not grasps:
                 continue
             seen = []
-            for attempt in range(self.budget):
-                path = self.cartesian_path(rel, obj, attempt, grasps)
-                if path is None or any(len(path) == len(p) and np.array_equal(path, p) for p in seen):
+            n_top = sum(g.kind == "top" for g in grasps)
+            for attempt in range(self.budget + n_top):
+                route = self.cartesian_path(rel, obj, attempt, grasps)
+                if route is None or any(len(route.p) == len(p) and np.array_equal(route.p, p) for p in seen):
                     continue  # an identical path (e.g. the same straight line) is checked once
-                seen.append(path)
-                jobs.append((qi, attempt, path))
-        out: list[Plan | None] = [None] * len(queries)
+                seen.append(route.p)
+                jobs.append((qi, attempt, route))
+        out: list[Reach | None] = [None] * len(queries)
         if not jobs:
             return out
-        tr, lens = self.stpik([queries[qi] for qi, _, _ in jobs], [p for _, _, p in jobs])
+        tr, lens = self.stpik([queries[qi] for qi, _, _ in jobs], [r for _, _, r in jobs])
         keep = [k for k in range(len(jobs)) if tr.ok[k]]
         if not keep:
             return out
+        full = {k: _with_prefix(jobs[k][2], np.vstack([tr.q[k, :lens[k] - 1], tr.q[k, -1:]])) for k in keep}
         if isinstance(self.checker, MjxChecker):
-            qs = np.concatenate([np.vstack([tr.q[k, :lens[k] - 1], tr.q[k, -1:]]) for k in keep])
+            qs = np.concatenate([full[k] for k in keep])
+            lens = {k: len(full[k]) for k in keep}
             mocap = np.concatenate([np.broadcast_to(mocap_positions(self.scene, self.present(*queries[jobs[k][0]])),
                                                     (lens[k], self.scene.n_objects, 3)) for k in keep])
             hit = self.checker.collides_batch(qs, mocap)
@@ -201,19 +365,40 @@ class Planner:
             free = {}
             for k in keep:
                 if out[jobs[k][0]] is None:
-                    qk = np.vstack([tr.q[k, :lens[k] - 1], tr.q[k, -1:]])
-                    free[k] = not self.checker.collides(qk, self.present(*queries[jobs[k][0]])).any()
+                    free[k] = not self.checker.collides(full[k], self.present(*queries[jobs[k][0]])).any()
                     if free[k]:
-                        out[jobs[k][0]] = True  # mark found; the Plan is built below
+                        out[jobs[k][0]] = True  # mark found; the Reach is built below
             out = [None] * len(queries)
         for k in keep:
-            qi, attempt, path = jobs[k]
+            qi, attempt, route = jobs[k]
             if out[qi] is None and free.get(k, False):
                 rel, obj = queries[qi]
-                q = tr.q[k, :lens[k]].copy()
-                q[-1] = tr.q[k, -1]  # the configuration reached at the end (padding waypoints converge)
-                out[qi] = Plan(obj, rel, float(path[-1, 2]), path, q, attempt)
+                out[qi] = self._reach(rel, obj, attempt, route, full[k])
         return out
+
+
+    def _reach(self, rel: frozenset, obj: int, attempt: int, route: Route, q: np.ndarray) -> Reach:
+        """The :class:`Reach` of a route whose joint path q (prefix included) passed every check."""
+        k0 = 0 if route.q_prefix is None else len(route.q_prefix) - 1
+        p, R, ee = route.p, route.R, route.ee
+        if k0:
+            T = dh_frames(self.robot, route.q_prefix[:-1])[:, -1]
+            p = np.vstack([T[:, :3, 3], p])
+            R = np.concatenate([T[:, :3, :3], R])
+            yaw = np.arctan2(T[:, 1, 2], T[:, 0, 2])
+            ee = np.vstack([np.column_stack([T[:, :2, 3], yaw]), ee])
+        return Reach(obj, rel, float(route.ee[-1, 2]), ee, q, attempt, p, R, route.pregrasp_index + k0, route.grasp)
+
+
+def _with_prefix(route: Route, q: np.ndarray) -> np.ndarray:
+    """The whole joint path of a route: its joint-space prefix (if any), then the tracked waypoints."""
+    return q if route.q_prefix is None else np.vstack([route.q_prefix[:-1], q])
+
+
+def joint_path(q0: np.ndarray, q1: np.ndarray, step: float = 0.04) -> np.ndarray:
+    """(K, n) straight joint-space path from q0 to q1 (both included), at most ``step`` rad per joint apart."""
+    k = max(1, int(np.ceil(np.abs(np.asarray(q1) - q0).max() / step)))
+    return np.asarray(q0) + np.linspace(0.0, 1.0, k + 1)[:, None] * (np.asarray(q1) - q0)
 
 
 class FeasibilityOracle:
@@ -234,8 +419,8 @@ class FeasibilityOracle:
         self.planner = planner
         self.monotone = monotone
         self.scene = planner.scene
-        self._cache: dict[tuple[int, frozenset], Plan | None] = {}
-        self._feasible: dict[int, list[tuple[frozenset, Plan]]] = {}  # obj -> feasible (relocated, plan)
+        self._cache: dict[tuple[int, frozenset], Reach | None] = {}
+        self._feasible: dict[int, list[tuple[frozenset, Reach]]] = {}  # obj -> feasible (relocated, plan)
         self.stats = {"raw_queries": 0, "unique_queries": 0, "feasible": 0, "time_s": 0.0, "query_times": [],
                       "reused_plans": 0}
 
@@ -251,7 +436,7 @@ class FeasibilityOracle:
             raise ValueError(f"obj {obj} is already in relocated {sorted(rel)}")
         return int(obj), rel
 
-    def _record(self, key, plan: Plan | None, dt: float) -> None:
+    def _record(self, key, plan: Reach | None, dt: float) -> None:
         self._cache[key] = plan
         if plan is not None:
             self._feasible.setdefault(key[0], []).append((key[1], plan))
@@ -260,7 +445,7 @@ class FeasibilityOracle:
         self.stats["time_s"] += dt
         self.stats["query_times"].append(dt)
 
-    def _reuse(self, key, plan: Plan | None) -> Plan | None:
+    def _reuse(self, key, plan: Reach | None) -> Reach | None:
         """Monotonicity repair (Assumption 2): if planning failed but a plan for the same object with a
         subset of this relocated set is cached, that plan stays collision-free here (only obstacles
         were removed), so it is returned. Counted in ``stats["reused_plans"]``."""
@@ -273,7 +458,7 @@ class FeasibilityOracle:
                 return dataclasses.replace(p, relocated=rel)
         return None
 
-    def plan(self, relocated: Iterable[int], obj: int) -> Plan | None:
+    def plan(self, relocated: Iterable[int], obj: int) -> Reach | None:
         """The plan reaching ``obj`` after ``relocated`` (None if unfeasible); cached."""
         key = self._key(relocated, obj)
         self.stats["raw_queries"] += 1

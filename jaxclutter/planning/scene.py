@@ -46,6 +46,10 @@ tolerance only absorbs the rounding of typed coordinates; any real overlap is an
 PLACE_MARGIN = 0.015
 """[m] clearance of a placed bottle from the cabinet's walls."""
 
+HAND_HALF_WIDTH = 0.065
+"""[m] half the open hand's width across the approach (fingers' outer faces, plus a margin): default
+spots on the bottom board keep it from the side walls."""
+
 BOTTOM_REACH_DEPTH = 0.20
 """[m] deepest default spot on the bottom board, from its front edge: the Jaco²'s wrist stays in front
 of the cabinet there (measured with the STPIK for a horizontal hand at mid-bottle height)."""
@@ -127,7 +131,7 @@ class PlaceArea:
     """
 
     kind: str = "bottom_board"
-    x: tuple[float, float] = (-0.35, 0.35)
+    x: tuple[float, float] = (-0.335, 0.335)
     y: tuple[float, float] = (0.06, 0.16)
     z: float = -0.37
     spacing: float = 0.10
@@ -137,7 +141,7 @@ class PlaceArea:
     def bottom_board(shelf: "Shelf", radius: float = DEFAULT_RADIUS) -> "PlaceArea":
         """The default area: the front of the bottom board, wall margins kept, at most
         BOTTOM_REACH_DEPTH deep."""
-        half = 0.5 * shelf.width - radius - PLACE_MARGIN
+        half = 0.5 * shelf.width - max(radius + PLACE_MARGIN, HAND_HALF_WIDTH)
         y0 = radius + PLACE_MARGIN
         return PlaceArea("bottom_board", (-half, half), (y0, max(y0, min(BOTTOM_REACH_DEPTH, shelf.depth - radius - PLACE_MARGIN))),
                          shelf.bottom_z - shelf.top_z)

@@ -62,17 +62,20 @@ class Geometry:
     """The STPIK's collision geometry.
 
     Attributes:
-      caps: robot capsules. bottle_xy: (M, 2) world centres of the bottles [m]. bottle_z: (2,)
-      bottom/top of their axes [m]. bottle_r: radius [m]. floor_z: z of the top board's upper face [m].
-      front_y: y of the shelf's front edge [m].
+      caps: robot capsules. bottle_xy: (M, 2) world centres of the bottles [m]. bottle_z: (2,) or
+      (M, 2) bottom/top of their axes [m] (one pair for all, or one per bottle). bottle_r: radius [m].
+      floor_z: z of the floor the capsules stay above [m] (the top board's upper face).
+      front_y: y of the shelf's front edge [m]: the floor is kept where a capsule reaches beyond it.
+      floor_xy: (x0, x1, y0, y1) world rectangle of the floor instead (None: everything beyond front_y).
     """
 
     caps: RobotCapsules
     bottle_xy: np.ndarray
-    bottle_z: tuple[float, float]
+    bottle_z: tuple[float, float] | np.ndarray
     bottle_r: float
     floor_z: float
     front_y: float
+    floor_xy: tuple[float, float, float, float] | None = None
 
 
 class Track(NamedTuple):
@@ -141,9 +144,9 @@ def _tasks(robot: Robot, geo: Geometry, present: np.ndarray, q: np.ndarray, p_d:
     e_ee = np.concatenate([cfg.gain_pos * e_p, cfg.gain_ori * e_o], axis=1)
     # Obstacle avoidance: every capsule against its closest present bottle.
     M = geo.bottle_xy.shape[0]
-    z0, z1 = geo.bottle_z
-    b0 = np.concatenate([geo.bottle_xy, np.full((M, 1), z0)], 1)
-    b1 = np.concatenate([geo.bottle_xy, np.full((M, 1), z1)], 1)
+    bz = np.broadcast_to(np.asarray(geo.bottle_z, float), (M, 2))
+    b0 = np.concatenate([geo.bottle_xy, bz[:, :1]], 1)
+    b1 = np.concatenate([geo.bottle_xy, bz[:, 1:]], 1)
     C = len(caps.names)
     i, j = caps.self_pairs[:, 0], caps.self_pairs[:, 1]
     P = len(i)
@@ -170,7 +173,12 @@ def _tasks(robot: Robot, geo: Geometry, present: np.ndarray, q: np.ndarray, p_d:
     nrm = (pc - pb) / np.maximum(np.sqrt(np.sum((pc - pb) ** 2, -1, keepdims=True)), 1e-9)
     # Keep capsules above the top board where they reach into the cabinet (lower end point).
     low = np.where((a[..., 2] < b[..., 2])[..., None], a, b)
-    inside = low[..., 1] > geo.front_y - caps.radius
+    if geo.floor_xy is None:
+        inside = low[..., 1] > geo.front_y - caps.radius
+    else:
+        x0, x1, y0, y1 = geo.floor_xy
+        inside = ((low[..., 0] > x0 - caps.radius) & (low[..., 0] < x1 + caps.radius)
+                  & (low[..., 1] > y0 - caps.radius) & (low[..., 1] < y1 + caps.radius))
     d_floor = np.where(inside, low[..., 2] - caps.radius - geo.floor_z, 1.0)
     # Self-collision pairs.
     d_self = ds - caps.radius[i] - caps.radius[j]
@@ -269,6 +277,28 @@ def stpik_track(robot: Robot, geo: Geometry, present: np.ndarray, q0: np.ndarray
     ok = (jok & (mo > cfg.min_obs) & (ms > cfg.min_self) & (pe.max(1) <= cfg.tol_track)
           & (pe[:, -1] <= cfg.tol_pos) & (oe[:, -1] <= cfg.tol_ori))
     return Track(qs, pe, oe, mo, ms, jok, ok)
+
+
+def grasp_rotation(psi: np.ndarray, pitch: np.ndarray = 0.0) -> np.ndarray:
+    """EE rotations of a hand approaching along yaw psi, tilted down by pitch (0: a side grasp,
+    :func:`side_grasp_rotation`; pi/2: a top grasp, approach straight down).
+
+    The approach axis z = (cos(pitch) cos(psi), cos(pitch) sin(psi), -sin(pitch)); x is the side
+    grasp's "down" axis turned with it (x = (sin(pitch) cos(psi), sin(pitch) sin(psi), -cos(pitch)),
+    so the fingers stay on either side of the object); y = z x x.
+
+    Args:
+      psi: (...,) approach yaw [rad]. pitch: (...,) downward tilt of the approach [rad].
+
+    Returns:
+      R: (..., 3, 3) columns (x, y, z) of DH frame n in the base frame.
+    """
+    psi, pitch = np.broadcast_arrays(np.asarray(psi, float), np.asarray(pitch, float))
+    cp, sp = np.cos(pitch), np.sin(pitch)
+    zc = np.stack([cp * np.cos(psi), cp * np.sin(psi), -sp], -1)
+    xc = np.stack([sp * np.cos(psi), sp * np.sin(psi), -cp], -1)
+    yc = np.cross(zc, xc)
+    return np.stack([xc, yc, zc], -1)
 
 
 def side_grasp_rotation(psi: np.ndarray) -> np.ndarray:
