@@ -2,6 +2,9 @@
 
 * :class:`Scene` / :class:`Shelf`: scenario files (``data/scenarios``), checks, random scenes;
   :func:`load_scenario` takes a bundled name or a JSON path.
+* :func:`solve`: a complete relocation plan (sequence, places, timed motions within the arm's limits,
+  MuJoCo checks, an independent re-simulation, reasons when there is none); :func:`solve_and_write`
+  also writes ``plan.json``, ``plan.md``, pictures and an animation.
 * :func:`feasibility_oracle`: ``oracle(relocated, obj) -> bool`` with ``stats``, ``many``, ``plan``
   (the motion planner of Fig. 3.2; collision checks by CPU MuJoCo or batched MJX).
 * Task planners: :data:`TASK_PLANNERS` (every planner as ``planner(oracle, n_obstacles, *,
@@ -16,12 +19,17 @@ from jaxclutter.planning.oracle import (G_O, G_T, G_U, FeasibilityOracle, Reach,
                                         random_scene, solvable)
 from jaxclutter.planning.planners import TASK_PLANNERS, task_planner
 from jaxclutter.planning.qtree import QTreeConfig, QTreeResult
-from jaxclutter.planning.scene import Scene, Shelf, load_scenario, object_name, sample_scene, scenario_names
+from jaxclutter.planning.scene import (PlaceArea, Scene, Shelf, load_scenario, object_name, place_spots, sample_scene,
+                                       scenario_names)
+from jaxclutter.planning.solve import Plan, PlanStep, SolveConfig, solve, solve_and_write
 from jaxclutter.planning.synthetic import SyntheticOracle, SyntheticScene
 
 __all__ = [
     # scenes
-    "Scene", "Shelf", "load_scenario", "scenario_names", "sample_scene", "random_scene", "object_name",
+    "Scene", "Shelf", "PlaceArea", "place_spots", "load_scenario", "scenario_names", "sample_scene", "random_scene",
+    "object_name",
+    # complete relocation plans
+    "solve", "solve_and_write", "Plan", "PlanStep", "SolveConfig",
     # the motion-planner oracle
     "feasibility_oracle", "FeasibilityOracle", "Reach", "solvable", "G_U", "G_O", "G_T",
     # task planners and their results

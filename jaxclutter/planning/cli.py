@@ -1,4 +1,4 @@
-"""``jaxclutter planning train|bench ...`` (alias ``plan``): argument parsing only (thesis ch. 3)."""
+"""``jaxclutter planning train|bench|solve ...`` (alias ``plan``): argument parsing only (thesis ch. 3)."""
 
 from __future__ import annotations
 
@@ -45,6 +45,31 @@ def _cmd_bench(args) -> int:
     return 0
 
 
+def _cmd_solve(args) -> int:
+    from jaxclutter.planning import load_scenario, solve_and_write
+    from jaxclutter.planning.planners import resolve
+
+    scene = load_scenario(args.scenario)
+    used = resolve(args.planner)
+    print(f"{scene.name}: {scene.n_obstacles} obstacles; task planner {args.planner}"
+          + (f" (= {used})" if used != args.planner else ""), flush=True)
+    plan, files = solve_and_write(scene, args.out, planner=args.planner, quick=args.quick, objective=args.objective,
+                                  animation=args.animation, frames=args.frames, progress=lambda s, d=0, t=0: print(
+                                      f"  {s}" + (f" {d}/{t}" if t else ""), flush=True))
+    from jaxclutter.planning import object_name
+
+    if plan.feasible:
+        print("feasible: " + " -> ".join(object_name(scene, o) for o in plan.sequence)
+              + f" ({len(plan.steps)} steps, {sum(st.motion.traj.duration for st in plan.steps):.0f} s of motion)")
+    else:
+        print("no plan:")
+        for r in plan.reasons:
+            print(f"  - {r}")
+    print("times [s]: " + ", ".join(f"{k} {v:.1f}" for k, v in plan.times.items()))
+    print(f"written to {args.out} ({', '.join(sorted(files))})")
+    return 0
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("planning", aliases=["plan"],
                               help="clutter planning (thesis ch. 3): train one Q-Tree or benchmark the task planners")
@@ -66,3 +91,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             s.add_argument("--alpha", type=float, default=1.0)
             s.add_argument("--gamma", type=float, default=None)
         s.set_defaults(func=fn)
+    s = sub.add_parser("solve", help="a complete relocation plan (sequence, places, timed arm motions, checks, "
+                                     "pictures, reasons when there is none)")
+    s.add_argument("--scenario", required=True, help="a data/scenarios name (thesis_5) or a scenario JSON file")
+    s.add_argument("--out", default="runs/plan_solve", help="output folder (default runs/plan_solve)")
+    s.add_argument("--planner", default="auto", help="a registered task planner (auto, exact, qtree, qtree_thesis, "
+                                                     "greedy, rnd_b)")
+    s.add_argument("--objective", default="count", choices=["count", "weight"])
+    s.add_argument("--quick", action="store_true", help="the quick grasp set (fewer side-grasp variants)")
+    s.add_argument("--animation", default="auto", choices=["auto", "matplotlib", "none"],
+                   help="plan.gif by MuJoCo's renderer where MUJOCO_GL=egl|osmesa works, else matplotlib (auto)")
+    s.add_argument("--frames", type=int, default=60, help="frames of the animation (default 60)")
+    s.set_defaults(func=_cmd_solve)

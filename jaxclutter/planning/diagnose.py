@@ -132,16 +132,16 @@ def diagnose(oracle, planner: Planner, *, vetoed: dict | None = None, asked: set
     blocked, unlock = [], {}
     motion_failed = {o: why for (s, o), why in (vetoed or {}).items()}
     for o in rest:
-        if oracle(everyone - {o}, o):
-            standing = [j for j in rest if j != o]
+        if o in motion_failed:
+            blocked.append(Blocked(o, "motion", (), f"{object_name(sc, o)}: graspable, but {motion_failed[o]}"))
+        elif oracle(everyone - {o}, o):
+            standing = [j for j in rest if j != o and j not in motion_failed]
             keys = [j for j in standing if oracle(R | {j}, o)]
             unlock[o] = keys
             blockers = tuple(keys) if keys else tuple(standing)
             what = ", ".join(object_name(sc, j) for j in blockers) or "nothing"
             blocked.append(Blocked(o, "objects", blockers,
                                    f"{object_name(sc, o)}: blocked by {what}" + ("" if keys else " (together)")))
-        elif o in motion_failed:
-            blocked.append(Blocked(o, "motion", (), f"{object_name(sc, o)}: grasped, but {motion_failed[o]}"))
         else:
             cause, detail = _alone_cause(planner, o)
             if cause == "objects":  # the empty shelf lets it through, the planner's attempts did not

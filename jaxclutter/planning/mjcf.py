@@ -159,7 +159,7 @@ def build_mjcf(scene: Scene, robot: Robot, caps: RobotCapsules | None = None, *,
         if inertials and k == n:
             T = _dh_const(a[k - 1], al[k - 1], d[k - 1])
             inner += (f'<body name="{PAYLOAD}" pos="{_fmt(T[:3, 3])}" quat="{_fmt(_mat_quat(T[:3, :3]))}">'
-                      '<inertial pos="0 0 0" mass="1e-9" diaginertia="1e-12 1e-12 1e-12"/></body>')
+                      '<inertial pos="0 0 0.05" mass="1e-9" diaginertia="1e-12 1e-12 1e-12"/></body>')  # pos != 0: MuJoCo applies ipos changes
         return (f'<body name="link{k}" pos="{_fmt(pos)}" quat="{_fmt(quat)}">'
                 f'<joint name="j{k}" type="hinge" axis="0 0 1" {rng}/>'
                 f'{inertial(k)}{inner}{body(k + 1)}</body>')

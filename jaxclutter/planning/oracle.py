@@ -215,7 +215,8 @@ class Planner:
         the top grasps' pre-grasp height (cached; None if no IK start reaches it within the limits).
 
         Found by STPIK from TOP_SEEDS seeded starts (each along the straight path from its own pose);
-        of the solutions the one nearest to the staging configuration is kept."""
+        of the solutions whose straight joint-space move from the staging configuration touches
+        nothing (every object in place), the one nearest to the staging configuration is kept."""
         if not hasattr(self, "_top_home"):
             s = self.scene.shelf
             goal_p = np.array([self.start[0], self.start[1], s.top_z + s.bottle_height + mo.TOP_CLEAR])
@@ -237,7 +238,7 @@ class Planner:
             for k in np.argsort(np.abs(tr.q[:, -1] - self.q_home).max(1)):
                 if ok[k]:
                     prefix = joint_path(self.q_home, tr.q[k, -1])
-                    if not self.checker.collides(prefix, np.zeros(self.scene.n_objects, bool)).any():
+                    if not self.checker.collides(prefix, np.ones(self.scene.n_objects, bool)).any():
                         self._top_home = tr.q[k, -1]
                         break
         return self._top_home

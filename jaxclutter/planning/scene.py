@@ -54,6 +54,9 @@ BOTTOM_REACH_DEPTH = 0.20
 """[m] deepest default spot on the bottom board, from its front edge: the Jaco²'s wrist stays in front
 of the cabinet there (measured with the STPIK for a horizontal hand at mid-bottle height)."""
 
+BOTTOM_HEADROOM = 0.05
+"""[m] free height the bottom compartment needs above a placed bottle (the hand lowers it from above its height)."""
+
 _TOP_KEYS = {"name", "target", "obstacles", "radius", "shelf", "place", "comment"}
 _OBJ_KEYS = {"x", "y", "weight"}
 _OBS_KEYS = {"x", "y", "weight"}
@@ -303,6 +306,10 @@ class Scene:
                 raise bad(f"obstacles[{i}].weight must be in (0, 1] kg, got {w}")
             weights.append(w)
         place = _place(raw["place"], shelf, radius, bad) if "place" in raw else None
+        low = shelf.top_z - shelf.board - shelf.bottom_z
+        if (place is None or place.kind == "bottom_board") and low < shelf.bottle_height + BOTTOM_HEADROOM:
+            raise bad(f"shelf.bottom_z: the bottom compartment ({low:.3f} m high) is too low for the bottles (needs "
+                      f">= {shelf.bottle_height + BOTTOM_HEADROOM:.3f} m); lower bottom_z or give a side-table place area")
         scene = Scene(np.asarray(obstacles, float).reshape(-1, 2), np.asarray(weights, float),
                       np.asarray(target, float), float(radius), shelf, str(raw.get("name", Path(source).stem)),
                       place, t_weight)

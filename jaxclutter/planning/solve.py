@@ -264,3 +264,23 @@ def solve(scene: Scene, *, planner: str = "auto", config: SolveConfig = SolveCon
                                        reasons=("the re-simulation found a problem: " + checks["resim"]["problem"],))
     times["total"] = time.perf_counter() - t_all
     return plan
+
+
+def solve_and_write(scene: Scene, out, *, planner: str = "auto", quick: bool = False, objective: str = "count",
+                    animation: str = "auto", frames: int = 60,
+                    progress: Callable[..., None] = _silent) -> tuple[Plan, dict]:
+    """:func:`solve` with :meth:`SolveConfig.quick` or the full config, then
+    :func:`~.outputs.write_plan` into ``out`` (``jaxclutter planning solve``).
+
+    Returns:
+      (the plan, {file name: path}).
+    """
+    from jaxclutter.planning.outputs import write_plan
+
+    config = SolveConfig.quick(objective=objective) if quick else SolveConfig(objective=objective)
+    plan = solve(scene, planner=planner, config=config, progress=progress)
+    progress("solve: writing the plan's files")
+    t0 = time.perf_counter()
+    files = write_plan(plan, out, animation=animation, frames=frames)
+    plan.times["files"] = time.perf_counter() - t0
+    return plan, files

@@ -1,0 +1,177 @@
+"""Complete relocation plans (``planning.solve``, ``jaxclutter planning solve``): the files a user gets,
+limits checked from the written trajectory, the independent re-simulation, reasons without a plan,
+the replanning policy, and the torques and timing against independent references."""
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+import jaxclutter as jc
+from jaxclutter.planning import SolveConfig, load_scenario, solve
+from jaxclutter.planning import trajectory as tj
+from jaxclutter.planning.relocate import SEGMENTS, MotionConfig, StepFailure, StepPlanner
+
+TORQUE_TOL = 1e-3
+"""[N m] our RNEA (float32 by default) against MuJoCo's mj_inverse (float64) on the same inertials."""
+
+SPEED_SLACK = 1.02
+"""Finite differences of the 0.04 s samples may exceed the spline's own speed by a little."""
+
+
+def test_solve_cli_writes_a_plan_that_stays_within_the_limits(tmp_path):
+    """thesis_5 end to end: plan.json in the documented shape, plan.md, one picture per step, the GIF
+    (matplotlib path), and the written trajectory within the Jaco2's joint ranges and speed limits
+    (checked here by finite differences), with the re-simulation's verdict."""
+    from PIL import Image
+
+    from jaxclutter.cli import main
+
+    out = tmp_path / "plan"
+    assert main(["plan", "solve", "--scenario", "thesis_5", "--quick", "--out", str(out),
+                 "--animation", "matplotlib", "--frames", "6"]) == 0
+    plan = json.loads((out / "plan.json").read_text())
+    sc = load_scenario("thesis_5")
+    robot = jc.robots.jaco2()
+    assert plan["feasible"] and plan["reasons"] == []
+    assert plan["sequence"][-1] == sc.n_obstacles and len(plan["steps"]) == len(plan["sequence"])
+    assert {"feasible", "sequence", "steps", "reasons", "times"} <= set(plan)
+    lo, hi = np.asarray(robot.lower, float), np.asarray(robot.upper, float)
+    fin = np.isfinite(lo)
+    t_prev = -np.inf
+    for st, obj in zip(plan["steps"], plan["sequence"]):
+        assert st["object"] == obj and st["kind"] == ("target" if obj == sc.n_obstacles else "relocate")
+        assert set(st["place"]) == {"x", "y", "z"} and st["place"]["z"] == pytest.approx(sc.place_area.z)
+        t = np.asarray(st["trajectory"]["t"])
+        q = np.asarray(st["trajectory"]["q"])
+        assert q.shape == (len(t), robot.n) and np.all(np.diff(t) > 0) and t[0] >= t_prev
+        t_prev = t[-1]
+        names = [s["name"] for s in st["segments"]]
+        assert names == list(SEGMENTS)
+        assert st["segments"][0]["start"] == 0 and st["segments"][-1]["end"] == len(t) - 1
+        assert all(a["end"] == b["start"] for a, b in zip(st["segments"][:-1], st["segments"][1:]))
+        assert np.all(q[:, fin] >= lo[fin]) and np.all(q[:, fin] <= hi[fin])
+        speed = np.abs(np.diff(q, axis=0)) / np.diff(t)[:, None]
+        assert np.all(speed <= SPEED_SLACK * np.asarray(robot.qd_max, float))
+    assert plan["checks"]["resim"]["ok"], plan["checks"]["resim"]["problem"]
+    assert plan["checks"]["resim"]["dt"] < plan["checks"]["planner"]["dt"]
+    assert plan["checks"]["resim"]["torque_ratio"] <= 1.0 and plan["checks"]["resim"]["speed_ratio"] <= 1.0
+    md = (out / "plan.md").read_text()
+    assert "| # | object |" in md and "Feasible: **yes**" in md
+    for k in range(len(plan["steps"])):
+        assert (out / f"step_{k + 1}.png").stat().st_size > 10_000
+    gif = Image.open(out / "plan.gif")
+    assert gif.n_frames >= 5
+
+
+def test_deadlock_is_reported_in_words_and_in_plan_json(tmp_path):
+    """deadlock_6: the target and O1 stand 4 mm apart; each blocks the other's grasp."""
+    from jaxclutter.planning.outputs import write_plan
+
+    sc = load_scenario("deadlock_6")
+    plan = solve(sc, config=SolveConfig.quick())
+    assert not plan.feasible and plan.steps == ()
+    assert plan.diagnosis.deadlocks == ((0, sc.n_obstacles),)
+    assert any("deadlock" in r and "O1" in r and "T" in r for r in plan.reasons)
+    write_plan(plan, tmp_path, animation="none")
+    saved = json.loads((tmp_path / "plan.json").read_text())
+    assert saved["feasible"] is False and saved["reasons"] == list(plan.reasons)
+    assert saved["diagnosis"]["deadlocks"] == [[0, sc.n_obstacles]]
+    assert (tmp_path / "scene.png").stat().st_size > 10_000
+
+
+def test_unreachable_objects_get_their_causes():
+    """unreachable_4: the target is beyond the arm's reach at the back of a deep shelf; O3 stands
+    against the right wall, where every side grasp puts a finger into the wall."""
+    sc = load_scenario("unreachable_4")
+    plan = solve(sc, config=SolveConfig.quick())
+    assert not plan.feasible
+    causes = {b.obj: b.cause for b in plan.diagnosis.blocked}
+    assert causes[sc.n_obstacles] == "reach" and causes[2] == "shelf"
+    assert any("reach" in r for r in plan.reasons) and any("wall" in r for r in plan.reasons)
+
+
+def test_top_grasp_scene_needs_and_gets_a_top_grasp():
+    """top_grasp_10: no side grasp fits between bottles 5 mm apart; a top grasp does, and its plan
+    (to a side table) re-simulates cleanly. Without top grasps there is no plan."""
+    sc = load_scenario("top_grasp_10")
+    plan = solve(sc, config=SolveConfig.quick())
+    assert plan.feasible, plan.reasons
+    assert any(st.motion.grasp.kind == "top" for st in plan.steps)
+    assert plan.checks["resim"]["ok"], plan.checks["resim"]["problem"]
+    side_only = SolveConfig.quick()
+    side_only = dataclasses.replace(side_only, grasps=dataclasses.replace(side_only.grasps, top_yaws=()))
+    assert not solve(sc, config=side_only).feasible
+
+
+def test_failed_step_is_vetoed_and_the_search_resumes(monkeypatch):
+    """When a step's post-approach motions fail, that (relocated set, object) becomes infeasible for
+    the task search, which finds another sequence (motions replaced by a stub that fails the
+    first step of the first sequence)."""
+    sc = load_scenario("thesis_5")
+    real = StepPlanner.plan_step
+    first = {}
+
+    def fake(self, reach, world, t0=0.0):
+        if not first:
+            first["key"] = (reach.relocated, reach.obj)
+        if (reach.relocated, reach.obj) == first["key"]:
+            return StepFailure(reach.obj, "transport", "stubbed failure")
+        return real(self, reach, world, t0)
+
+    monkeypatch.setattr(StepPlanner, "plan_step", fake)
+    plan = solve(sc, config=SolveConfig.quick(resim=False))
+    assert plan.replans and plan.replans[0]["segment"] == "transport"
+    rel, obj = first["key"]
+    assert plan.feasible and (len(rel), obj) != (0, plan.sequence[0])
+
+
+def test_rnea_torques_match_mujoco_inverse_dynamics():
+    """Our RNEA with a carried point mass on the last link against mj_inverse on the arm's MuJoCo
+    model (the links' inertials written into the MJCF): an independent reference."""
+    from jaxclutter.planning.collision_check import MotionChecker
+
+    robot = jc.robots.jaco2()
+    chk = MotionChecker(load_scenario("thesis_5"), robot)
+    rng = np.random.default_rng(0)
+    q, qd, qdd = rng.uniform(-2, 2, (3, 16, 7))
+    com = np.array([0.01, -0.02, 0.05])
+    traj = tj.Timed(np.arange(16.0), q, qd, qdd)
+    ours = tj.torques(robot, traj, tj.payload_params(0.7, com))
+    ref = chk.inverse(q, qd, qdd, 0.7, com)
+    np.testing.assert_allclose(ours, ref, atol=TORQUE_TOL * 10, rtol=TORQUE_TOL)
+    no_load = chk.inverse(q, qd, qdd)
+    assert np.abs(ref - no_load).max() > 0.1  # the payload matters
+
+
+def test_time_motion_rest_to_rest_within_limits():
+    """A joint path timed by time_motion starts and ends at rest at its end points and keeps every
+    joint within v_frac of its speed limit (finite differences of the samples)."""
+    robot = jc.robots.jaco2()
+    rng = np.random.default_rng(1)
+    path = np.cumsum(rng.normal(0, 0.05, (30, 7)), axis=0)
+    traj, tau, ok = tj.time_motion(robot, path, dt=0.01, v_frac=0.5)
+    assert ok and tau.shape == traj.q.shape
+    np.testing.assert_allclose(traj.q[0], path[0], atol=1e-12)
+    np.testing.assert_allclose(traj.q[-1], path[-1], atol=1e-9)
+    assert np.abs(traj.qd[[0, -1]]).max() < 1e-9
+    fd = np.abs(np.diff(traj.q, axis=0)) / np.diff(traj.t)[:, None]
+    assert np.all(fd <= 0.5 * np.asarray(robot.qd_max, float) * SPEED_SLACK)
+    np.testing.assert_allclose(np.gradient(traj.q, traj.t, axis=0)[5:-5], traj.qd[5:-5], atol=0.01)
+
+
+def test_bad_solve_input():
+    sc = load_scenario("thesis_5")
+    with pytest.raises(ValueError, match="unknown task planner"):
+        solve(sc, planner="astar")
+    with pytest.raises(ValueError, match="scene must be"):
+        solve("thesis_5")
+    with pytest.raises(ValueError, match="objective"):
+        SolveConfig(objective="speed")
+    with pytest.raises(ValueError, match="resim_dt"):
+        SolveConfig(resim_dt=0.1)
+    with pytest.raises(ValueError, match="lift"):
+        MotionConfig(lift=-0.01)
+    with pytest.raises(ValueError, match="max_spots"):
+        MotionConfig(max_spots=0)
