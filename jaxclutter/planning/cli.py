@@ -46,17 +46,20 @@ def _cmd_bench(args) -> int:
 
 
 def _cmd_solve(args) -> int:
-    from jaxclutter.planning import load_scenario, solve_and_write
+    from jaxclutter.planning import load_scenario, object_name, solve_and_write
     from jaxclutter.planning.planners import resolve
 
     scene = load_scenario(args.scenario)
     used = resolve(args.planner)
     print(f"{scene.name}: {scene.n_obstacles} obstacles; task planner {args.planner}"
           + (f" (= {used})" if used != args.planner else ""), flush=True)
-    plan, files = solve_and_write(scene, args.out, planner=args.planner, quick=args.quick, objective=args.objective,
-                                  animation=args.animation, frames=args.frames, progress=lambda s, d=0, t=0: print(
-                                      f"  {s}" + (f" {d}/{t}" if t else ""), flush=True))
-    from jaxclutter.planning import object_name
+    config = dataclasses.replace(_config(args).solve, objective=args.objective)
+
+    def progress(stage: str, done: int = 0, total: int = 0) -> None:
+        print(f"  {stage}" + (f" {done}/{total}" if total else ""), flush=True)
+
+    plan, files = solve_and_write(scene, args.out, planner=args.planner, config=config, animation=args.animation,
+                                  frames=args.frames, progress=progress)
 
     if plan.feasible:
         print("feasible: " + " -> ".join(object_name(scene, o) for o in plan.sequence)
@@ -98,7 +101,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     s.add_argument("--planner", default="auto", help="a registered task planner (auto, exact, qtree, qtree_thesis, "
                                                      "greedy, rnd_b)")
     s.add_argument("--objective", default="count", choices=["count", "weight"])
-    s.add_argument("--quick", action="store_true", help="the quick grasp set (fewer side-grasp variants)")
+    s.add_argument("--quick", action="store_true", help="the chapter's quick config (fewer side-grasp variants)")
     s.add_argument("--animation", default="auto", choices=["auto", "matplotlib", "none"],
                    help="plan.gif by MuJoCo's renderer where MUJOCO_GL=egl|osmesa works, else matplotlib (auto)")
     s.add_argument("--frames", type=int, default=60, help="frames of the animation (default 60)")

@@ -166,3 +166,43 @@ def diagnose(oracle, planner: Planner, *, vetoed: dict | None = None, asked: set
         reasons.append("no sequence found")
     return Diagnosis(tuple(sorted(R)), tuple(blocked), tuple(deadlocks), never, tuple(reasons))
 
+
+
+FRONT_CORRIDOR = 0.10
+"""[m] an object is "in front of" another when it is nearer the robot and its centre lies within this
+lateral distance (the open hand's half width plus a bottle radius)."""
+
+
+def grasp_fits(planner: Planner, obj: int, present: np.ndarray) -> bool:
+    """Whether some grasp of ``obj`` physically fits: the open hand at the grasp pose (and, for a side
+    grasp, at its pre-grasp) clears the ``present`` objects (N_o + 1,) and the walls, from the side or
+    from above (top grasps only where the shelf's height allows them). The path there is not asked."""
+    for g in planner.grasps(obj):
+        if g.kind == "side":
+            if planner.hand.free(np.stack([g.pregrasp, g.grasp]), present).all():
+                return True
+        elif planner.top_fingers_free(g, present):
+            return True
+    return False
+
+
+def fit_solvable(planner: Planner) -> bool:
+    """The physical criterion for a shelf: the target, and every object in front of it, recursively,
+    has a grasp that fits (:func:`grasp_fits`) once the objects in front of it are gone."""
+    sc = planner.scene
+    xy = sc.positions()
+    memo: dict[int, bool] = {}
+
+    def front(o: int) -> list[int]:
+        return [j for j in range(sc.n_objects) if j != o and xy[j, 1] < xy[o, 1]
+                and abs(xy[j, 0] - xy[o, 0]) < FRONT_CORRIDOR]
+
+    def ok(o: int) -> bool:
+        if o not in memo:
+            memo[o] = False  # (no cycles: "in front" strictly decreases y)
+            present = np.ones(sc.n_objects, bool)
+            present[[o] + front(o)] = False
+            memo[o] = grasp_fits(planner, o, present) and all(ok(j) for j in front(o))
+        return memo[o]
+
+    return ok(sc.n_obstacles)

@@ -19,6 +19,7 @@ from jaxclutter.planning import baselines, benchmark, qtree
 from jaxclutter.planning.figures import draw_scene
 from jaxclutter.planning.oracle import feasibility_oracle
 from jaxclutter.planning.scene import Scene, load_scenario, object_name
+from jaxclutter.planning.solve import SolveConfig, solve_and_write
 from jaxclutter.utils.io import atomic_write_json
 
 SCENARIOS = ("thesis_5", "thesis_10", "thesis_15")
@@ -33,12 +34,16 @@ class PlanningConfig:
       runs: Q-Tree trainings (seeds 0..runs-1) per benchmark row.
       qtree: the Q-Tree method of ``planning train`` and of the benchmark's "default" rows.
       oracle_seed: seed of the motion planner's sampling.
+      solve: the settings of complete plans (``planning solve``, :func:`~jaxclutter.planning.solve`).
+      solve_scenarios: bundled scenes the chapter writes complete plans of.
     """
 
     scenarios: tuple[str, ...] = SCENARIOS
     runs: int = 50
     qtree: qtree.QTreeConfig = qtree.QTreeConfig()
     oracle_seed: int = 0
+    solve: SolveConfig = SolveConfig()
+    solve_scenarios: tuple[str, ...] = ("thesis_5", "thesis_15")
 
     def __post_init__(self) -> None:
         if isinstance(self.runs, bool) or not isinstance(self.runs, int) or self.runs < 1:
@@ -46,8 +51,9 @@ class PlanningConfig:
 
     @classmethod
     def quick(cls, **changes) -> "PlanningConfig":
-        """10 trainings per row and E_max = 500 (about a minute on 2 cores)."""
-        return cls(**{"runs": 10, "qtree": qtree.QTreeConfig.quick(), **changes})
+        """10 trainings per row, E_max = 500, the quick grasp set and one complete plan (thesis_5)."""
+        return cls(**{"runs": 10, "qtree": qtree.QTreeConfig.quick(), "solve": SolveConfig.quick(),
+                      "solve_scenarios": ("thesis_5",), **changes})
 
 
 def _greedy(orc, scene: Scene) -> tuple[list[int], list[frozenset]]:
@@ -107,6 +113,25 @@ def run(config: PlanningConfig, out: Path, progress: Callable[..., None] = _sile
     md, qm = benchmark.quick_section(out, runs=config.runs, progress=progress)
     lines += ["", "### Q-Tree task planner", "", md]
     metrics["qtree"] = qm
+    metrics["plans"] = {}
+    if config.solve_scenarios:
+        lines += ["", "### Complete relocation plans (planning solve)", "",
+                  "| scenario | feasible | sequence | relocations | motion [s] | plan time [s] | re-simulation |",
+                  "|---|---|---|---|---|---|---|"]
+    for name in config.solve_scenarios:
+        sc = load_scenario(name)
+        plan, _ = solve_and_write(sc, out / f"plan_{name}", config=config.solve, frames=30, progress=progress)
+        rs = plan.checks.get("resim", {})
+        metrics["plans"][name] = {"feasible": plan.feasible, "sequence": list(plan.sequence), "times_s": plan.times,
+                                  "motion_s": sum(st.motion.traj.duration for st in plan.steps),
+                                  "resim_ok": rs.get("ok"), "reasons": list(plan.reasons),
+                                  "folder": f"plan_{name}"}
+        seq = " -> ".join(object_name(sc, o) for o in plan.sequence) or "-"
+        lines.append(f"| {name} | {plan.feasible} | {seq} | {max(0, len(plan.sequence) - 1)} | "
+                     f"{metrics['plans'][name]['motion_s']:.0f} | {plan.times['total']:.1f} | "
+                     f"{'clean' if rs.get('ok') else rs.get('problem', '-')} |")
+        if plan.steps:
+            lines.append(f"\n![{name} step 1]({out.name}/plan_{name}/step_1.png)\n")
     metrics["markdown"] = "\n".join(lines)
     atomic_write_json(out / "metrics.json", {"config": dataclasses.asdict(config), **metrics})
     return metrics

@@ -67,6 +67,8 @@ class MotionConfig:
       hold: time the arm rests while the gripper closes or opens [s].
       step: spacing of the Cartesian waypoints handed to the STPIK [m].
       max_spots: free spots tried per step before it counts as infeasible.
+      tol_pos, tol_ori: final pose tolerance of a leg's STPIK tracking [m, rad] (looser than the
+        grasp's: a leg ends where the next one starts, wherever it is).
     """
 
     lift: float = 0.02
@@ -74,11 +76,13 @@ class MotionConfig:
     v_frac: float = 0.8
     tau_frac: float = 1.0
     hold: float = 0.5
-    step: float = 0.03
+    step: float = 0.02
     max_spots: int = 3
+    tol_pos: float = 0.008
+    tol_ori: float = 0.06
 
     def __post_init__(self) -> None:
-        for name in ("lift", "dt", "v_frac", "tau_frac", "hold", "step"):
+        for name in ("lift", "dt", "v_frac", "tau_frac", "hold", "step", "tol_pos", "tol_ori"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be a finite number > 0, got {v!r}")
@@ -164,6 +168,7 @@ class StepPlanner:
         self.checker = checker or MotionChecker(self.scene, self.robot)
         self.hand_carry = mo.HandChecker(self.scene, planner.caps, float(np.asarray(self.robot.d)[-1]), carried=True)
         self.spots = place_spots(self.scene)
+        self.stpik_cfg = dataclasses.replace(planner.stpik_cfg, tol_pos=config.tol_pos, tol_ori=config.tol_ori)
         s = self.scene.shelf
         self.half = 0.5 * s.bottle_height - self.scene.radius - 0.001
 
@@ -206,9 +211,19 @@ class StepPlanner:
         R = slerp_rotations(R0, R1, d / max(d[-1], 1e-12)) if turn > 1e-9 else np.repeat(R0[None], len(p), 0)
         return p, R
 
+    def _densify(self, p: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Waypoints (p (W, 3), R (W, 3, 3)) refined to at most ``cfg.step`` apart (rotations by slerp)."""
+        P, Q = [p[:1]], [R[:1]]
+        for k in range(len(p) - 1):
+            n = max(1, int(np.ceil(np.linalg.norm(p[k + 1] - p[k]) / self.cfg.step)))
+            t = np.linspace(0.0, 1.0, n + 1)[1:]
+            P.append(p[k] + t[:, None] * (p[k + 1] - p[k]))
+            Q.append(slerp_rotations(R[k], R[k + 1], t))
+        return np.concatenate(P), np.concatenate(Q)
+
     def _track(self, q0: np.ndarray, p: np.ndarray, R: np.ndarray, geo: Geometry, present: np.ndarray) -> np.ndarray | None:
         """STPIK along (p, R) from q0: the joint path (W + 1, n) starting at q0, or None if a check fails."""
-        tr = stpik_track(self.robot, geo, present[None], q0[None], p[None], R[None], self.P.stpik_cfg)
+        tr = stpik_track(self.robot, geo, present[None], q0[None], p[None], R[None], self.stpik_cfg)
         if not tr.ok[0]:
             return None
         return np.vstack([q0[None], tr.q[0]])
@@ -241,8 +256,7 @@ class StepPlanner:
                 z = np.full(len(states), pG[2] + rise)
             else:
                 z = reach.p[::-1, 2] + rise
-            pts = np.column_stack([states[:, :2], z])
-            Rs = grasp_rotation(states[:, 2], g.pitch)
+            pts, Rs = self._densify(np.column_stack([states[:, :2], z]), grasp_rotation(states[:, 2], g.pitch))
         else:
             top = pG[2] + rise
             x0, y0, _ = self.P.start

@@ -266,18 +266,16 @@ def solve(scene: Scene, *, planner: str = "auto", config: SolveConfig = SolveCon
     return plan
 
 
-def solve_and_write(scene: Scene, out, *, planner: str = "auto", quick: bool = False, objective: str = "count",
+def solve_and_write(scene: Scene, out, *, planner: str = "auto", config: SolveConfig = SolveConfig(),
                     animation: str = "auto", frames: int = 60,
                     progress: Callable[..., None] = _silent) -> tuple[Plan, dict]:
-    """:func:`solve` with :meth:`SolveConfig.quick` or the full config, then
-    :func:`~.outputs.write_plan` into ``out`` (``jaxclutter planning solve``).
+    """:func:`solve`, then :func:`~.outputs.write_plan` into ``out`` (``jaxclutter planning solve``).
 
     Returns:
-      (the plan, {file name: path}).
+      (the plan, {file name: path}); ``plan.times["files"]`` is the writing time [s].
     """
     from jaxclutter.planning.outputs import write_plan
 
-    config = SolveConfig.quick(objective=objective) if quick else SolveConfig(objective=objective)
     plan = solve(scene, planner=planner, config=config, progress=progress)
     progress("solve: writing the plan's files")
     t0 = time.perf_counter()

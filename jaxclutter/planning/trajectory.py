@@ -1,12 +1,14 @@
 """Time-stamped joint trajectories of a relocation plan and their limit checks (host-side).
 
-A motion is a joint path (W, n) of waypoints (from the STPIK). :func:`time_path` makes it a
-rest-to-rest trajectory: a cubic spline through the waypoints over their normalised joint-space
-chord length s in [0, 1], timed by the quintic s(t) = 10 u^3 - 15 u^4 + 6 u^5 (u = t / T), whose
-velocity and acceleration vanish at both ends. The duration T is the shortest for which every joint
-stays within ``v_frac`` of its speed limit ``Robot.qd_max`` (peak ds/dt = 1.875 / T); it grows when
-the torques, from :func:`jaxclutter.dynamics.rnea` along the samples with the carried object's mass
-on the last link, exceed ``tau_frac`` of ``Robot.tau_max``.
+A motion is a joint path (W, n) of waypoints (from the STPIK). :func:`time_motion` makes it a
+rest-to-rest trajectory: a cubic spline q(s) through the waypoints over their normalised joint-space
+chord length s in [0, 1], timed by the fastest path speed ds/dt that keeps every joint within
+``v_frac`` of its speed limit ``Robot.qd_max`` and within ``a_max`` of joint acceleration along the
+path (a forward and a backward pass over a grid of s, the classic velocity-and-acceleration bounded
+time parametrisation; the curvature term q'' (ds/dt)^2 is left to the torque check). When the
+torques, from :func:`jaxclutter.dynamics.rnea` along the samples with the carried object's mass on
+the last link, exceed ``tau_frac`` of ``Robot.tau_max``, the speed bound is lowered and the motion
+timed again.
 
 The RNEA runs as one compiled ``jax.vmap`` over all samples of a motion (:func:`torques`, a host-edge
 function compiled once per robot and padded batch size, like the MJX collision checker).
@@ -20,9 +22,6 @@ import functools
 import numpy as np
 
 from jaxclutter.robot import Robot
-
-QUINTIC_PEAK_SPEED = 1.875
-"""max over u of ds/du for the quintic time scaling."""
 
 TORQUE_BATCH = 2048
 """Samples per compiled RNEA call (batches are padded to a multiple: one compilation serves all)."""
@@ -76,36 +75,6 @@ class PathSpline:
         if self.spline is None:
             return np.broadcast_to(self.q0 if nu == 0 else 0.0 * self.q0, s.shape + self.q0.shape).copy()
         return self.spline(s, nu)
-
-
-def quintic(u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(s, ds/du, d2s/du2) of the rest-to-rest quintic at u in [0, 1]."""
-    u = np.clip(u, 0.0, 1.0)
-    return (10 * u**3 - 15 * u**4 + 6 * u**5, 30 * u**2 - 60 * u**3 + 30 * u**4, 60 * u - 180 * u**2 + 120 * u**3)
-
-
-def min_duration(path: PathSpline, qd_max: np.ndarray, v_frac: float) -> float:
-    """Shortest T [s] keeping |qd_i| <= v_frac qd_max_i along the quintic-timed spline."""
-    if path.spline is None:
-        return 0.0
-    s = np.linspace(0.0, 1.0, 401)
-    dq = np.abs(path(s, 1)).max(0)
-    return float(QUINTIC_PEAK_SPEED * np.max(dq / (v_frac * np.asarray(qd_max, float))))
-
-
-def sample(path: PathSpline, T: float, dt: float, t0: float = 0.0) -> Timed:
-    """Samples the quintic-timed spline of duration T every dt (end included) from time t0."""
-    if T <= 0:
-        q = path(np.zeros(1))
-        return Timed(np.array([t0]), q, np.zeros_like(q), np.zeros_like(q))
-    k = max(1, int(np.ceil(T / dt - 1e-9)))
-    t = np.linspace(0.0, T, k + 1)
-    s, ds, dds = quintic(t / T)
-    d1, d2 = path(s, 1), path(s, 2)
-    q = path(s)
-    qd = d1 * (ds / T)[:, None]
-    qdd = d2 * ((ds / T) ** 2)[:, None] + d1 * (dds / T**2)[:, None]
-    return Timed(t0 + t, q, qd, qdd)
 
 
 def hold(q: np.ndarray, duration: float, dt: float, t0: float = 0.0) -> Timed:
@@ -192,29 +161,81 @@ def limit_ratios(robot: Robot, traj: Timed, tau: np.ndarray | None = None) -> di
     return out
 
 
+A_MAX = 1.5
+"""[rad/s^2] joint acceleration bound of the time parametrisation (chosen here: the Jaco² data sheet
+rates no acceleration; the torque check decides)."""
+
+GRID = 800
+"""Points of the path grid of :func:`sample_bounded`."""
+
+
+def sample_bounded(path: PathSpline, v_max: np.ndarray, a_max: float, dt: float, t0: float = 0.0,
+                   min_T: float = 0.0) -> Timed:
+    """The fastest rest-to-rest timing of q(s) with |qd_i| <= v_max_i and |q_i'(s) s_ddot| <= a_max.
+
+    On a grid of s the bound on ds/dt is min_i v_max_i / |q_i'(s)|; a forward pass limits its growth
+    and a backward pass its decay to the path acceleration a_max / max_i |q_i'(s)| (so (ds/dt)^2
+    changes by at most 2 a ds per cell); t(s) follows by integration, then s(t) is sampled every dt.
+
+    Args:
+      path: the spline. v_max: (n,) speed bounds [rad/s]. a_max: joint acceleration bound [rad/s^2].
+      dt: sample step [s]. t0: start time [s]. min_T: shortest duration [s] (slower if needed).
+    """
+    if path.spline is None:
+        return hold(path.q0, max(min_T, dt), dt, t0)
+    s = np.linspace(0.0, 1.0, GRID)
+    d1 = np.abs(path(s, 1))
+    big = np.maximum(d1.max(1), 1e-9)
+    v_lim = np.min(np.asarray(v_max, float) / np.maximum(d1, 1e-12), axis=1)
+    a_lim = a_max / big
+    ds = np.diff(s)
+    v2 = np.minimum(v_lim, 1e6) ** 2
+    v2[0] = v2[-1] = 0.0
+    for k in range(GRID - 1):  # forward: accelerate at most a
+        v2[k + 1] = min(v2[k + 1], v2[k] + 2 * a_lim[k] * ds[k])
+    for k in range(GRID - 2, -1, -1):  # backward: decelerate at most a
+        v2[k] = min(v2[k], v2[k + 1] + 2 * a_lim[k + 1] * ds[k])
+    sd = np.sqrt(np.maximum(v2, 0.0))
+    t_grid = np.r_[0.0, np.cumsum(2 * ds / np.maximum(sd[:-1] + sd[1:], 1e-12))]
+    T = float(t_grid[-1])
+    if T < min_T:  # a very short motion: stretch it
+        t_grid *= min_T / T
+        sd *= T / min_T
+        T = min_T
+    k = max(1, int(np.ceil(T / dt - 1e-9)))
+    t = np.linspace(0.0, T, k + 1)
+    cell = np.clip(np.searchsorted(t_grid, t, side="right") - 1, 0, GRID - 2)
+    sdd_t = (sd[cell + 1] ** 2 - sd[cell] ** 2) / (2 * ds[cell])  # constant within a cell
+    tau = t - t_grid[cell]
+    s_t = np.clip(s[cell] + sd[cell] * tau + 0.5 * sdd_t * tau ** 2, 0.0, 1.0)
+    sd_t = np.maximum(sd[cell] + sdd_t * tau, 0.0)
+    q = path(s_t)
+    d1t, d2t = path(s_t, 1), path(s_t, 2)
+    qd = d1t * sd_t[:, None]
+    qdd = d2t * (sd_t ** 2)[:, None] + d1t * sdd_t[:, None]
+    qd[[0, -1]] = 0.0
+    return Timed(t0 + t, q, qd, qdd)
+
+
 def time_motion(robot: Robot, q_path: np.ndarray, *, dt: float, t0: float = 0.0, v_frac: float = 0.8,
                 tau_frac: float = 1.0, payload: np.ndarray | None = None, min_T: float = 0.3,
-                slow_down: float = 1.3, tries: int = 6) -> tuple[Timed, np.ndarray, bool]:
-    """A joint path (W, n) as a rest-to-rest trajectory within the speed and torque limits.
-
-    The duration starts at :func:`min_duration` (at least ``min_T``) and grows by ``slow_down`` while
-    some torque exceeds ``tau_frac`` of ``Robot.tau_max`` (up to ``tries`` times).
+                a_max: float = A_MAX, slow_down: float = 1.3, tries: int = 6) -> tuple[Timed, np.ndarray, bool]:
+    """A joint path (W, n) as a rest-to-rest trajectory within the speed and torque limits
+    (:func:`sample_bounded`; at least ``min_T`` long). While some torque exceeds ``tau_frac`` of
+    ``Robot.tau_max``, the speed and acceleration bounds shrink by ``slow_down`` (up to ``tries`` times).
 
     Returns:
       (trajectory sampled every dt from t0, torques (K, n) [N m], whether every torque is within
       ``tau_frac`` tau_max).
     """
     path = PathSpline.through(q_path)
-    if path.spline is None:
-        traj = hold(path.q0, min_T, dt, t0)
-        tau = torques(robot, traj, payload)
-        return traj, tau, bool(np.all(np.abs(tau) <= tau_frac * np.asarray(robot.tau_max, float)))
-    T = max(min_T, min_duration(path, np.asarray(robot.qd_max, float), v_frac))
+    v = v_frac * np.asarray(robot.qd_max, float)
+    a = a_max
     tau_max = tau_frac * np.asarray(robot.tau_max, float)
     for _ in range(tries):
-        traj = sample(path, T, dt, t0)
+        traj = sample_bounded(path, v, a, dt, t0, min_T)
         tau = torques(robot, traj, payload)
         if np.all(np.abs(tau) <= tau_max):
             return traj, tau, True
-        T *= slow_down
+        v, a = v / slow_down, a / slow_down ** 2
     return traj, tau, False
