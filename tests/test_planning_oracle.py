@@ -121,6 +121,8 @@ def test_planning_chapter_writes_metrics_and_figures(tmp_path):
         m = metrics["scenarios"][name]
         assert m["greedy_order"] and m["unique_queries"] > 0  # blocked at first, solved greedily
     assert "thesis_10" in res.markdown
+    assert metrics["plans"]["thesis_5"]["feasible"] and metrics["plans"]["thesis_5"]["resim_ok"]
+    assert (tmp_path / "planning" / "plan_thesis_5" / "plan.json").exists()
 
 
 def test_monotone_repair_reuses_a_subset_plan(monkeypatch):
