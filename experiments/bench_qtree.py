@@ -17,7 +17,7 @@ from pathlib import Path
 from jaxclutter.planning import benchmark as b
 from jaxclutter.planning import synthetic
 from jaxclutter.utils.io import atomic_write_text
-from jaxclutter.utils.report import write_metrics
+from jaxclutter.utils.report import markdown_table, write_metrics
 
 
 def main() -> None:
@@ -82,11 +82,11 @@ def main() -> None:
                                  "exact_unique": opt.mp_queries.unique, **r})
                     payload["sections"]["default"] = rows
                     save()
-        md.append("### H-eps-G_d: thesis method vs the fixed defaults\n\n" + b.markdown_table(
+        md.append("### H-eps-G_d: thesis method vs the fixed defaults\n\n" + markdown_table(*b.cells(
             rows, [("scene", "scene"), ("objective", "objective"), ("method", "method"), ("runs", "runs"),
                    ("optimal_fraction", "optimal"), ("gap", "gap"), ("E_ss", "E_ss"), ("E_1st", "E_1st"),
                    ("MP_q_raw", "MP_q raw"), ("MP_q_unique", "MP_q unique"), ("MP_q_unique_max", "max unique"),
-                   ("exact_unique", "exact queries"), ("wall_s", "wall [s]")]))
+                   ("exact_unique", "exact queries"), ("wall_s", "wall [s]")])))
         figdir = out.parent / "figures"
         b.plot_convergence({f"{r['scene']} {r['objective']} {r['method']}": r["qbar"] for r in rows
                             if r["objective"] == "count"}, figdir / f"{out.stem}_convergence.png",
@@ -100,7 +100,7 @@ def main() -> None:
                     payload["sections"][f"variants/{prob.name}/{obj}/{label}"] = rows
                     md.append(f"### Six variants, {prob.name}, {obj}, {label} method "
                               f"(exact: {opts[prob.name, obj].mp_queries.unique} queries)\n\n"
-                              + b.markdown_table(rows, b.VARIANT_COLUMNS))
+                              + markdown_table(*b.cells(rows, b.VARIANT_COLUMNS)))
                     if obj == "count":
                         b.plot_bars(rows, out.parent / "figures" / f"qtree_bars_{prob.name}_{label}.png",
                                     f"{prob.name}, {label} method")
@@ -116,18 +116,19 @@ def main() -> None:
                 budget = int(round(qt[0]["MP_q_unique"])) if qt else max(50, 2 * opt.mp_queries.unique)
                 rows = b.baseline_rows(prob, obj, opt, runs=a.runs, dqn_budget=budget, dqn_runs=1 if a.smoke else 3)
                 payload["sections"][f"baselines/{prob.name}/{obj}"] = rows
-                md.append(f"### Baselines, {prob.name}, {obj}\n\n" + b.markdown_table(rows, b.BASELINE_COLUMNS))
+                md.append(f"### Baselines, {prob.name}, {obj}\n\n"
+                          + markdown_table(*b.cells(rows, b.BASELINE_COLUMNS)))
                 save()
     if "random" in sections:
         for obj in b.OBJECTIVES:
             rows = b.random_scenes([int(x) for x in a.random_sizes.split(",")], a.random_scenes,
                                    runs=1 if a.smoke else a.random_runs, objective=obj, progress=say)
             payload["sections"][f"random/{obj}"] = rows
-            md.append(f"### Random scenes ({a.random_scenes} per size), {obj}, default Q-Tree\n\n" + b.markdown_table(
+            md.append(f"### Random scenes ({a.random_scenes} per size), {obj}, default Q-Tree\n\n" + markdown_table(*b.cells(
                 rows, [("n_obstacles", "N_o"), ("optimal_relocations", "optimal relocations"), ("scenes", "scenes"),
                        ("optimal_fraction", "optimal"), ("all_optimal_scenes", "scenes all-optimal"),
                        ("MP_q_raw", "MP_q raw"), ("MP_q_unique", "MP_q unique"), ("exact_unique", "exact queries"),
-                       ("E_ss", "E_ss"), ("wall_s", "wall [s]")]))
+                       ("E_ss", "E_ss"), ("wall_s", "wall [s]")])))
             save()
     if "sweep" in sections:
         for name in a.sweep_scenes.split(","):
@@ -136,8 +137,8 @@ def main() -> None:
                 rows = b.sweep(prob, obj, opts.get((prob.name, obj), b.optimum(prob, obj)).cost, runs=a.runs,
                                method=b.THESIS_METHOD, progress=say)
                 payload["sections"][f"sweep/{name}/{obj}"] = rows
-                md.append(f"### alpha x gamma sweep, {name}, {obj} (thesis method otherwise)\n\n" + b.markdown_table(
-                    rows, [("alpha", "alpha"), ("gamma", "gamma")] + b.VARIANT_COLUMNS))
+                md.append(f"### alpha x gamma sweep, {name}, {obj} (thesis method otherwise)\n\n" + markdown_table(*b.cells(
+                    rows, [("alpha", "alpha"), ("gamma", "gamma")] + b.VARIANT_COLUMNS)))
                 save()
     save()
     say(f"wrote {out}")

@@ -31,7 +31,7 @@ from jaxclutter.planning.diagnose import fit_solvable, reachable_set
 from jaxclutter.planning.oracle import feasibility_oracle
 from jaxclutter.planning.scene import PlaceArea, Shelf
 from jaxclutter.planning.solve import SolveConfig
-from jaxclutter.utils.bench import write_result
+from jaxclutter.utils.report import write_metrics
 
 SHELVES = {
     "cabinet": (Shelf(), None),
@@ -93,9 +93,9 @@ def main() -> None:
                           flush=True)
                 cells.append(cell)
                 payload.update(cells=cells, rows=rows, wall_s=time.perf_counter() - t_start)
-                write_result(a.out, payload, config=vars(a))
+                write_metrics(a.out, payload, config=vars(a))
     payload["uptime_end"] = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
-    write_result(a.out, payload, config=vars(a))
+    write_metrics(a.out, payload, config=vars(a))
     for c in cells:
         print(f"{c['shelf']:9s} n={c['n']} gap={c['gap']}: fits {c['fits']}/{c['scenes']}, sequence {c['sequence']}/"
               f"{c['scenes']}, complete plans {c['plans']}/{c['plans_tried']}")

@@ -18,7 +18,7 @@ import time
 
 from jaxclutter.planning import load_scenario, object_name, scenario_names, solve, solve_and_write
 from jaxclutter.planning.solve import SolveConfig
-from jaxclutter.utils.bench import write_result
+from jaxclutter.utils.report import write_metrics
 
 
 def _uptime() -> str:
@@ -55,9 +55,9 @@ def main() -> None:
         }
         print(f"{name}: feasible {plan.feasible}, {' -> '.join(payload['scenarios'][name]['sequence']) or '-'}, "
               f"times " + ", ".join(f"{k} {v:.1f}" for k, v in plan.times.items()) + f" s; {_uptime()}", flush=True)
-        write_result(a.out, payload, config={"solve": dataclasses.asdict(SolveConfig()), **vars(a)})
+        write_metrics(a.out, payload, config={"solve": dataclasses.asdict(SolveConfig()), **vars(a)})
     payload["uptime_after"] = _uptime()
-    write_result(a.out, payload, config={"solve": dataclasses.asdict(SolveConfig()), **vars(a)})
+    write_metrics(a.out, payload, config={"solve": dataclasses.asdict(SolveConfig()), **vars(a)})
 
 
 if __name__ == "__main__":

@@ -101,8 +101,9 @@ def test_plan_cli_writes_its_out_folder(capsys, tmp_path):
     sc = synthetic.thesis_like_scenes()["synthetic-5"]
     ref = _brute_force(synthetic.SyntheticOracle(sc), 5, sc.weights)
     assert saved["exact"]["cost"] == pytest.approx(ref) and saved["sequence"][-1] == 5
-    assert saved["MP_q_unique"] > 0 and saved["qtree_config"]["max_episodes"] == 500
+    assert saved["MP_q_unique"] > 0 and saved["config"]["max_episodes"] == 500 and "machine" in saved
     assert (out / saved["figure"]).stat().st_size > 10_000
+    assert (out / "report.html").exists() and "train.png" in (out / "report.md").read_text()
     assert main(["planning", "train", "--scenario", "no_such_file.json", "--out", str(tmp_path / "x")]) == 2
 
 

@@ -123,6 +123,9 @@ def test_planning_chapter_writes_metrics_and_figures(tmp_path):
     assert "thesis_10" in res.markdown
     assert metrics["plans"]["thesis_5"]["feasible"] and metrics["plans"]["thesis_5"]["resim_ok"]
     assert (tmp_path / "planning" / "plan_thesis_5" / "plan.json").exists()
+    assert "machine" in metrics and metrics["config"]["runs"] == 10
+    page = (tmp_path / "planning" / "report.html").read_text()
+    assert "data:image/png;base64" in page and "plan_thesis_5" not in page.split("<main>")[0]
 
 
 def test_monotone_repair_reuses_a_subset_plan(monkeypatch):

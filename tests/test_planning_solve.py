@@ -59,6 +59,9 @@ def test_solve_cli_writes_a_plan_that_stays_within_the_limits(tmp_path):
     assert plan["checks"]["resim"]["torque_ratio"] <= 1.0 and plan["checks"]["resim"]["speed_ratio"] <= 1.0
     md = (out / "plan.md").read_text()
     assert "| # | object |" in md and "Feasible: **yes**" in md
+    page = (out / "report.html").read_text()
+    assert page.count("data:image/png;base64") == len(plan["steps"]) and "data:image/gif;base64" in page
+    assert "machine" in json.loads((out / "metrics.json").read_text())
     for k in range(len(plan["steps"])):
         assert (out / f"step_{k + 1}.png").stat().st_size > 10_000
     gif = Image.open(out / "plan.gif")

@@ -10,7 +10,8 @@ optimal, the mean optimality gap and the wall time per training.
 Entry points: :func:`summarise` (one setting), :func:`variants` (the six policy x search variants),
 :func:`sweep` (alpha x gamma), :func:`random_scenes` (seeded scenes grouped by optimal relocation
 count), :func:`baseline_rows`, :func:`quick_section` (the reproduction chapter's quick part) and
-:func:`markdown_table`. Library code: no printing; ``progress`` callbacks.
+:func:`cells` (rows for :func:`jaxclutter.utils.report.markdown_table`). Library code: no printing;
+``progress`` callbacks (:class:`~jaxclutter.utils.report.Progress`).
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from jaxclutter.planning import baselines, qtree, synthetic
+from jaxclutter.utils.report import Progress, figure, markdown_table, save_figure, silent
 
 VARIANTS = tuple((p, s) for s in ("breadth", "depth") for p in qtree.POLICIES)
 ALPHAS = (0.3, 0.5, 1.0)
@@ -151,7 +153,7 @@ def summarise(problem: Problem, objective: str, opt_cost: float, *, runs: int = 
 
 
 def variants(problem: Problem, objective: str, opt_cost: float, *, runs: int = 50,
-             method: qtree.QTreeConfig = FIXED_METHOD, progress: Callable[..., None] | None = None
+             method: qtree.QTreeConfig = FIXED_METHOD, progress: Progress = silent
              ) -> list[dict[str, Any]]:
     """The six policy x search variants of one method, problem and objective (thesis Tables 3.1-3.3,
     3.4-3.6 rows); ``progress(stage, done, total)`` after each variant."""
@@ -159,14 +161,13 @@ def variants(problem: Problem, objective: str, opt_cost: float, *, runs: int = 5
     for k, (policy, search) in enumerate(VARIANTS):
         rows.append(summarise(problem, objective, opt_cost, runs=runs,
                               config=dataclasses.replace(method, policy=policy, search=search)))
-        if progress:
-            progress(f"{problem.name} {objective} variants", k + 1, len(VARIANTS))
+        progress(f"{problem.name} {objective} variants", k + 1, len(VARIANTS))
     return rows
 
 
 def sweep(problem: Problem, objective: str, opt_cost: float, *, runs: int = 50,
           method: qtree.QTreeConfig = THESIS_METHOD, alphas: Sequence[float] = ALPHAS,
-          gammas: Sequence[float] = GAMMAS, progress: Callable[..., None] | None = None) -> list[dict[str, Any]]:
+          gammas: Sequence[float] = GAMMAS, progress: Progress = silent) -> list[dict[str, Any]]:
     """The alpha x gamma parametric analysis (thesis Tables 3.4-3.6) over the six variants of ``method``."""
     rows = []
     for a in alphas:
@@ -209,7 +210,7 @@ def baseline_rows(problem: Problem, objective: str, opt: baselines.PlanResult, *
 
 def random_scenes(sizes: Sequence[int] = (5, 10, 15), scenes: int = 100, *, runs: int = 5, objective: str = "count",
                   seed0: int = 1000, config: qtree.QTreeConfig = FIXED_METHOD,
-                  progress: Callable[..., None] | None = None) -> list[dict[str, Any]]:
+                  progress: Progress = silent) -> list[dict[str, Any]]:
     """Seeded random synthetic scenes per size, a Q-Tree (``config``) ``runs`` times each, grouped by optimum.
 
     Returns:
@@ -219,8 +220,7 @@ def random_scenes(sizes: Sequence[int] = (5, 10, 15), scenes: int = 100, *, runs
     groups: dict[tuple[int, int], list[dict[str, Any]]] = {}
     for n in sizes:
         for k in range(scenes):
-            if progress:
-                progress(f"random scenes n={n} ({objective})", k, scenes)
+            progress(f"random scenes n={n} ({objective})", k, scenes)
             prob = synthetic_problem(synthetic.random_scene(n, seed0 + k))
             opt = optimum(prob, objective)
             count_opt = optimum(prob, "count").cost
@@ -237,25 +237,11 @@ def random_scenes(sizes: Sequence[int] = (5, 10, 15), scenes: int = 100, *, runs
     return rows
 
 
-def _fmt(v: Any) -> str:
-    if isinstance(v, float):
-        if math.isnan(v):
-            return "-"
-        if abs(v) >= 100:
-            return f"{v:.0f}"
-        return f"{v:.3g}"
-    return str(v)
-
-
-def markdown_table(rows: Sequence[dict[str, Any]], columns: Sequence[tuple[str, str]]) -> str:
-    """A Markdown table of ``rows`` with (key, header) ``columns``; a key may be a callable of the row."""
-    head = "| " + " | ".join(h for _, h in columns) + " |"
-    sep = "|" + "|".join("---" for _ in columns) + "|"
-    lines = [head, sep]
-    for r in rows:
-        cells = [_fmt(k(r) if callable(k) else r.get(k, "")) for k, _ in columns]
-        lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines)
+def cells(rows: Sequence[dict[str, Any]], columns: Sequence[tuple[Any, str]]) -> tuple[list[str], list[list[Any]]]:
+    """(header, rows of cells) for :func:`jaxclutter.utils.report.markdown_table` from dict rows and
+    (key, header) columns; a key may be a callable of the row."""
+    return ([h for _, h in columns],
+            [[k(r) if callable(k) else r.get(k, "") for k, _ in columns] for r in rows])
 
 
 VARIANT_COLUMNS = [
@@ -269,12 +255,7 @@ BASELINE_COLUMNS = [("method", "method"), ("optimal_fraction", "optimal"), ("gap
 
 def plot_convergence(histories: dict[str, Sequence[float]], path: Path, title: str) -> Path:
     """Qbar_h / Qbar_inf against the episode h (thesis Fig. 3.9), one line per label."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6, 3.5))
+    fig, ax = figure(figsize=(6, 3.5))
     for label, q in histories.items():
         if q and q[-1] != 0:
             ax.plot(range(1, len(q) + 1), [x / q[-1] for x in q], label=label, lw=1)
@@ -283,31 +264,20 @@ def plot_convergence(histories: dict[str, Sequence[float]], path: Path, title: s
     ax.set_title(title)
     ax.legend(fontsize=7)
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def plot_bars(rows: Sequence[dict[str, Any]], path: Path, title: str) -> Path:
     """Bar charts of E_ss, MP_q (unique) and E_1st per variant (thesis Figs. 3.6, 3.7, 3.13)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     labels = [f"{r['policy']}_{r['search'][0]}" for r in rows]
-    fig, axes = plt.subplots(1, 3, figsize=(10, 3.2))
+    fig, axes = figure(1, 3, figsize=(10, 3.2))
     for ax, key in zip(axes, ("E_ss", "MP_q_unique", "E_1st")):
         ax.bar(range(len(rows)), [0 if math.isnan(r[key]) else r[key] for r in rows])
         ax.set_xticks(range(len(rows)), labels, rotation=60, fontsize=7)
         ax.set_title(key, fontsize=9)
     fig.suptitle(title, fontsize=9)
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def default_quick_problems(real: bool = True) -> list[Problem]:
@@ -324,7 +294,7 @@ def default_quick_problems(real: bool = True) -> list[Problem]:
 
 
 def quick_section(outdir: Path, problems: Sequence[Problem] | None = None, *, runs: int = 10,
-                  progress: Callable[..., None] | None = None) -> tuple[str, dict[str, Any]]:
+                  progress: Progress = silent) -> tuple[str, dict[str, Any]]:
     """The reproduction chapter's quick planning benchmark (about 15 s on 2 idle cores for the default).
 
     For each problem (default :func:`default_quick_problems`: synthetic 5 and 10 obstacles, plus the
@@ -339,7 +309,7 @@ def quick_section(outdir: Path, problems: Sequence[Problem] | None = None, *, ru
     outdir = Path(outdir)
     if problems is None:
         problems = default_quick_problems()
-    say = progress or (lambda stage, done=0, total=0: None)
+    say = progress
     metrics: dict[str, Any] = {"runs": runs, "problems": {}}
     rows = []
     histories = {}
@@ -372,6 +342,6 @@ def quick_section(outdir: Path, problems: Sequence[Problem] | None = None, *, ru
           f"{runs} trainings per row; \"optimal\" = fraction of runs whose read-off sequence reaches the "
           "exact optimum of the objective (count: fewest relocations, reward r1; weight: least total weight "
           "Eq. 3.17, reward r2). MP_q raw = explored tree edges (the thesis's count), unique = distinct "
-          "(relocated set, object) oracle calls.\n\n" + markdown_table(rows, cols) +
+          "(relocated set, object) oracle calls.\n\n" + markdown_table(*cells(rows, cols)) +
           f"\n\n![convergence]({outdir.name}/planning_convergence.png)\n")
     return md, metrics

@@ -16,11 +16,14 @@ def _config(args):
 def _cmd_train(args) -> int:
     from jaxclutter.planning import benchmark
     from jaxclutter.planning.experiment import train_one
+    from jaxclutter.utils.report import tqdm_progress
 
     cfg = _config(args)
     qcfg = dataclasses.replace(cfg.qtree, policy=args.policy, search=args.search, alpha=args.alpha, gamma=args.gamma)
     prob = benchmark.file_problem(args.scenario, oracle=args.oracle, seed=args.seed)
-    m = train_one(prob, qcfg, Path(args.out), objective=args.objective, seed=args.seed, scene=prob.scene)
+    with tqdm_progress() as progress:
+        m = train_one(prob, qcfg, Path(args.out), objective=args.objective, seed=args.seed, scene=prob.scene,
+                      progress=progress)
     ex = m["exact"]
     print(f"{prob.name}: Q-Tree {args.policy}_{args.search[0]} sequence {m['sequence']} cost {m['cost']:.3g} "
           f"(exact optimum {ex['cost']:.3g}: {ex['sequence']}, {ex['unique_queries']} queries)")
@@ -32,14 +35,18 @@ def _cmd_train(args) -> int:
 
 def _cmd_bench(args) -> int:
     from jaxclutter.planning import benchmark
-    from jaxclutter.utils.io import atomic_write_json, atomic_write_text
+    from jaxclutter.utils.io import atomic_write_text
+    from jaxclutter.utils.report import tqdm_progress, write_metrics, write_report
 
     prob = benchmark.file_problem(args.scenario, oracle=args.oracle, seed=args.seed)
     out = Path(args.out)
-    md, metrics = benchmark.quick_section(out, [prob], runs=_config(args).runs,
-                                          progress=lambda s, *_: print(s, flush=True))
+    cfg = _config(args)
+    with tqdm_progress() as progress:
+        md, metrics = benchmark.quick_section(out, [prob], runs=cfg.runs, progress=progress)
+    md = md.replace(f"]({out.name}/", "](")
     atomic_write_text(out / "planning_bench.md", md)
-    atomic_write_json(out / "planning_bench.json", metrics)
+    write_metrics(out / "planning_bench.json", metrics, config=cfg)
+    write_report(out, f"Task planners on {prob.name}", md)
     print(md)
     print(f"written to {out}")
     return 0
@@ -48,6 +55,7 @@ def _cmd_bench(args) -> int:
 def _cmd_solve(args) -> int:
     from jaxclutter.planning import load_scenario, object_name, solve_and_write
     from jaxclutter.planning.planners import resolve
+    from jaxclutter.utils.report import tqdm_progress
 
     scene = load_scenario(args.scenario)
     used = resolve(args.planner)
@@ -55,11 +63,9 @@ def _cmd_solve(args) -> int:
           + (f" (= {used})" if used != args.planner else ""), flush=True)
     config = dataclasses.replace(_config(args).solve, objective=args.objective)
 
-    def progress(stage: str, done: int = 0, total: int = 0) -> None:
-        print(f"  {stage}" + (f" {done}/{total}" if total else ""), flush=True)
-
-    plan, files = solve_and_write(scene, args.out, planner=args.planner, config=config, animation=args.animation,
-                                  frames=args.frames, progress=progress)
+    with tqdm_progress() as progress:
+        plan, files = solve_and_write(scene, args.out, planner=args.planner, config=config,
+                                      animation=args.animation, frames=args.frames, progress=progress)
 
     if plan.feasible:
         print("feasible: " + " -> ".join(object_name(scene, o) for o in plan.sequence)

@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -20,7 +20,7 @@ from jaxclutter.planning.figures import draw_scene
 from jaxclutter.planning.oracle import feasibility_oracle
 from jaxclutter.planning.scene import Scene, load_scenario, object_name
 from jaxclutter.planning.solve import SolveConfig, solve_and_write
-from jaxclutter.utils.io import atomic_write_json
+from jaxclutter.utils.report import Progress, markdown_table, silent, write_metrics, write_report
 
 SCENARIOS = ("thesis_5", "thesis_10", "thesis_15")
 
@@ -70,12 +70,12 @@ def _greedy(orc, scene: Scene) -> tuple[list[int], list[frozenset]]:
     return order, [rel]
 
 
-def _silent(stage: str, done: int = 0, total: int = 0) -> None:
-    return None
+TITLE = "Clutter planning: shelf scenes, feasibility oracle, Q-Tree and complete plans (thesis ch. 3)"
 
 
-def run(config: PlanningConfig, out: Path, progress: Callable[..., None] = _silent) -> dict[str, Any]:
-    """Runs the chapter into ``out`` (pictures, ``metrics.json``) and returns the metrics.
+def run(config: PlanningConfig, out: Path, progress: Progress = silent) -> dict[str, Any]:
+    """Runs the chapter into ``out`` (pictures, complete plans, ``metrics.json``, ``report.md`` and
+    ``report.html``) and returns the metrics.
 
     Returns:
       dict with ``scenarios`` (per bundled scene: feasible objects at the start, the greedy order,
@@ -132,12 +132,13 @@ def run(config: PlanningConfig, out: Path, progress: Callable[..., None] = _sile
                      f"{'clean' if rs.get('ok') else rs.get('problem', '-')} |")
         if plan.steps:
             lines.append(f"\n![{name} step 1]({out.name}/plan_{name}/step_1.png)\n")
+    write_metrics(out / "metrics.json", metrics, config=config)
+    write_report(out, TITLE, "\n".join(lines).replace(f"]({out.name}/", "]("))
     metrics["markdown"] = "\n".join(lines)
-    atomic_write_json(out / "metrics.json", {"config": dataclasses.asdict(config), **metrics})
     return metrics
 
 
-def reproduce(out: Path, quick: bool = True, progress: Callable[..., None] = _silent):
+def reproduce(out: Path, quick: bool = True, progress: Progress = silent):
     """The chapter entry of ``jaxclutter reproduce``: :func:`run` with :meth:`PlanningConfig.quick` or the full config."""
     from jaxclutter.reproduce import ChapterResult
 
@@ -145,17 +146,16 @@ def reproduce(out: Path, quick: bool = True, progress: Callable[..., None] = _si
     md = m.pop("markdown")
     summary = [f"{n}: greedy {v['greedy_order']} -> T, {v['unique_queries']} oracle queries"
                for n, v in m["scenarios"].items()]
-    return ChapterResult(title="Clutter planning: shelf scenes, feasibility oracle and Q-Tree (thesis ch. 3)",
-                         markdown=md, summary=summary, metrics=m)
+    return ChapterResult(title=TITLE, markdown=md, summary=summary, metrics=m)
 
 
 def train_one(problem: benchmark.Problem, config: qtree.QTreeConfig, out: Path | None, *, objective: str = "count",
-              seed: int = 0, scene: Scene | None = None, progress: Callable[..., None] = _silent) -> dict[str, Any]:
+              seed: int = 0, scene: Scene | None = None, progress: Progress = silent) -> dict[str, Any]:
     """One Q-Tree training against the exact optimum (``jaxclutter planning train``).
 
     With ``out``: writes ``out/train.json`` (the sequence, its cost, the exact optimum, E_ss, E_1st,
-    MP_q, the tree's size, the config) and ``out/train.png`` (Qbar_h / Qbar_inf and the relocation
-    order drawn on the scene).
+    MP_q, the tree's size; the Q-Tree config under ``config``), ``out/train.png`` (Qbar_h / Qbar_inf
+    and the relocation order drawn on the scene) and ``out/report.md`` / ``report.html``.
 
     Args:
       problem: the oracle and its scene's counts. config: the Q-Tree method. out: folder or None.
@@ -182,14 +182,19 @@ def train_one(problem: benchmark.Problem, config: qtree.QTreeConfig, out: Path |
         "E_ss": r.episodes_to_converge, "converged": r.converged, "E_1st": r.first_optimal_episode,
         "MP_q_raw": r.mp_queries.raw, "MP_q_unique": r.mp_queries.unique, "tree_nodes": r.tree_nodes,
         "tree_edges": r.tree_edges, "gamma": r.gamma, "wall_s": t_qtree, "qbar": list(r.qbar),
-        "qtree_config": dataclasses.asdict(config),
     }
     if out is not None:
         from jaxclutter.planning.figures import draw_training
 
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
-        draw_training(problem, r, opt, out / "train.png", scene=scene)
-        metrics["figure"] = "train.png"
-        atomic_write_json(out / "train.json", metrics)
+        metrics["figure"] = draw_training(problem, r, opt, out / "train.png", scene=scene)
+        write_metrics(out / "train.json", metrics, config=config)
+        seq = " -> ".join(str(o) for o in r.sequence) or "-"
+        rows = [["Q-Tree", seq, r.cost, r.mp_queries.unique, r.episodes_to_converge, r.first_optimal_episode],
+                ["exact", " -> ".join(str(o) for o in opt.sequence) or "-", opt.cost, opt.mp_queries.unique, None, None]]
+        write_report(out, f"Q-Tree training: {problem.name}",
+                     f"Objective {objective}, policy {config.policy}, {config.search} search, seed {seed}.\n\n"
+                     + markdown_table(["planner", "sequence", "cost", "unique queries", "E_ss", "E_1st"], rows)
+                     + "\n\n![training](train.png)\n")
     return metrics

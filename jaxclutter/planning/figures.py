@@ -1,4 +1,4 @@
-"""Pictures of shelf scenes and plans (host-side matplotlib, headless)."""
+"""Pictures of shelf scenes and plans (host-side matplotlib on the report layer's Agg figures, headless)."""
 
 from __future__ import annotations
 
@@ -9,20 +9,25 @@ import numpy as np
 from jaxclutter.planning import synthetic
 from jaxclutter.planning.geometry import capsule_segments, dh_frames, jaco2_capsules
 from jaxclutter.planning.scene import Scene, object_name
+from jaxclutter.utils.report import figure, save_figure
+
+
+def close_figure(fig) -> None:
+    """Closes a figure of :func:`~jaxclutter.utils.report.figure` that was not saved (an animation's)."""
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
 
 
 def draw_scene(scene: Scene, path: Path, plan=None, robot=None, title: str = "") -> None:
     """Top view and view from the robot; target red, obstacles shaded by weight; optional plan."""
     import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     from matplotlib.patches import Circle, Rectangle
 
     s = scene.shelf
     xy = scene.world_xy()
-    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(11, 4.6))
-    cmap = plt.get_cmap("Greys")
+    fig, (ax, ax2) = figure(1, 2, figsize=(11, 4.6))
+    cmap = matplotlib.colormaps["Greys"]
     ax.add_patch(Rectangle((-0.5 * s.width, s.front_y), s.width, s.depth, fill=False, lw=2, ec="saddlebrown"))
     for i, (x, y) in enumerate(xy):
         tgt = i == scene.n_obstacles
@@ -57,8 +62,7 @@ def draw_scene(scene: Scene, path: Path, plan=None, robot=None, title: str = "")
             aspect="equal", xlabel="x [m]", ylabel="z [m]", title="view from the robot")
     fig.suptitle(title or scene.name)
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    save_figure(fig, path, dpi=90)
 
 
 def _order_panel(ax, xy: np.ndarray, radius: float, n_obstacles: int, sequence, title: str) -> None:
@@ -86,12 +90,7 @@ def draw_training(problem, result, optimum, path: Path, scene: Scene | None = No
       problem: a ``benchmark.Problem``. result: its ``QTreeResult``. optimum: the exact ``PlanResult``.
       path: the PNG. scene: the shelf scene (None: the synthetic oracle's discs are drawn).
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(11, 4.2))
+    fig, (ax, ax2) = figure(1, 2, figsize=(11, 4.2))
     q = result.qbar
     if q and q[-1] != 0:
         ax.plot(range(1, len(q) + 1), [v / q[-1] for v in q], lw=1)
@@ -106,32 +105,7 @@ def draw_training(problem, result, optimum, path: Path, scene: Scene | None = No
                  f"sequence cost {result.cost:.3g} (exact optimum {optimum.cost:.3g})")
     fig.suptitle(problem.name)
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
-
-
-def pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def save_png(fig, path: Path, dpi: int = 90) -> Path:
-    """Writes the figure as PNG atomically and closes it."""
-    import io
-
-    from jaxclutter.utils.io import atomic_write_bytes
-
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi)
-    pyplot().close(fig)
-    return atomic_write_bytes(path, buf.getvalue())
+    return save_figure(fig, path, dpi=90)
 
 
 def draw_shelf(ax_top, ax_front, scene: Scene) -> None:
@@ -221,8 +195,7 @@ def draw_step(scene: Scene, robot, step_motion, positions_before: np.ndarray, sp
               path: Path, title: str) -> Path:
     """One picture per step: top view and front view (from the robot) with the arm at the grasp (solid)
     and along the step (faint), the moved object's path and the place area's free spots."""
-    plt = pyplot()
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(12, 4.8))
+    fig, (a1, a2) = figure(1, 2, figsize=(12, 4.8))
     m = step_motion
     seg = {s.name: s for s in m.segments}
     key = [seg["grasp"].end, seg["extraction"].end, (seg["transport"].start + seg["transport"].end) // 2,
@@ -237,7 +210,7 @@ def draw_step(scene: Scene, robot, step_motion, positions_before: np.ndarray, sp
     a1.legend(loc="lower left", fontsize=7)
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    return save_png(fig, path)
+    return save_figure(fig, path, dpi=90)
 
 
 def animate_plan(scene: Scene, robot, plan, path: Path, *, frames: int = 60, dpi: int = 55) -> Path:
@@ -248,7 +221,6 @@ def animate_plan(scene: Scene, robot, plan, path: Path, *, frames: int = 60, dpi
 
     from jaxclutter.utils.io import atomic_write_bytes
 
-    plt = pyplot()
     s = scene.shelf
     pos0 = np.column_stack([scene.world_xy(), np.full(scene.n_objects, s.top_z + 0.5 * s.bottle_height)])
     items = []  # (step index, sample index)
@@ -257,7 +229,7 @@ def animate_plan(scene: Scene, robot, plan, path: Path, *, frames: int = 60, dpi
     for k, st in enumerate(plan.steps):
         items += [(k, i) for i in range(0, len(st.motion.traj.t), per)]
     images = []
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4), dpi=dpi)
+    fig, (a1, a2) = figure(1, 2, figsize=(10, 4), dpi=dpi)
     draw_shelf(a1, a2, scene)
     for ax in (a1, a2):  # tick labels are most of a frame's drawing time
         ax.set(xticks=[], yticks=[], xlabel="", ylabel="")
@@ -290,7 +262,7 @@ def animate_plan(scene: Scene, robot, plan, path: Path, *, frames: int = 60, dpi
         fig.canvas.draw()
         rgb = np.asarray(fig.canvas.buffer_rgba())[..., :3]
         images.append(Image.fromarray(rgb).convert("P", palette=Image.ADAPTIVE))
-    plt.close(fig)
+    close_figure(fig)
     out = io.BytesIO()
     images[0].save(out, format="GIF", save_all=True, append_images=images[1:], duration=150, loop=0)
     return atomic_write_bytes(path, out.getvalue())

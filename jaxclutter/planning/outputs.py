@@ -6,7 +6,8 @@
   "steps": [{"object", "kind": "relocate" | "target", "place": {"x", "y", "z"} (scene frame; z above
   the shelf's top board), "trajectory": {"t": [s], "q": [[rad] * n]}, "segments": [{"name", "start",
   "end"}], ...}], "reasons": [text] (when not feasible), "times": {stage: s}, "checks", ...}``;
-* ``plan.md``: the plan as tables a person reads;
+* ``plan.md``: the plan as tables a person reads, and the same page as ``report.md`` /
+  ``report.html`` (pictures embedded, opens offline); ``metrics.json``: times, checks, the machine;
 * ``step_<k>.png``: one picture per step (top and front view, the arm, the moved object's path,
   the place area's free spots), or ``scene.png`` with the blocked objects when there is no plan;
 * ``plan.gif``: an animation (MuJoCo's offscreen renderer where an OpenGL context can be made, i.e.
@@ -23,12 +24,18 @@ import numpy as np
 
 from jaxclutter.planning.scene import object_name, place_spots
 from jaxclutter.utils.io import atomic_write_text
+from jaxclutter.utils.report import figure, save_figure, write_metrics, write_report
 
 
-def plan_markdown(plan) -> str:
-    """``plan.md``: what to move where, the motions' durations, the checks and the times."""
+def plan_title(plan) -> str:
+    return f"Relocation plan: {plan.scene.name}"
+
+
+def plan_markdown(plan, animation: bool = True) -> str:
+    """The body of ``plan.md``: what to move where, the motions' durations, the checks and the times
+    (pictures ``step_<k>.png`` and, with ``animation``, ``plan.gif`` embedded)."""
     sc = plan.scene
-    lines = [f"# Relocation plan: {sc.name}", ""]
+    lines = []
     seq = " -> ".join(object_name(sc, o) for o in plan.sequence) if plan.sequence else "none"
     lines += [f"Feasible: **{'yes' if plan.feasible else 'no'}**. Task planner: `{plan.planner}`. "
               f"Sequence: {seq}. Motion-planner queries: {plan.queries}.", ""]
@@ -46,8 +53,9 @@ def plan_markdown(plan) -> str:
             lines.append(f"| {k + 1} | {object_name(sc, st.object)} | {st.kind} | {grasp} | "
                          f"({st.place[0]:.3f}, {st.place[1]:.3f}, {st.place[2]:.3f}) | {m.traj.duration:.1f} | "
                          + " | ".join(f"{d:.1f}" for d in durs) + f" | {m.limits['speed']:.2f} | {m.limits['torque']:.2f} |")
-        lines += ["", f"Place area: {sc.place_area.kind}. Pictures: " + ", ".join(
-            f"[step {k + 1}](step_{k + 1}.png)" for k in range(len(plan.steps))) + "; animation: [plan.gif](plan.gif).", ""]
+        lines += ["", f"Place area: {sc.place_area.kind}.", ""]
+        lines += [f"![step {k + 1}](step_{k + 1}.png)\n" for k in range(len(plan.steps))]
+        lines += ["![animation](plan.gif)", ""] if animation else []
     if plan.checks:
         lines += ["## Checks", "", "| check | result |", "|---|---|"]
         for who, c in plan.checks.items():
@@ -130,8 +138,12 @@ def write_plan(plan, out: str | Path, *, animation: str = "auto", frames: int = 
         raise ValueError(f"frames must be an int >= 2, got {frames!r}")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    files = {"plan.json": atomic_write_text(out / "plan.json", json.dumps(plan.to_json(), separators=(",", ":")) + "\n"),
-             "plan.md": atomic_write_text(out / "plan.md", plan_markdown(plan))}
+    files = {"plan.json": atomic_write_text(out / "plan.json", json.dumps(plan.to_json(), separators=(",", ":")) + "\n")}
+    files["metrics.json"] = write_metrics(out / "metrics.json", {
+        "scenario": plan.scene.name, "feasible": plan.feasible, "planner": plan.planner,
+        "sequence": list(plan.sequence), "times_s": plan.times, "checks": plan.checks, "reasons": list(plan.reasons),
+        "replans": list(plan.replans), "oracle_queries": plan.queries,
+        "motion_s": sum(st.motion.traj.duration for st in plan.steps)})
     sc = plan.scene
     robot = robots.jaco2()
     s = sc.shelf
@@ -142,7 +154,7 @@ def write_plan(plan, out: str | Path, *, animation: str = "auto", frames: int = 
         q = HOME_SEED
         blocked = {b.obj for b in plan.diagnosis.blocked} if plan.diagnosis else set()
         files["scene.png"] = _blocked_picture(sc, robot, pos, q, blocked, plan.reasons, out / "scene.png")
-        return files
+        return _pages(plan, out, files, "\n![the scene](scene.png)\n", animation=False)
     spots = place_spots(sc)
     for k, st in enumerate(plan.steps):
         taken = np.array([any(np.linalg.norm(sc.to_world(sp)[:2] - plan.steps[j].motion.place[:2]) < 0.5 * sc.place_area.spacing
@@ -155,6 +167,14 @@ def write_plan(plan, out: str | Path, *, animation: str = "auto", frames: int = 
     if animation != "none":
         gif = _mujoco_gif(plan, out / "plan.gif", frames) if animation == "auto" else None
         files["plan.gif"] = gif or figures.animate_plan(sc, robot, plan, out / "plan.gif", frames=frames)
+    return _pages(plan, out, files, "", animation=animation != "none")
+
+
+def _pages(plan, out: Path, files: dict, extra: str, animation: bool) -> dict[str, Path]:
+    """``plan.md`` and the run folder's ``report.md`` / ``report.html`` (pictures embedded)."""
+    body = plan_markdown(plan, animation) + extra
+    files["plan.md"] = atomic_write_text(out / "plan.md", f"# {plan_title(plan)}\n\n{body}")
+    files["report.html"] = write_report(out, plan_title(plan), body)
     return files
 
 
@@ -162,8 +182,7 @@ def _blocked_picture(sc, robot, pos, q, blocked: set, reasons, path: Path) -> Pa
     """The scene with the objects that can never be grasped in orange and the reasons as the title."""
     from jaxclutter.planning import figures
 
-    plt = figures.pyplot()
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(12, 4.8))
+    fig, (a1, a2) = figure(1, 2, figsize=(12, 4.8))
     figures.draw_frame(a1, a2, sc, pos, q, robot, spots=place_spots(sc))
     from matplotlib.patches import Circle
 
@@ -173,4 +192,4 @@ def _blocked_picture(sc, robot, pos, q, blocked: set, reasons, path: Path) -> Pa
     a2.set_title("front view")
     fig.suptitle("no plan: " + "; ".join(reasons)[:160], fontsize=8)
     fig.tight_layout()
-    return figures.save_png(fig, path)
+    return save_figure(fig, path, dpi=90)

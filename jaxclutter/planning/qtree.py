@@ -57,6 +57,8 @@ import math
 import random
 from typing import Callable, Sequence
 
+from jaxclutter.utils.report import Progress, silent
+
 POLICIES = ("LRND", "H-LRND", "H-eps-G")
 SEARCHES = ("breadth", "depth")
 KEYS = ("sequence", "set")
@@ -336,7 +338,7 @@ def _real(v) -> bool:
 
 def train(oracle: Callable[[frozenset, int], bool], n_obstacles: int, config: QTreeConfig = QTreeConfig(), *,
           weights: Sequence[float] | None = None, optimal_cost: float | None = None, seed: int = 0,
-          progress: Callable[..., None] | None = None) -> QTreeResult:
+          progress: Progress = silent) -> QTreeResult:
     """Trains a Q-Tree from scratch (Algorithm 3.1) and reads off its sequence (Eq. 3.15).
 
     Args:
@@ -348,8 +350,8 @@ def train(oracle: Callable[[frozenset, int], bool], n_obstacles: int, config: QT
         cost = number of relocations.
       optimal_cost: the known optimum of the objective, to record E_1st (None: not recorded).
       seed: seed of the policy's random choices (same seed, same result for a deterministic oracle).
-      progress: a ``Progress`` callback, called as ``progress("qtree", h, max_episodes)`` after
-        episode h (Qbar_h is in the result's ``qbar``).
+      progress: a :class:`~jaxclutter.utils.report.Progress`, called as ``progress("qtree", h,
+        max_episodes)`` after episode h (Qbar_h is in the result's ``qbar``).
 
     Returns:
       :class:`QTreeResult`.
@@ -479,8 +481,7 @@ def train(oracle: Callable[[frozenset, int], bool], n_obstacles: int, config: QT
         if reached and first_opt is None and optimal_cost is not None and ep_cost <= optimal_cost + COST_TOL:
             first_opt = h
         qbar_hist.append(tree.qbar)
-        if progress is not None:
-            progress("qtree", h, max_episodes)
+        progress("qtree", h, max_episodes)
         if h >= 2 and abs(qbar_hist[-1] - qbar_hist[-2]) <= beta and shape == (tree.n_edges, tree.n_kills):
             calm += 1
             if calm >= patience:

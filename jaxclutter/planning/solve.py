@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -34,15 +34,12 @@ from jaxclutter.planning.oracle import FeasibilityOracle, feasibility_oracle
 from jaxclutter.planning.relocate import MotionConfig, StepFailure, StepMotion, StepPlanner, World
 from jaxclutter.planning.scene import Scene, object_name
 from jaxclutter.planning.stpik import STPIKConfig
+from jaxclutter.utils.report import Progress, silent
 
 SOLVE_GRASPS = mo.PlannerConfig(yaws=(0.0, 0.35, -0.35, 0.7, -0.7, 1.0, -1.0), heights=(0.5, 0.7),
                                 pitches=(0.0, 0.2), top_yaws=(0.0, 1.05, 2.09))
 """The grasp set of ``solve``: 7 approach yaws x 2 heights x 2 pitches of side grasps, and three top
 grasps (finger orientations 60 degrees apart) where the shelf's clearance allows them."""
-
-
-def _silent(stage: str, done: int = 0, total: int = 0) -> None:
-    return None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -163,7 +160,7 @@ class _Vetoed:
 
 
 def solve(scene: Scene, *, planner: str = "auto", config: SolveConfig = SolveConfig(),
-          progress: Callable[..., None] = _silent) -> Plan:
+          progress: Progress = silent) -> Plan:
     """A relocation plan for ``scene`` (see the module docstring).
 
     Args:
@@ -268,7 +265,7 @@ def solve(scene: Scene, *, planner: str = "auto", config: SolveConfig = SolveCon
 
 def solve_and_write(scene: Scene, out, *, planner: str = "auto", config: SolveConfig = SolveConfig(),
                     animation: str = "auto", frames: int = 60,
-                    progress: Callable[..., None] = _silent) -> tuple[Plan, dict]:
+                    progress: Progress = silent) -> tuple[Plan, dict]:
     """:func:`solve`, then :func:`~.outputs.write_plan` into ``out`` (``jaxclutter planning solve``).
 
     Returns:
