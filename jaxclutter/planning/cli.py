@@ -29,6 +29,9 @@ def _cmd_train(args) -> int:
           f"(exact optimum {ex['cost']:.3g}: {ex['sequence']}, {ex['unique_queries']} queries)")
     print(f"E_ss {m['E_ss']} (converged {m['converged']}), E_1st {m['E_1st']}, "
           f"MP_q raw {m['MP_q_raw']} unique {m['MP_q_unique']}, tree {m['tree_nodes']} nodes")
+    if not ex["solved"]:
+        print(f"no relocation sequence frees the target; 'jaxclutter planning solve --scenario {args.scenario}' "
+              "says why (objects never graspable, what blocks each, deadlocks)")
     print(f"written to {args.out}")
     return 0
 

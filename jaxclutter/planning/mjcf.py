@@ -100,6 +100,14 @@ def build_mjcf(scene: Scene, robot: Robot, caps: RobotCapsules | None = None, *,
     geoms_by_frame: dict[int, list[str]] = {}
     robot_geoms: list[str] = []  # names paired with the environment
     hand_geoms: list[str] = []  # rigid with the hand: no pair with the carried object
+
+    def add(k: int, name: str, shape: str) -> None:
+        geoms_by_frame.setdefault(k, []).append(
+            f'<geom name="{name}" {shape} contype="0" conaffinity="0" rgba="0.3 0.3 0.35 1"/>')
+        robot_geoms.append(name)
+        if k == hand_frame:
+            hand_geoms.append(name)
+
     for c, name in enumerate(caps.names):
         if links == "ellipsoids" and int(caps.frame[c]) != hand_frame:
             continue
@@ -108,12 +116,7 @@ def build_mjcf(scene: Scene, robot: Robot, caps: RobotCapsules | None = None, *,
         T = np.eye(4) if k == 0 else _dh_const(a[k - 1], al[k - 1], d[k - 1])
         p0 = T[:3, :3] @ caps.p0[c] + T[:3, 3]
         p1 = T[:3, :3] @ caps.p1[c] + T[:3, 3]
-        geoms_by_frame.setdefault(k, []).append(
-            f'<geom name="{name}" type="capsule" fromto="{_fmt(p0)} {_fmt(p1)}" size="{caps.radius[c]:.6g}" '
-            f'contype="0" conaffinity="0" rgba="0.3 0.3 0.35 1"/>')
-        robot_geoms.append(name)
-        if k == hand_frame:
-            hand_geoms.append(name)
+        add(k, name, f'type="capsule" fromto="{_fmt(p0)} {_fmt(p1)}" size="{caps.radius[c]:.6g}"')
     if links == "ellipsoids":
         for e in jaco2_ellipsoids():
             k = int(e["link"])
@@ -126,13 +129,7 @@ def build_mjcf(scene: Scene, robot: Robot, caps: RobotCapsules | None = None, *,
             Rb = T[:3, :3] @ R.reshape(3, 3)
             quat = np.zeros(4)
             mujoco.mju_mat2Quat(quat, Rb.ravel())
-            name = f"ellipsoid{k}"
-            geoms_by_frame.setdefault(k, []).append(
-                f'<geom name="{name}" type="ellipsoid" pos="{_fmt(pos)}" quat="{_fmt(quat)}" '
-                f'size="{_fmt(e["semi_axes"])}" contype="0" conaffinity="0" rgba="0.3 0.3 0.35 1"/>')
-            robot_geoms.append(name)
-            if k == hand_frame:
-                hand_geoms.append(name)
+            add(k, f"ellipsoid{k}", f'type="ellipsoid" pos="{_fmt(pos)}" quat="{_fmt(quat)}" size="{_fmt(e["semi_axes"])}"')
     P = np.zeros((n, 10)) if robot.inertial is None else np.asarray(robot.inertial, float).reshape(n, 10)
 
     def inertial(k: int) -> str:
