@@ -88,7 +88,8 @@ class HandChecker:
     """Collision test of the horizontal hand at EE states (x, y, yaw) against present bottles and walls.
 
     The hand's capsules (palm, fingers and the wrist, all rigid with DH frame n when the hand is
-    horizontal) become 2-D capsules in the grasp plane: (along0, along1, lateral, radius).
+    horizontal) become 2-D capsules in the grasp plane: (along0, along1, lateral, radius). With
+    ``carried``, a disc of the bottle's radius around the TCP joins them (the object in the hand).
     """
 
     def __init__(self, scene: Scene, caps: RobotCapsules, d_last: float, carried: bool = False):

@@ -8,7 +8,10 @@ the clutter? One query runs:
    (a flood fill over a 1 cm grid, a necessary condition, :meth:`HandChecker.reachable_cells`);
 2. for each attempt (up to ``budget``, cycling over the object's side grasps whose pre-grasp and grasp
    are collision-free): Cartesian RRT-Connect from the staging pose to the pre-grasp, a straight
-   approach to the grasp, shortcut smoothing;
+   approach to the grasp, shortcut smoothing; the height and pitch of the grasp are reached along
+   the way. Each top grasp (``PlannerConfig.top_yaws``, where the shelf is tall enough) adds one
+   deterministic attempt: a joint-space move to a hand-down configuration in front of the shelf
+   (:meth:`Planner.top_home`), over the clutter, straight down;
 3. the STPIK check of the path (joint limits > self-collision > obstacle avoidance > EE pose);
 4. the collision checker's test of the whole arm at every waypoint (CPU MuJoCo, or MJX in batches).
 

@@ -37,9 +37,15 @@ from jaxclutter.planning.stpik import STPIKConfig
 from jaxclutter.utils.report import Progress, silent
 
 SOLVE_GRASPS = mo.PlannerConfig(yaws=(0.0, 0.35, -0.35, 0.7, -0.7, 1.0, -1.0), heights=(0.5, 0.7),
-                                pitches=(0.0, 0.2), top_yaws=(0.0, 1.05, 2.09))
+                                pitches=(0.0, 0.2), top_yaws=(0.0, 1.05, 2.09), waypoint_step=0.025)
 """The grasp set of ``solve``: 7 approach yaws x 2 heights x 2 pitches of side grasps, and three top
-grasps (finger orientations 60 degrees apart) where the shelf's clearance allows them."""
+grasps (finger orientations 60 degrees apart) where the shelf's clearance allows them; waypoints
+2.5 cm apart (5 cm left the STPIK's tracking error above its 3 cm tolerance where the hand turns)."""
+
+SOLVE_STPIK = STPIKConfig(act_obs=0.006)
+"""The STPIK of ``solve``: the obstacle task activates 6 mm from a bottle (the oracle's default, 15 mm,
+is wider than the 5-10 mm a hand has between bottles packed 1-3 cm apart, where it kept the hand from
+grasps that fit; the collision check still confirms every path)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -55,7 +61,7 @@ class SolveConfig:
     """
 
     grasps: mo.PlannerConfig = SOLVE_GRASPS
-    stpik: STPIKConfig = STPIKConfig()
+    stpik: STPIKConfig = SOLVE_STPIK
     motion: MotionConfig = MotionConfig()
     budget: int = 6
     seed: int = 0
