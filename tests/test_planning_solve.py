@@ -164,7 +164,14 @@ def test_time_motion_rest_to_rest_within_limits():
     np.testing.assert_allclose(np.gradient(traj.q, traj.t, axis=0)[5:-5], traj.qd[5:-5], atol=0.01)
 
 
-def test_bad_solve_input():
+def test_bad_solve_input(tmp_path, capsys):
+    from jaxclutter.cli import main
+
+    bad = tmp_path / "mine.json"
+    bad.write_text(json.dumps({"target": {"x": 0.0, "y": 0.2}, "obstacles": [{"x": 0.01, "y": 0.2, "weight": 0.5}]}))
+    assert main(["plan", "solve", "--scenario", str(bad), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "target.x/y" in err and "inside obstacles[0]" in err
     sc = load_scenario("thesis_5")
     with pytest.raises(ValueError, match="unknown task planner"):
         solve(sc, planner="astar")
