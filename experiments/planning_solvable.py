@@ -49,6 +49,7 @@ def main() -> None:
     ap.add_argument("--scenes", type=int, default=10, help="shelves per (size, gap, shelf)")
     ap.add_argument("--plans", type=int, default=2, help="complete plans per cell (of the shelves with a sequence)")
     ap.add_argument("--seed", type=int, default=2024)
+    ap.add_argument("--max-tries", type=int, default=40000, help="bottle placement tries of sample_scene")
     a = ap.parse_args()
     cfg = SolveConfig()
     rows, cells = [], []
@@ -63,8 +64,10 @@ def main() -> None:
                 rng = np.random.default_rng([a.seed, n, int(round(1000 * gap)), len(shelf_name)])
                 for k in range(a.scenes):
                     try:
-                        sc = sample_scene(n, rng, shelf=shelf, min_gap=gap, name=f"{shelf_name}_{n}_{gap}_{k}")
-                    except ValueError:
+                        sc = sample_scene(n, rng, shelf=shelf, min_gap=gap, name=f"{shelf_name}_{n}_{gap}_{k}",
+                                          max_tries=a.max_tries)
+                    except ValueError:  # the bottles did not fit at this gap: counted as not drawn
+                        cell["not_drawn"] = cell.get("not_drawn", 0) + 1
                         continue
                     sc = dataclasses.replace(sc, place=place)
                     t0 = time.perf_counter()

@@ -139,9 +139,10 @@ def diagnose(oracle, planner: Planner, *, vetoed: dict | None = None, asked: set
             keys = [j for j in standing if oracle(R | {j}, o)]
             unlock[o] = keys
             blockers = tuple(keys) if keys else tuple(standing)
-            what = ", ".join(object_name(sc, j) for j in blockers) or "nothing"
+            names = [object_name(sc, j) for j in blockers]
+            what = ", ".join(names) if len(names) <= 6 else f"{len(names)} objects ({', '.join(names[:6])}, ...)"
             blocked.append(Blocked(o, "objects", blockers,
-                                   f"{object_name(sc, o)}: blocked by {what}" + ("" if keys else " (together)")))
+                                   f"{object_name(sc, o)}: blocked by {what or 'nothing'}" + ("" if keys else " (together)")))
         else:
             cause, detail = _alone_cause(planner, o)
             if cause == "objects":  # the empty shelf lets it through, the planner's attempts did not
@@ -152,6 +153,11 @@ def diagnose(oracle, planner: Planner, *, vetoed: dict | None = None, asked: set
                         if a in unlock.get(b, []) and a != b})
     never = tuple(o for o in range(n_obj) if asked is not None and o not in asked)
     reasons = []
+    if vetoed:
+        fails = [f"{object_name(sc, o)} after {{{', '.join(object_name(sc, j) for j in sorted(s))}}}: {why}"
+                 for (s, o), why in vetoed.items()]
+        reasons.append(f"the motions after the approach failed in {len(fails)} step(s), each then infeasible for the "
+                       "search: " + "; ".join(fails[:4]) + (f"; and {len(fails) - 4} more" if len(fails) > 4 else ""))
     if target in R:
         reasons.append("the target can be reached, but no sequence passed the motion checks")
     for b in blocked:

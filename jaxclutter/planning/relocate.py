@@ -52,6 +52,9 @@ PLACE_GAP = 0.005
 """[m] height above the surface at which a placed object is let go (more than the STPIK's final pose
 tolerance, so the object never reaches into the surface)."""
 
+SWING_CLEAR = 0.10
+"""[m] a joint-space swing to a side table ends this far above the place, then goes straight down."""
+
 CARRY_SEGMENTS = ("lift", "extraction", "transport", "place")
 """Segments during which the object is in the hand (its mass on the last link, its geometry checked)."""
 
@@ -298,15 +301,21 @@ class StepPlanner:
             legs = [[pE, np.array([pE[0], pE[1], high]), np.array([above[0], above[1], high]), above], [above, tcp]]
             if g.kind == "side":
                 back = tcp - mo.PREGRASP * np.array([np.cos(yaw), np.sin(yaw), 0.0])
-                retreat = [tcp, back, back + [0.0, 0.0, 0.08], np.array([x0, y0, back[2] + 0.08]), np.array([x0, y0, z0])]
+                retreat = [tcp, back, back + [0.0, 0.0, 0.08]]
             else:
-                up = tcp + [0.0, 0.0, mo.TOP_DEPTH + mo.TOP_CLEAR]
-                retreat = [tcp, up, np.array([x0, y0, up[2]])]
+                retreat = [tcp, tcp + [0.0, 0.0, mo.TOP_DEPTH + mo.TOP_CLEAR]]
         paths = []
         q = q_exit
         for k, (pts, R0, R1) in enumerate(((legs[0], RE, R_place), (legs[1], R_place, R_place))):
             p, R = self._line(pts, R0, R1)
             qq = self._track(q, p, R, geo, present)
+            if qq is None and k == 0 and pl.kind == "side_table":  # a joint-space swing over the table instead
+                high = pts[-1] + [0.0, 0.0, SWING_CLEAR]
+                q_high = self._ik(q, high, R_place, geo, present)
+                if q_high is not None:
+                    p, R = self._line([high, pts[-1]], R_place, R_place)
+                    down = self._track(q_high, p, R, geo, present)
+                    qq = None if down is None else np.vstack([joint_path(q, q_high), down[1:]])
             if qq is None:
                 return [], None, ("transport" if k == 0 else "place") + ": the STPIK cannot follow the path to the spot"
             paths.append(qq)
@@ -315,17 +324,49 @@ class StepPlanner:
         world2 = world.copy()
         world2.pos[obj] = placed
         geo2, present2 = self._geometry(world2, obj, "place")
-        R_end = grasp_rotation(self.P.start[2], 0.0) if g.kind == "side" else R_place
+        R_end = grasp_rotation(self.P.start[2], 0.0) if g.kind == "side" and pl.kind == "bottom_board" else R_place
         p, R = self._line(retreat, R_place, R_end)
         qq = self._track(q, p, R, geo2, present2)
         if qq is None:
             return [], None, "retreat: the STPIK cannot back off to the staging pose"
-        q_home = self.P.q_home if g.kind == "side" else self.P.top_home()
-        tail = joint_path(qq[-1], q_home)
-        if g.kind == "top":
-            tail = np.vstack([tail, joint_path(q_home, self.P.q_home)[1:]])
+        tail = self._way_home(qq[-1], q_exit, g, world2.positions())
+        if tail is None:
+            return [], None, "retreat: every joint-space return to the staging configuration touches something"
         paths.append(np.vstack([qq, tail[1:]]))
         return paths, placed, None
+
+    def _way_home(self, q: np.ndarray, q_exit: np.ndarray, g: mo.Grasp, positions: np.ndarray) -> np.ndarray | None:
+        """The first collision-free joint-space return from q to the staging configuration: straight,
+        through the configuration where the extraction ended (``q_exit``), or, after a top grasp,
+        through :meth:`~.oracle.Planner.top_home`."""
+        home = self.P.q_home
+        vias = [[], [q_exit]] + ([[self.P.top_home()], [q_exit, self.P.top_home()]] if g.kind == "top" else [])
+        for via in vias:
+            pts = [q] + via + [home]
+            path = np.vstack([joint_path(a, b)[(1 if i else 0):] for i, (a, b) in enumerate(zip(pts[:-1], pts[1:]))])
+            if not self.checker.collisions(path, positions, stop_early=True)[0].any():
+                return path
+        return None
+
+    def _ik(self, q_start: np.ndarray, p: np.ndarray, R: np.ndarray, geo: Geometry, present: np.ndarray,
+            seeds: int = 16) -> np.ndarray | None:
+        """A configuration holding the TCP at p (3,) with rotation R, nearest to q_start (n,): STPIK from
+        q_start and ``seeds`` seeded starts along straight paths from their own poses; None if none."""
+        lo = np.where(np.isfinite(self.robot.lower), self.robot.lower, -np.pi)
+        hi = np.where(np.isfinite(self.robot.upper), self.robot.upper, np.pi)
+        rng = np.random.default_rng([self.P.seed, 11])
+        q0 = np.vstack([q_start[None], lo + (hi - lo) * rng.uniform(0.1, 0.9, (seeds, len(lo)))])
+        W = 40
+        t = np.linspace(0.0, 1.0, W)
+        T0 = dh_frames(self.robot, q0)[:, -1]
+        ps = T0[:, None, :3, 3] + t[None, :, None] * (p - T0[:, None, :3, 3])
+        Rs = np.stack([slerp_rotations(T[:3, :3], R, t) for T in T0])
+        cfg = dataclasses.replace(self.stpik_cfg, tol_track=np.inf)
+        tr = stpik_track(self.robot, geo, np.broadcast_to(present, (len(q0), len(present))), q0, ps, Rs, cfg)
+        ok = np.flatnonzero(tr.ok & (tr.min_self > 0.01))
+        if not len(ok):
+            return None
+        return tr.q[ok[np.argmin(np.abs(tr.q[ok, -1] - q_start).max(1))], -1]
 
     # --- the step -------------------------------------------------------------------------------
 
