@@ -1,4 +1,4 @@
-"""Benchmark of the planning oracle.
+"""Benchmark of the planning oracle and its collision checkers.
 
 1. Trajectory feasibility checks per second: one batched MJX call against sequential CPU MuJoCo.
 2. The CPU oracle's median query time on the 15-obstacle scenario.

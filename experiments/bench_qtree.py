@@ -10,13 +10,14 @@ so a cut-off run keeps what it finished) and the Markdown tables beside it (``.m
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 from pathlib import Path
 
 from jaxclutter.planning import benchmark as b
 from jaxclutter.planning import synthetic
 from jaxclutter.utils.io import atomic_write_text
-from jaxclutter.utils.report import write_metrics
+from jaxclutter.utils.report import markdown_table, write_metrics
 
 
 def main() -> None:
@@ -63,27 +64,29 @@ def main() -> None:
             opts[prob.name, obj] = opt
             payload["optimum"][f"{prob.name}/{obj}"] = {"cost": opt.cost, "sequence": list(opt.sequence),
                                                         "exact_unique_queries": opt.mp_queries.unique}
-    say = lambda s: print(f"[{time.perf_counter() - t_start:7.1f}s] {s}", flush=True)  # noqa: E731
+    def say(stage: str, done: int = 0, total: int = 0) -> None:
+        count = f" {done}/{total}" if total else ""
+        print(f"[{time.perf_counter() - t_start:7.1f}s] {stage}{count}", flush=True)
+
     if "default" in sections:
         rows = []
         for prob in probs:
             for obj in b.OBJECTIVES:
                 opt = opts[prob.name, obj]
                 known = {"thesis method": b.THESIS_METHOD, "default (fixed)": b.FIXED_METHOD,
-                         "set-keyed ablation": {"key": "set"}}
+                         "set-keyed ablation": dataclasses.replace(b.FIXED_METHOD, key="set")}
                 for label in a.methods.split(","):
-                    m = known[label]
                     say(f"default {prob.name} {obj} {label}")
-                    r = b.summarise(prob, obj, opt.cost, runs=runs_for(prob), keep_qbar=True, **m)
+                    r = b.summarise(prob, obj, opt.cost, runs=runs_for(prob), keep_qbar=True, config=known[label])
                     rows.append({"scene": prob.name, "objective": obj, "method": label,
                                  "exact_unique": opt.mp_queries.unique, **r})
                     payload["sections"]["default"] = rows
                     save()
-        md.append("### H-eps-G_d: thesis method vs the fixed defaults\n\n" + b.markdown_table(
+        md.append("### H-eps-G_d: thesis method vs the fixed defaults\n\n" + markdown_table(*b.cells(
             rows, [("scene", "scene"), ("objective", "objective"), ("method", "method"), ("runs", "runs"),
                    ("optimal_fraction", "optimal"), ("gap", "gap"), ("E_ss", "E_ss"), ("E_1st", "E_1st"),
                    ("MP_q_raw", "MP_q raw"), ("MP_q_unique", "MP_q unique"), ("MP_q_unique_max", "max unique"),
-                   ("exact_unique", "exact queries"), ("wall_s", "wall [s]")]))
+                   ("exact_unique", "exact queries"), ("wall_s", "wall [s]")])))
         figdir = out.parent / "figures"
         b.plot_convergence({f"{r['scene']} {r['objective']} {r['method']}": r["qbar"] for r in rows
                             if r["objective"] == "count"}, figdir / f"{out.stem}_convergence.png",
@@ -97,7 +100,7 @@ def main() -> None:
                     payload["sections"][f"variants/{prob.name}/{obj}/{label}"] = rows
                     md.append(f"### Six variants, {prob.name}, {obj}, {label} method "
                               f"(exact: {opts[prob.name, obj].mp_queries.unique} queries)\n\n"
-                              + b.markdown_table(rows, b.VARIANT_COLUMNS))
+                              + markdown_table(*b.cells(rows, b.VARIANT_COLUMNS)))
                     if obj == "count":
                         b.plot_bars(rows, out.parent / "figures" / f"qtree_bars_{prob.name}_{label}.png",
                                     f"{prob.name}, {label} method")
@@ -113,29 +116,29 @@ def main() -> None:
                 budget = int(round(qt[0]["MP_q_unique"])) if qt else max(50, 2 * opt.mp_queries.unique)
                 rows = b.baseline_rows(prob, obj, opt, runs=a.runs, dqn_budget=budget, dqn_runs=1 if a.smoke else 3)
                 payload["sections"][f"baselines/{prob.name}/{obj}"] = rows
-                md.append(f"### Baselines, {prob.name}, {obj}\n\n" + b.markdown_table(rows, b.BASELINE_COLUMNS))
+                md.append(f"### Baselines, {prob.name}, {obj}\n\n"
+                          + markdown_table(*b.cells(rows, b.BASELINE_COLUMNS)))
                 save()
     if "random" in sections:
         for obj in b.OBJECTIVES:
             rows = b.random_scenes([int(x) for x in a.random_sizes.split(",")], a.random_scenes,
                                    runs=1 if a.smoke else a.random_runs, objective=obj, progress=say)
             payload["sections"][f"random/{obj}"] = rows
-            md.append(f"### Random scenes ({a.random_scenes} per size), {obj}, default Q-Tree\n\n" + b.markdown_table(
+            md.append(f"### Random scenes ({a.random_scenes} per size), {obj}, default Q-Tree\n\n" + markdown_table(*b.cells(
                 rows, [("n_obstacles", "N_o"), ("optimal_relocations", "optimal relocations"), ("scenes", "scenes"),
                        ("optimal_fraction", "optimal"), ("all_optimal_scenes", "scenes all-optimal"),
                        ("MP_q_raw", "MP_q raw"), ("MP_q_unique", "MP_q unique"), ("exact_unique", "exact queries"),
-                       ("E_ss", "E_ss"), ("wall_s", "wall [s]")]))
+                       ("E_ss", "E_ss"), ("wall_s", "wall [s]")])))
             save()
     if "sweep" in sections:
         for name in a.sweep_scenes.split(","):
             prob = b.synthetic_problem(all_scenes[name])
             for obj in b.OBJECTIVES:
                 rows = b.sweep(prob, obj, opts.get((prob.name, obj), b.optimum(prob, obj)).cost, runs=a.runs,
-                               method={k: v for k, v in b.THESIS_METHOD.items() if k not in ("alpha", "gamma")},
-                               progress=say)
+                               method=b.THESIS_METHOD, progress=say)
                 payload["sections"][f"sweep/{name}/{obj}"] = rows
-                md.append(f"### alpha x gamma sweep, {name}, {obj} (thesis method otherwise)\n\n" + b.markdown_table(
-                    rows, [("alpha", "alpha"), ("gamma", "gamma")] + b.VARIANT_COLUMNS))
+                md.append(f"### alpha x gamma sweep, {name}, {obj} (thesis method otherwise)\n\n" + markdown_table(*b.cells(
+                    rows, [("alpha", "alpha"), ("gamma", "gamma")] + b.VARIANT_COLUMNS)))
                 save()
     save()
     say(f"wrote {out}")

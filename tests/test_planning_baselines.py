@@ -87,10 +87,46 @@ def test_quick_section_runs(tmp_path):
     assert metrics["problems"][sc.name]["count"]["default"]["optimal_fraction"] == 1.0
 
 
-def test_plan_cli(capsys):
+def test_plan_cli_writes_its_out_folder(capsys, tmp_path):
+    import json
+
     from jaxclutter.cli import main
 
-    assert main(["plan", "train", "--scenario", "synthetic-5", "--objective", "weight"]) == 0
-    out = capsys.readouterr().out
-    assert "exact optimum" in out and "MP_q raw" in out
-    assert main(["plan", "train", "--scenario", "no_such_file.json"]) == 2
+    out = tmp_path / "train"
+    assert main(["plan", "train", "--scenario", "synthetic-5", "--objective", "weight", "--quick",
+                 "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "exact optimum" in text and "MP_q raw" in text
+    saved = json.loads((out / "train.json").read_text())
+    sc = synthetic.thesis_like_scenes()["synthetic-5"]
+    ref = _brute_force(synthetic.SyntheticOracle(sc), 5, sc.weights)
+    assert saved["exact"]["cost"] == pytest.approx(ref) and saved["sequence"][-1] == 5
+    assert saved["MP_q_unique"] > 0 and saved["config"]["max_episodes"] == 500 and "machine" in saved
+    assert (out / saved["figure"]).stat().st_size > 10_000
+    assert (out / "report.html").exists() and "train.png" in (out / "report.md").read_text()
+    assert main(["planning", "train", "--scenario", "no_such_file.json", "--out", str(tmp_path / "x")]) == 2
+
+
+def test_registry_runs_every_planner_on_any_oracle():
+    """Each registered planner answers a synthetic scene with a feasible sequence no cheaper than the
+    brute-force optimum; "exact" and "auto" reach it."""
+    from jaxclutter.planning import TASK_PLANNERS, task_planner
+    from jaxclutter.planning.planners import AUTO
+
+    assert {"exact", "qtree", "qtree_thesis", "greedy", "rnd_b", "auto"} <= set(TASK_PLANNERS)
+    assert TASK_PLANNERS["auto"] is TASK_PLANNERS[AUTO]
+    sc = synthetic.random_scene(5, 41)
+    o = synthetic.SyntheticOracle(sc)
+    for weights in (None, sc.weights):
+        ref = _brute_force(o, 5, weights)
+        for name, planner in TASK_PLANNERS.items():
+            r = planner(o, 5, weights=weights, seed=1)
+            assert r.sequence[-1] == 5 and r.cost >= ref - 1e-9 and r.mp_queries.unique > 0, name
+            done = set()
+            for a in r.sequence:
+                assert o(frozenset(done), a), name
+                done.add(a)
+            if name in ("exact", "auto"):
+                assert r.cost == pytest.approx(ref)
+    with pytest.raises(ValueError, match="unknown task planner"):
+        task_planner("astar")
