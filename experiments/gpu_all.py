@@ -238,7 +238,7 @@ def _pool_init(scene_name: str) -> None:
     global _CHECKER
     import jaxclutter as jc
     from jaxclutter.planning import load_scenario
-    from jaxclutter.planning.backends import MujocoChecker
+    from jaxclutter.planning.collision_check import MujocoChecker
 
     _CHECKER = MujocoChecker(load_scenario(scene_name), jc.robots.jaco2())
 
