@@ -26,7 +26,7 @@ def test_lazy_subpackages_not_imported_until_touched():
         "assert callable(jc.dynamics.rnea) and callable(jc.collision.generate)\n"
         "assert callable(jc.workspace.label_pairs)\n"
         "assert callable(jc.planning.load_scenario) and callable(jc.learn.fit)\n"
-        "assert callable(jc.identification.run_identification)\n"
+        "assert callable(jc.identification.run) and callable(jc.identification.IdentificationConfig.quick)\n"
         "print('ok')\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
