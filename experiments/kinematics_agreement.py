@@ -6,7 +6,7 @@ Needs the test extras (Pinocchio, pytorch-kinematics); the references are those 
 (``jaxclutter.testing.kinematics_refs``). The manufacturer's URDF is the test fixture
 ``tests/fixtures/j2s7s300.urdf`` of a source checkout (run from its root, or pass ``--urdf``).
 
-  .venv/bin/python experiments/kinematics_agreement.py --out results/kinematics_agreement.json
+  .venv/bin/python experiments/kinematics_agreement.py --out results/kinematics/agreement_pinocchio_pk_26robots.json
   .venv/bin/python experiments/kinematics_agreement.py --quick --out runs/kinematics_agreement
 """
 
@@ -26,7 +26,8 @@ import numpy as np  # noqa: E402
 from jaxclutter import robots, to_urdf  # noqa: E402
 from jaxclutter.kinematics import fk, fk_and_jacobian  # noqa: E402
 from jaxclutter.testing import kinematics_refs as R  # noqa: E402
-from jaxclutter.utils.bench import result_path, write_result  # noqa: E402
+from jaxclutter.utils.bench import result_path  # noqa: E402
+from jaxclutter.utils.report import write_metrics  # noqa: E402
 
 
 @dataclasses.dataclass(frozen=True)
@@ -99,7 +100,7 @@ def run(config: Config, out: Path, urdf_path: Path = Path("tests/fixtures/j2s7s3
         "jaco2_dh_vs_urdf_relative_rotation_spread": float(np.abs(rel - rel[0]).max()),
     }
     config_d = metrics.pop("config")
-    write_result(result_path(out, "kinematics_agreement"), metrics, config_d)
+    write_metrics(result_path(out, "kinematics_agreement"), metrics, config=config_d)
     return metrics
 
 
