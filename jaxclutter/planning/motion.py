@@ -152,6 +152,16 @@ class HandChecker:
         Returns:
           (mask (nx, ny) bool, (x0, y0)) with cell (i, j) centred at (x0 + i grid, y0 + j grid).
         """
+        free, origin = self.free_cells(present, grid)
+        lab, _ = ndimage.label(free, structure=np.ones((3, 3), bool))
+        start = np.unique(lab[:, 0][lab[:, 0] > 0])
+        return np.isin(lab, start) & free, origin
+
+    def free_cells(self, present: np.ndarray, grid: float) -> tuple[np.ndarray, tuple]:
+        """The cells of :meth:`reachable_cells` before the flood fill: (free (nx, ny) bool, (x0, y0)).
+
+        Separable over the bottles: a cell is free iff it is free of the walls (``present`` all
+        False) and free of each present bottle alone."""
         x0, y0 = -self.half_w, self.front - 0.08
         xs = x0 + grid * np.arange(int(np.ceil(2 * self.half_w / grid)) + 1)
         ys = y0 + grid * np.arange(int(np.ceil((self.back - y0) / grid)) + 1)
@@ -163,20 +173,22 @@ class HandChecker:
         inside = Y > self.front - self.palm_r + slack
         free &= ~(inside & (np.abs(X) > self.half_w - self.palm_r + slack))
         free &= Y < self.back - self.palm_r + slack
-        lab, _ = ndimage.label(free, structure=np.ones((3, 3), bool))
-        start = np.unique(lab[:, 0][lab[:, 0] > 0])
-        return np.isin(lab, start) & free, (x0, y0)
+        return free, (x0, y0)
 
     def palm_cell_reachable(self, states: np.ndarray, cells: np.ndarray, origin: tuple, grid: float) -> np.ndarray:
         """(K,) bool: the palm centre of each state lies in a reachable cell (or in front of the grid)."""
+        i, j, front = self.palm_cells(states, cells.shape, origin, grid)
+        return front | cells[i, j]
+
+    def palm_cells(self, states: np.ndarray, shape: tuple, origin: tuple, grid: float):
+        """The grid cell of the palm centre at each state (K, 3): (i (K,), j (K,), in front of the grid (K,))."""
         c, s = np.cos(states[:, 2]), np.sin(states[:, 2])
         px = states[:, 0] + self.palm_center * c
         py = states[:, 1] + self.palm_center * s
-        i = np.clip(np.round((px - origin[0]) / grid).astype(int), 0, cells.shape[0] - 1)
+        i = np.clip(np.round((px - origin[0]) / grid).astype(int), 0, shape[0] - 1)
         j = np.round((py - origin[1]) / grid).astype(int)
         front = j < 0
-        j = np.clip(j, 0, cells.shape[1] - 1)
-        return front | cells[i, j]
+        return i, np.clip(j, 0, shape[1] - 1), front
 
 
 def metric(a: np.ndarray, b: np.ndarray) -> np.ndarray:
