@@ -39,11 +39,14 @@ def test_target_behind_a_wall():
 
 
 def test_monotone_on_random_scenes():
-    """Relocating an object never makes another one infeasible (Assumption 2)."""
+    """Relocating an object does not make another one infeasible (Assumption 2), for the planner alone
+    (monotone=False: no plan reuse, which would make the assertion unable to fail). The planner is
+    not monotone by construction (rate measured by experiments/planning_monotonicity.py); these
+    draws are the test's first, not chosen."""
     rng = np.random.default_rng(0)
     for seed in (0, 1):
         sc = random_scene(5, seed)
-        orc = feasibility_oracle(sc, seed=seed)
+        orc = feasibility_oracle(sc, seed=seed, monotone=False)
         for _ in range(12):
             obj = int(rng.integers(sc.n_objects))
             others = [i for i in range(sc.n_objects) if i != obj]

@@ -9,10 +9,17 @@ the clutter? One query runs:
 2. for each attempt (up to ``budget``, cycling over the object's side grasps whose pre-grasp and grasp
    are collision-free): Cartesian RRT-Connect from the staging pose to the pre-grasp, a straight
    approach to the grasp, shortcut smoothing;
+   before them (``fixed_routes``, default), per side grasp two routes that do not depend on what
+   was relocated, checked once per object and cached: the *aligned* approach (sideways in front of the
+   shelf until the hand is on the grasp's approach line, then straight in) and the RRT path planned
+   with every other object present. Each is tracked (steps 3-4) with every object present except
+   the ones its hand path must have gone (its conflicts), a superset of what stands in any query it
+   serves, so its verdict holds for every relocated set that contains its conflicts: monotone by
+   construction, where the RRT's random paths and the STPIK's reactions to the bottles present are not;
 3. the STPIK check of the path (joint limits > self-collision > obstacle avoidance > EE pose);
 4. the collision checker's test of the whole arm at every waypoint (CPU MuJoCo, or MJX in batches).
 
-The first attempt that passes is the plan. Each attempt draws from its own generator seeded by
+The first attempt that passes is the plan (a cached relocation-independent route first). Each attempt draws from its own generator seeded by
 (seed, obj, attempt), so the planner's answers do not depend on the order of queries, and the MJX
 checker (which runs all attempts of many queries and checks them in one call) gives the same answers
 as the CPU checker. Answers are cached by (obj, relocated set); a failed query reuses a cached plan of
@@ -98,12 +105,15 @@ class Planner:
     """Motion planner of one scene (host-side state: compiled model, caches)."""
 
     def __init__(self, scene: Scene, *, checker: str = "mujoco", seed: int = 0, budget: int = 6,
-                 cfg: mo.PlannerConfig = mo.PlannerConfig(), stpik: STPIKConfig = STPIKConfig()):
+                 cfg: mo.PlannerConfig = mo.PlannerConfig(), stpik: STPIKConfig = STPIKConfig(),
+                 fixed_routes: bool = True):
         if checker not in checker_names():
             raise ValueError(f"checker must be one of {checker_names()}, got {checker!r}")
         if isinstance(budget, bool) or not isinstance(budget, int) or budget < 1:
             raise ValueError(f"budget must be a positive int (attempts per query), got {budget!r}")
         self.scene, self.seed, self.budget, self.cfg, self.stpik_cfg = scene, int(seed), budget, cfg, stpik
+        self.fixed_routes = bool(fixed_routes)
+        self._fixed: dict[int, list] = {}  # obj -> [(grasp index, route, conflict mask, plan or None / unchecked)]
         self.robot = robots.jaco2()
         self.caps = jaco2_capsules()
         self.checker_name = checker
@@ -288,12 +298,90 @@ class Planner:
         path = mo.shortcut(self.hand, present, path, rng, self.cfg)
         return self.side_route(mo.densify(np.vstack([path, g.grasp[None]]), self.cfg.waypoint_step), g)
 
-    def stpik(self, relocated_obj: list[tuple[frozenset, int]], paths: list[Route]):
-        """STPIK check of many routes in one vectorised call (padded to a common length)."""
+    def aligned_route(self, g: mo.Grasp) -> Route:
+        """A side grasp's route that does not depend on the clutter: sideways along the staging line in
+        front of the shelf to where the grasp's approach line meets it, then straight in along the
+        approach to the pre-grasp and the grasp."""
+        x0, y0, _ = self.start
+        psi = g.pregrasp[2]
+        t = (g.pregrasp[1] - y0) / max(np.sin(psi), 1e-6)
+        entry = np.array([g.pregrasp[0] - t * np.cos(psi), y0, psi])
+        pts = np.stack([self.start, entry, g.pregrasp, g.grasp])
+        return self.side_route(mo.densify(pts, self.cfg.waypoint_step), g)
+
+    def full_clutter_route(self, obj: int, g: mo.Grasp, k: int) -> Route | None:
+        """The RRT route to side grasp ``k`` (``g``) of ``obj`` planned with every other object present
+        (None if none is found)."""
+        present = self.present(frozenset(), obj)
+        if not self.hand.free(np.stack([g.pregrasp, g.grasp]), present).all():
+            return None
+        rng = np.random.default_rng([self.seed, self.scene.n_objects, obj, 1000 + k])
+        path = mo.rrt_connect(self.hand, present, self.start, g.pregrasp, self.bounds, rng, self.cfg)
+        if path is None:
+            return None
+        path = mo.shortcut(self.hand, present, path, rng, self.cfg)
+        return self.side_route(mo.densify(np.vstack([path, g.grasp[None]]), self.cfg.waypoint_step), g)
+
+    def _fixed_routes(self, obj: int) -> list:
+        """Per reachable side grasp of ``obj``: its aligned and full-clutter routes with their conflict
+        masks (bottles the hand path meets, each alone; routes that meet a wall are left out); cached."""
+        if obj not in self._fixed:
+            rows = []
+            none = np.zeros(self.scene.n_objects, bool)
+            ok = self.reachable_grasps(obj)
+            for k, g in enumerate(self.grasps(obj)):
+                if g.kind != "side" or not ok[k]:
+                    continue
+                for route in (self.aligned_route(g), self.full_clutter_route(obj, g, k)):
+                    if route is None:
+                        continue
+                    states = mo.densify(route.ee, self.cfg.resolution)
+                    if not self.hand.free(states, none).all():
+                        continue
+                    conflict = 0
+                    for b in np.flatnonzero(self.present(frozenset(), obj)):
+                        one = none.copy()
+                        one[b] = True
+                        if not self.hand.free(states, one).all():
+                            conflict |= 1 << int(b)
+                    rows.append([k, route, conflict, False, None])  # [grasp, route, conflict, checked, q]
+            self._fixed[obj] = rows
+        return self._fixed[obj]
+
+    def fixed_plan(self, relocated: frozenset, obj: int, grasps: list[mo.Grasp]) -> Reach | None:
+        """The first relocation-independent route (module docstring) among the side grasps in ``grasps``
+        whose conflicts are all relocated and whose conservative check passes (checked once, cached)."""
+        if not self.fixed_routes:
+            return None
+        rel = sum(1 << i for i in relocated)
+        allowed = {id(g) for g in grasps}
+        gr = self.grasps(obj)
+        for i, row in enumerate(self._fixed_routes(obj)):
+            k, route, conflict, checked, q = row
+            if id(gr[k]) not in allowed or conflict & ~rel:
+                continue
+            if not checked:
+                present = self.present(frozenset(), obj)
+                present[[b for b in range(self.scene.n_objects) if conflict >> b & 1]] = False
+                tr, lens = self.stpik([(frozenset(), obj)], [route], present=present[None])
+                if tr.ok[0]:
+                    qq = _with_prefix(route, np.vstack([tr.q[0, :lens[0] - 1], tr.q[0, -1:]]))
+                    if not self.checker.collides(qq, present).any():
+                        q = qq
+                row[3], row[4] = True, q
+            if q is not None:
+                n_top = sum(g.kind == "top" for g in grasps)
+                return self._reach(relocated, obj, self.budget + n_top + i, route, q)
+        return None
+
+    def stpik(self, relocated_obj: list[tuple[frozenset, int]], paths: list[Route], present: np.ndarray | None = None):
+        """STPIK check of many routes in one vectorised call (padded to a common length); the bottles
+        present are those of each (relocated, obj), or ``present`` (B, N_o+1) when given."""
         W = max(len(r.p) for r in paths)
         pos = np.stack([np.vstack([r.p, np.repeat(r.p[-1:], W - len(r.p), 0)]) for r in paths])
         R = np.stack([np.concatenate([r.R, np.repeat(r.R[-1:], W - len(r.R), 0)]) for r in paths])
-        present = np.stack([self.present(r, o) for r, o in relocated_obj])
+        if present is None:
+            present = np.stack([self.present(r, o) for r, o in relocated_obj])
         q0 = np.stack([self.q_home if r.q_prefix is None else r.q_prefix[-1] for r in paths])
         tr = stpik_track(self.robot, self.geo, present, q0, pos, R, self.stpik_cfg)
         return tr, [len(r.p) for r in paths]
@@ -329,6 +417,7 @@ class Planner:
         order, stopping at each query's first collision-free path). The first attempt (in order) that
         passes both is a query's plan, whatever the checker."""
         jobs = []  # (query index, attempt, route)
+        fixed: dict[int, Reach] = {}
         for qi, (rel, obj) in enumerate(queries):
             grasps = self.candidates(rel, obj)
             if grasps:
@@ -336,6 +425,10 @@ class Planner:
                 index = {id(g): k for k, g in enumerate(self.grasps(obj))}
                 grasps = [g for g in grasps if ok[index[id(g)]]]
             if not grasps:
+                continue
+            plan = self.fixed_plan(rel, obj, grasps)
+            if plan is not None:  # cached, relocation-independent: tried first (numbered after the others)
+                fixed[qi] = plan
                 continue
             seen = []
             n_top = sum(g.kind == "top" for g in grasps)
@@ -345,7 +438,7 @@ class Planner:
                     continue  # an identical path (e.g. the same straight line) is checked once
                 seen.append(route.p)
                 jobs.append((qi, attempt, route))
-        out: list[Reach | None] = [None] * len(queries)
+        out: list[Reach | None] = [fixed.get(qi) for qi in range(len(queries))]
         if not jobs:
             return out
         tr, lens = self.stpik([queries[qi] for qi, _, _ in jobs], [r for _, _, r in jobs])
@@ -368,7 +461,7 @@ class Planner:
                     free[k] = not self.checker.collides(full[k], self.present(*queries[jobs[k][0]])).any()
                     if free[k]:
                         out[jobs[k][0]] = True  # mark found; the Reach is built below
-            out = [None] * len(queries)
+            out = [fixed.get(qi) for qi in range(len(queries))]
         for k in keep:
             qi, attempt, route = jobs[k]
             if out[qi] is None and free.get(k, False):
@@ -501,7 +594,8 @@ class FeasibilityOracle:
 
 def feasibility_oracle(scene: Scene, *, checker: str = "mujoco", seed: int = 0, budget: int = 6,
                        cfg: mo.PlannerConfig = mo.PlannerConfig(),
-                       stpik: STPIKConfig = STPIKConfig(), monotone: bool = True) -> FeasibilityOracle:
+                       stpik: STPIKConfig = STPIKConfig(), monotone: bool = True,
+                       fixed_routes: bool = True) -> FeasibilityOracle:
     """The motion planner of ``scene`` as a cached feasibility oracle (see the module docstring).
 
     Args:
@@ -510,9 +604,12 @@ def feasibility_oracle(scene: Scene, *, checker: str = "mujoco", seed: int = 0, 
       seed: planner seed (answers are deterministic per seed). budget: attempts per query.
       cfg: Cartesian planner settings. stpik: STPIK settings. monotone: reuse cached plans of subsets
         when planning fails (see :class:`FeasibilityOracle`).
+      fixed_routes: first try the routes that do not depend on what was relocated, checked
+        conservatively and cached per object (see the module docstring; False: the RRT attempts and
+        top grasps only).
     """
-    return FeasibilityOracle(Planner(scene, checker=checker, seed=seed, budget=budget, cfg=cfg, stpik=stpik),
-                             monotone=monotone)
+    return FeasibilityOracle(Planner(scene, checker=checker, seed=seed, budget=budget, cfg=cfg, stpik=stpik,
+                                     fixed_routes=fixed_routes), monotone=monotone)
 
 
 def solvable(oracle, scene: Scene) -> bool:
