@@ -128,4 +128,4 @@ def test_registry_runs_every_planner_on_any_oracle():
             if name in ("exact", "auto"):
                 assert r.cost == pytest.approx(ref)
     with pytest.raises(ValueError, match="unknown task planner"):
-        task_planner("astar")
+        task_planner("no_such_planner")
