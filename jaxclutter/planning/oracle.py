@@ -8,7 +8,10 @@ the clutter? One query runs:
    (a flood fill over a 1 cm grid, a necessary condition, :meth:`HandChecker.reachable_cells`);
 2. for each attempt (up to ``budget``, cycling over the object's side grasps whose pre-grasp and grasp
    are collision-free): Cartesian RRT-Connect from the staging pose to the pre-grasp, a straight
-   approach to the grasp, shortcut smoothing;
+   approach to the grasp, shortcut smoothing; the height and pitch of the grasp are reached along
+   the way. Each top grasp (``PlannerConfig.top_yaws``, where the shelf is tall enough) adds one
+   deterministic attempt: a joint-space move to a hand-down configuration in front of the shelf
+   (:meth:`Planner.top_home`), over the clutter, straight down;
    before them (``fixed_routes``, default), per side grasp two routes that do not depend on what
    was relocated, checked once per object and cached: the *aligned* approach (sideways in front of the
    shelf until the hand is on the grasp's approach line, then straight in) and the RRT path planned
@@ -225,7 +228,8 @@ class Planner:
         the top grasps' pre-grasp height (cached; None if no IK start reaches it within the limits).
 
         Found by STPIK from TOP_SEEDS seeded starts (each along the straight path from its own pose);
-        of the solutions the one nearest to the staging configuration is kept."""
+        of the solutions whose straight joint-space move from the staging configuration touches
+        nothing (every object in place), the one nearest to the staging configuration is kept."""
         if not hasattr(self, "_top_home"):
             s = self.scene.shelf
             goal_p = np.array([self.start[0], self.start[1], s.top_z + s.bottle_height + mo.TOP_CLEAR])
@@ -247,7 +251,7 @@ class Planner:
             for k in np.argsort(np.abs(tr.q[:, -1] - self.q_home).max(1)):
                 if ok[k]:
                     prefix = joint_path(self.q_home, tr.q[k, -1])
-                    if not self.checker.collides(prefix, np.zeros(self.scene.n_objects, bool)).any():
+                    if not self.checker.collides(prefix, np.ones(self.scene.n_objects, bool)).any():
                         self._top_home = tr.q[k, -1]
                         break
         return self._top_home

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -34,15 +34,18 @@ from jaxclutter.planning.oracle import FeasibilityOracle, feasibility_oracle
 from jaxclutter.planning.relocate import MotionConfig, StepFailure, StepMotion, StepPlanner, World
 from jaxclutter.planning.scene import Scene, object_name
 from jaxclutter.planning.stpik import STPIKConfig
+from jaxclutter.utils.report import Progress, silent
 
 SOLVE_GRASPS = mo.PlannerConfig(yaws=(0.0, 0.35, -0.35, 0.7, -0.7, 1.0, -1.0), heights=(0.5, 0.7),
-                                pitches=(0.0, 0.2), top_yaws=(0.0, 1.05, 2.09))
+                                pitches=(0.0, 0.2), top_yaws=(0.0, 1.05, 2.09), waypoint_step=0.025)
 """The grasp set of ``solve``: 7 approach yaws x 2 heights x 2 pitches of side grasps, and three top
-grasps (finger orientations 60 degrees apart) where the shelf's clearance allows them."""
+grasps (finger orientations 60 degrees apart) where the shelf's clearance allows them; waypoints
+2.5 cm apart (5 cm left the STPIK's tracking error above its 3 cm tolerance where the hand turns)."""
 
-
-def _silent(stage: str, done: int = 0, total: int = 0) -> None:
-    return None
+SOLVE_STPIK = STPIKConfig(act_obs=0.006)
+"""The STPIK of ``solve``: the obstacle task activates 6 mm from a bottle (the oracle's default, 15 mm,
+is wider than the 5-10 mm a hand has between bottles packed 1-3 cm apart, where it kept the hand from
+grasps that fit; the collision check still confirms every path)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -58,7 +61,7 @@ class SolveConfig:
     """
 
     grasps: mo.PlannerConfig = SOLVE_GRASPS
-    stpik: STPIKConfig = STPIKConfig()
+    stpik: STPIKConfig = SOLVE_STPIK
     motion: MotionConfig = MotionConfig()
     budget: int = 6
     seed: int = 0
@@ -163,7 +166,7 @@ class _Vetoed:
 
 
 def solve(scene: Scene, *, planner: str = "auto", config: SolveConfig = SolveConfig(),
-          progress: Callable[..., None] = _silent) -> Plan:
+          progress: Progress = silent) -> Plan:
     """A relocation plan for ``scene`` (see the module docstring).
 
     Args:
@@ -264,3 +267,21 @@ def solve(scene: Scene, *, planner: str = "auto", config: SolveConfig = SolveCon
                                        reasons=("the re-simulation found a problem: " + checks["resim"]["problem"],))
     times["total"] = time.perf_counter() - t_all
     return plan
+
+
+def solve_and_write(scene: Scene, out, *, planner: str = "auto", config: SolveConfig = SolveConfig(),
+                    animation: str = "auto", frames: int = 60,
+                    progress: Progress = silent) -> tuple[Plan, dict]:
+    """:func:`solve`, then :func:`~.outputs.write_plan` into ``out`` (``jaxclutter planning solve``).
+
+    Returns:
+      (the plan, {file name: path}); ``plan.times["files"]`` is the writing time [s].
+    """
+    from jaxclutter.planning.outputs import write_plan
+
+    plan = solve(scene, planner=planner, config=config, progress=progress)
+    progress("solve: writing the plan's files")
+    t0 = time.perf_counter()
+    files = write_plan(plan, out, animation=animation, frames=frames)
+    plan.times["files"] = time.perf_counter() - t0
+    return plan, files
