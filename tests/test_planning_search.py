@@ -126,3 +126,22 @@ def test_search_limits_and_bad_input(thesis5):
         astar(lambda r, o: True, 3, bounds=b)
     with pytest.raises(ValueError, match="config must be"):
         astar(lambda r, o: True, 3, config={"batch": 2})
+
+
+def test_sequence_is_confirmed_on_an_oracle_that_is_not_monotone():
+    """An oracle that vetoes an answer (as plan solve does after a failed step) breaks monotone
+    inference: here obstacle 1 is feasible at the empty set, so A* infers it feasible after 0, which
+    the oracle vetoes; the found sequence is confirmed with the oracle, the inference caught, and the
+    search run again without it returns the other order, which the oracle accepts step by step."""
+    asked = []
+
+    def vetoing(rel, obj):  # obstacles 0, 1 always feasible, 2 never; the target (3) once 0 and 1 left
+        asked.append((frozenset(rel), obj))
+        if (frozenset(rel), obj) == (frozenset({0}), 1):
+            return False
+        return obj in (0, 1) or (obj == 3 and {0, 1} <= set(rel))
+
+    res = astar(vetoing, 3)
+    assert res.solved and res.cost == 2.0 and res.sequence == (1, 0, 3)
+    assert (frozenset({0}), 1) in asked  # the inferred edge was put to the oracle
+    assert all(vetoing(frozenset(res.sequence[:i]), a) for i, a in enumerate(res.sequence))

@@ -51,14 +51,14 @@ def rnd_b(oracle, n_obstacles: int, *, weights: Sequence[float] | None = None, s
     return baselines.rnd_b(oracle, n_obstacles, weights=weights, seed=seed)
 
 
-def astar(oracle, n_obstacles: int, *, weights: Sequence[float] | None = None, seed: int = 0) -> search.SearchResult:
+def bounded(oracle, n_obstacles: int, *, weights: Sequence[float] | None = None, seed: int = 0) -> search.SearchResult:
     """Lazy A* with the oracle's geometric bounds and monotone inference (:func:`search.astar`, default
     :class:`search.SearchConfig`; deterministic, ``seed`` unused): the exact optimum, proven."""
     return search.astar(oracle, n_obstacles, weights=weights, config=search.SearchConfig())
 
 
-def astar_batch(oracle, n_obstacles: int, *, weights: Sequence[float] | None = None, seed: int = 0) -> search.SearchResult:
-    """:func:`astar` verifying up to 8 entries of equal f in one ``oracle.many`` call (for the MJX checker)."""
+def bounded_batch(oracle, n_obstacles: int, *, weights: Sequence[float] | None = None, seed: int = 0) -> search.SearchResult:
+    """:func:`bounded` verifying up to 8 entries of equal f in one ``oracle.many`` call (for the MJX checker)."""
     return search.astar(oracle, n_obstacles, weights=weights, config=search.SearchConfig(batch=8))
 
 
@@ -71,8 +71,8 @@ TASK_PLANNERS: dict[str, TaskPlanner] = {
     "qtree_thesis": qtree_thesis,
     "greedy": greedy,
     "rnd_b": rnd_b,
-    "astar": astar,
-    "astar_batch": astar_batch,
+    "bounded": bounded,
+    "bounded_batch": bounded_batch,
 }
 TASK_PLANNERS["auto"] = TASK_PLANNERS[AUTO]
 

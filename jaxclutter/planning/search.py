@@ -22,8 +22,10 @@ things that need no motion planning:
   answer known feasible for (S, o) holds for every superset of S, an answer known unfeasible for every
   subset, so those are not asked. The oracle of :func:`~jaxclutter.planning.feasibility_oracle` with
   its default ``monotone=True`` gives the same answers (a plan of a subset stays collision-free), so
-  inferring them changes no answer it would have given; for an oracle that is not monotone, pass
-  ``infer=False``.
+  inferring them changes no answer it would have given. The edges of the sequence found are then
+  asked (those inferred), so the oracle confirms every step and has a plan for it; if one of them is
+  unfeasible after all (an oracle that is not monotone, e.g. one that vetoes answers), the search
+  runs again without inference, keeping what was asked.
 
 Ties of f are broken towards deeper states (closer to a plan), then by an estimate of feasibility
 (``order``): ``"geometric"`` prefers edges whose object has more grasps that pass the necessary test
@@ -153,13 +155,14 @@ class _Answers:
     def _set(self, mask: int) -> frozenset[int]:
         return frozenset(i for i in range(self.n) if mask >> i & 1)
 
-    def ask(self, pairs: list[tuple[int, int]]) -> list[bool]:
-        """Answers of (mask, obj) pairs: known or inferred ones from memory, the rest in one batch."""
+    def ask(self, pairs: list[tuple[int, int]], fresh: bool = False) -> list[bool]:
+        """Answers of (mask, obj) pairs: known or inferred ones from memory, the rest in one batch
+        (``fresh``: only answers the oracle gave for that very pair count as known)."""
         self.raw += len(pairs)
         out: list[bool | None] = []
         todo: list[tuple[int, int]] = []
         for m, o in pairs:
-            k = self.known(m, o)
+            k = self.memo.get((m, o)) if fresh else self.known(m, o)
             if k is not None and (m, o) not in self.memo:
                 self.inferred += 1
             out.append(k)
@@ -182,12 +185,19 @@ class _Answers:
 
 def geometric_bounds(oracle):
     """The :class:`~jaxclutter.planning.bounds.GeometricBounds` of a motion-planner oracle (an object
-    with a ``planner`` attribute holding a :class:`~jaxclutter.planning.oracle.Planner`), else None."""
+    with a ``planner`` attribute holding a :class:`~jaxclutter.planning.oracle.Planner`, or a wrapper
+    of one as ``.oracle`` that turns some answers infeasible), else None."""
     from jaxclutter.planning.bounds import GeometricBounds
     from jaxclutter.planning.oracle import Planner
 
-    planner = getattr(oracle, "planner", None)
-    return GeometricBounds(planner) if isinstance(planner, Planner) else None
+    for _ in range(8):  # look through wrappers that hold the oracle as ``.oracle`` (they can only veto:
+        planner = getattr(oracle, "planner", None)  # the necessary condition and the bounds still hold)
+        if isinstance(planner, Planner):
+            return GeometricBounds(planner)
+        oracle = getattr(oracle, "oracle", None)
+        if oracle is None:
+            break
+    return None
 
 
 class _Relaxed:
@@ -276,7 +286,7 @@ def relaxed_optimum(bounds, weights: Sequence[float] | None = None, relocated: i
 
 
 def astar(oracle: Callable[[frozenset, int], bool], n_obstacles: int, *, weights: Sequence[float] | None = None,
-          seed: int = 0, config: SearchConfig = SearchConfig(), bounds=None) -> SearchResult:
+          seed: int = 0, config: SearchConfig = SearchConfig(), bounds=None, _answers=None) -> SearchResult:
     """Optimal relocation sequence by lazy A* over relocated sets (module docstring).
 
     Args:
@@ -307,7 +317,7 @@ def astar(oracle: Callable[[frozenset, int], bool], n_obstacles: int, *, weights
     use_h = geo is not None and config.heuristic != "none"
     rel = _Relaxed(geo, cost_of, n, config.heuristic) if geo is not None else None
     bound_time = time.perf_counter() - t_b
-    answers = _Answers(oracle, n + 1, config.infer)
+    answers = _Answers(oracle, n + 1, config.infer) if _answers is None else _answers
     rejected = 0
 
     def nec(mask: int, obj: int) -> bool:
@@ -414,11 +424,23 @@ def astar(oracle: Callable[[frozenset, int], bool], n_obstacles: int, *, weights
                 break
         if done is not None:
             seq: list[int] = []
+            edges = [(done, target)]
             m = done
             while m:
                 m, a = parent[m]
                 seq.append(a)
+                edges.append((m, a))
             seq = seq[::-1] + [target]
+            # confirm the inferred edges of the sequence with the oracle itself
+            unasked = [e for e in edges if e not in answers.memo]
+            if unasked and not all(answers.ask(unasked, fresh=True)):
+                if _answers is not None:  # already without inference: cannot happen (all edges asked)
+                    raise RuntimeError("an edge asked without inference was found unfeasible")
+                answers.infer = False  # the oracle is not monotone: search again without inference
+                again = astar(oracle, n_obstacles, weights=weights, config=dataclasses.replace(config, infer=False),
+                              bounds=geo if geo is not None else bounds, _answers=answers)
+                return dataclasses.replace(again, bound_time_s=again.bound_time_s + bound_time, rejected=again.rejected + rejected,
+                                           expanded=again.expanded + expanded)
             return SearchResult(tuple(seq), sequence_cost(seq, n, w), True, True, h_root, answers.queries(),
                                 answers.inferred, rejected, expanded, answers.calls,
                                 bound_time)
