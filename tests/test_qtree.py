@@ -38,6 +38,20 @@ def test_one_episode_edge_values():
     assert r2.sequence == (0, 1) and r2.cost == 1.0
 
 
+def test_thesis_steady_state_is_algorithm_3_1_as_written():
+    """steady="thesis" stops after the first episode whose Qbar changed by at most beta (Qbar_0 = 0),
+    and not before; the chain scene's Qbar (hand-computed above) changes by 50.5, then by 47.5, then by
+    halving steps, so beta = 5 stops within a few episodes."""
+    beta = 5.0
+    thesis = qtree.QTreeConfig.thesis(policy="H-LRND", search="depth", beta=beta, max_episodes=500)
+    assert thesis.steady == "thesis"
+    r = qtree.train(_chain_oracle(1), 1, thesis)
+    d = [abs(b - a) for a, b in zip((0.0,) + r.qbar[:-1], r.qbar)]
+    assert r.converged and d[-1] <= beta and all(x > beta for x in d[:-1]) and len(d) >= 3
+    patient = qtree.train(_chain_oracle(1), 1, dataclasses.replace(thesis, steady="patience", patience=5))
+    assert patient.episodes_to_converge > r.episodes_to_converge  # the patience rule waits for 5 calm episodes
+
+
 def test_eps_schedule_end_points():
     assert qtree.eps_schedule(1, 1.0, 1e-4, 5000) == pytest.approx(1.0, abs=EPS_TOL)
     assert qtree.eps_schedule(5000, 1.0, 1e-4, 5000) == pytest.approx(1e-4, rel=1e-9)
@@ -119,6 +133,7 @@ def test_determinism_by_seed():
 @pytest.mark.parametrize("kwargs, match", [
     (dict(policy="greedy"), "policy"),
     (dict(search="sideways"), "search"),
+    (dict(steady="forever"), "steady"),
     (dict(alpha=0.0), "alpha"),
     (dict(alpha=1.5), "alpha"),
     (dict(gamma=0.0), "gamma"),

@@ -26,7 +26,8 @@ Rewards: r1 (Eq. 3.16: 0 / -1 / 100 for an obstacle / unfeasible / target action
 ``weights`` is None, r2 (Eq. 3.18: -phi_i / -10 / 100) otherwise. Training stops at ``max_episodes``
 or at the steady state |Qbar_h - Qbar_{h-1}| <= beta (Eq. 3.6-3.7) in an episode that added no edge
 (the thesis: "not significantly updated anymore ... both in terms of new nodes allocation and edge
-values"), here required on ``patience`` consecutive episodes. The sequence is read off greedily from
+values"), here required on ``patience`` consecutive episodes; ``steady="thesis"`` is Algorithm 3.1's
+test as written (the first episode whose Qbar changed by at most beta). The sequence is read off greedily from
 the root, Eq. (3.15).
 
 Objectives and the discount. Under r1 with gamma < 1 the root value of a sequence of m relocations is
@@ -62,6 +63,7 @@ from jaxclutter.utils.report import Progress, silent
 POLICIES = ("LRND", "H-LRND", "H-eps-G")
 SEARCHES = ("breadth", "depth")
 KEYS = ("sequence", "set")
+STEADY = ("patience", "thesis")
 
 # Eq. (3.16) and (3.18): (obstacle, unfeasible, target) rewards; r1's obstacle reward is 0.
 R1 = (0.0, -1.0, 100.0)
@@ -260,6 +262,9 @@ class QTreeConfig:
       beta: steady-state threshold of Eq. (3.7) on Qbar (Eq. 3.6); an episode that adds or prunes an
         edge never counts as steady.
       patience: consecutive episodes that must satisfy Eq. (3.7) (1 = the thesis's single test).
+      steady: "patience" (Eq. 3.7 on ``patience`` consecutive episodes that add or prune no edge) or
+        "thesis" (Algorithm 3.1 as written: stop after the first episode h >= 1 with
+        |Qbar_h - Qbar_{h-1}| <= beta, Qbar_0 = 0; ``patience`` unused).
       max_episodes: E_max.
       max_steps: I_max, actions per episode (None: (N_o + 1)(N_o + 2) / 2, so depth search can try
         every object left at every level).
@@ -286,6 +291,7 @@ class QTreeConfig:
     eps_min: float = 1e-4
     beta: float = DEFAULT_BETA
     patience: int = DEFAULT_PATIENCE
+    steady: str = "patience"
     max_episodes: int = DEFAULT_MAX_EPISODES
     max_steps: int | None = None
     key: str = "sequence"
@@ -300,6 +306,8 @@ class QTreeConfig:
             raise ValueError(f"search must be one of {SEARCHES}, got {self.search!r}")
         if self.key not in KEYS:
             raise ValueError(f"key must be one of {KEYS}, got {self.key!r}")
+        if self.steady not in STEADY:
+            raise ValueError(f"steady must be one of {STEADY}, got {self.steady!r}")
         if not (_real(self.alpha) and 0.0 < self.alpha <= 1.0):
             raise ValueError(f"alpha must be in (0, 1], got {self.alpha!r}")
         if self.gamma is not None and not (_real(self.gamma) and 0.0 < self.gamma <= 1.0):
@@ -327,9 +335,10 @@ class QTreeConfig:
     @classmethod
     def thesis(cls, **changes) -> "QTreeConfig":
         """The thesis's method (ch. 3.2): edges start at 0, alpha 0.5, gamma 0.9 for both rewards,
-        eps0 = 1, no pruning or replay."""
+        eps0 = 1, eps_min = 1e-4, no pruning or replay, and its own convergence test (Algorithm 3.1:
+        one episode with |Qbar_h - Qbar_{h-1}| <= beta, ``steady="thesis"``)."""
         return cls(**{"q_init": "zero", "gamma": 0.9, "prune": False, "replay": False, "alpha": 0.5,
-                      "eps0": 1.0, **changes})
+                      "eps0": 1.0, "steady": "thesis", **changes})
 
 
 def _real(v) -> bool:
@@ -482,7 +491,11 @@ def train(oracle: Callable[[frozenset, int], bool], n_obstacles: int, config: QT
             first_opt = h
         qbar_hist.append(tree.qbar)
         progress("qtree", h, max_episodes)
-        if h >= 2 and abs(qbar_hist[-1] - qbar_hist[-2]) <= beta and shape == (tree.n_edges, tree.n_kills):
+        if c.steady == "thesis":
+            if abs(qbar_hist[-1] - (qbar_hist[-2] if h >= 2 else 0.0)) <= beta:  # Eq. (3.7), Qbar_0 = 0
+                converged = True
+                break
+        elif h >= 2 and abs(qbar_hist[-1] - qbar_hist[-2]) <= beta and shape == (tree.n_edges, tree.n_kills):
             calm += 1
             if calm >= patience:
                 converged = True
