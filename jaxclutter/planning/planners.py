@@ -11,9 +11,11 @@ number of relocations; ``math.inf`` when unsolved) and ``result.mp_queries.uniqu
 :func:`~jaxclutter.planning.feasibility_oracle`, a synthetic one, a plain function).
 
 :data:`TASK_PLANNERS` holds them by name; ``"auto"`` is the one :func:`jaxclutter.planning.solve`
-uses, :data:`AUTO` says which it is. It is the exact lazy search: on the bundled scenes and the
-synthetic benchmark it needs the fewest motion-planner queries of the registered planners and proves
-its answer optimal.
+uses, :data:`AUTO` says which it is. It is the bounded lazy A* (:mod:`~jaxclutter.planning.search`):
+it proves the same optimum as the exact lazy search and, on the bundled and generated 10-30-object
+shelves (``experiments/planning_scale.py``), asks the motion planner several times less, in less
+wall time, for both objectives; on an oracle without the planner's geometry it is the lazy exact
+search with monotone inference.
 """
 
 from __future__ import annotations
@@ -62,7 +64,7 @@ def bounded_batch(oracle, n_obstacles: int, *, weights: Sequence[float] | None =
     return search.astar(oracle, n_obstacles, weights=weights, config=search.SearchConfig(batch=8))
 
 
-AUTO = "exact"
+AUTO = "bounded"
 """The registered planner that ``"auto"`` stands for."""
 
 TASK_PLANNERS: dict[str, TaskPlanner] = {
