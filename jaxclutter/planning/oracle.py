@@ -360,22 +360,28 @@ class Planner:
         rel = sum(1 << i for i in relocated)
         allowed = {id(g) for g in grasps}
         gr = self.grasps(obj)
-        for i, row in enumerate(self._fixed_routes(obj)):
-            k, route, conflict, checked, q = row
-            if id(gr[k]) not in allowed or conflict & ~rel:
-                continue
-            if not checked:
+        rows = [(i, row) for i, row in enumerate(self._fixed_routes(obj))
+                if id(gr[row[0]]) in allowed and not row[2] & ~rel]
+        unchecked = [row for _, row in rows if not row[3]]
+        if unchecked and not any(row[4] is not None for _, row in rows):  # check them in one STPIK call
+            envs = []
+            for row in unchecked:
                 present = self.present(frozenset(), obj)
-                present[[b for b in range(self.scene.n_objects) if conflict >> b & 1]] = False
-                tr, lens = self.stpik([(frozenset(), obj)], [route], present=present[None])
-                if tr.ok[0]:
-                    qq = _with_prefix(route, np.vstack([tr.q[0, :lens[0] - 1], tr.q[0, -1:]]))
-                    if not self.checker.collides(qq, present).any():
+                present[[b for b in range(self.scene.n_objects) if row[2] >> b & 1]] = False
+                envs.append(present)
+            tr, lens = self.stpik([(frozenset(), obj)] * len(unchecked), [row[1] for row in unchecked],
+                                  present=np.stack(envs))
+            for j, row in enumerate(unchecked):
+                q = None
+                if tr.ok[j]:
+                    qq = _with_prefix(row[1], np.vstack([tr.q[j, :lens[j] - 1], tr.q[j, -1:]]))
+                    if not self.checker.collides(qq, envs[j]).any():
                         q = qq
                 row[3], row[4] = True, q
-            if q is not None:
+        for i, row in rows:
+            if row[4] is not None:
                 n_top = sum(g.kind == "top" for g in grasps)
-                return self._reach(relocated, obj, self.budget + n_top + i, route, q)
+                return self._reach(relocated, obj, self.budget + n_top + i, row[1], row[4])
         return None
 
     def stpik(self, relocated_obj: list[tuple[frozenset, int]], paths: list[Route], present: np.ndarray | None = None):
@@ -419,9 +425,13 @@ class Planner:
         """Many queries: every attempt's Cartesian path, ONE vectorised STPIK call over all of them,
         then the collision check of the paths that pass (MJX: one batched call; CPU MuJoCo: in attempt
         order, stopping at each query's first collision-free path). The first attempt (in order) that
-        passes both is a query's plan, whatever the checker."""
-        jobs = []  # (query index, attempt, route)
-        fixed: dict[int, Reach] = {}
+        passes both is a query's plan, whatever the checker.
+
+        With the CPU checker each query runs in two rounds: its first attempt alone (RRT, STPIK,
+        MuJoCo), and only when that fails the other attempts in one batch, so a query whose first
+        attempt passes plans one path instead of ``budget``."""
+        out: list[Reach | None] = [None] * len(queries)
+        todo = []  # (query index, grasps)
         for qi, (rel, obj) in enumerate(queries):
             grasps = self.candidates(rel, obj)
             if grasps:
@@ -432,23 +442,43 @@ class Planner:
                 continue
             plan = self.fixed_plan(rel, obj, grasps)
             if plan is not None:  # cached, relocation-independent: tried first (numbered after the others)
-                fixed[qi] = plan
+                out[qi] = plan
                 continue
-            seen = []
-            n_top = sum(g.kind == "top" for g in grasps)
-            for attempt in range(self.budget + n_top):
-                route = self.cartesian_path(rel, obj, attempt, grasps)
-                if route is None or any(len(route.p) == len(p) and np.array_equal(route.p, p) for p in seen):
-                    continue  # an identical path (e.g. the same straight line) is checked once
-                seen.append(route.p)
-                jobs.append((qi, attempt, route))
-        out: list[Reach | None] = [fixed.get(qi) for qi in range(len(queries))]
-        if not jobs:
+            todo.append((qi, grasps))
+        def n_attempts(grasps):
+            return self.budget + sum(g.kind == "top" for g in grasps)
+
+        if isinstance(self.checker, MjxChecker):  # every attempt of every query in one batch
+            self._check(queries, [(qi, g, range(n_attempts(g))) for qi, g in todo], out, [])
             return out
+        for qi, grasps in todo:  # CPU: per query, the first attempt, then the others
+            seen: list[np.ndarray] = []
+            for attempts in (range(1), range(1, n_attempts(grasps))):
+                self._check(queries, [(qi, grasps, attempts)], out, seen)
+                if out[qi] is not None:
+                    break
+        return out
+
+    def _check(self, queries, items, out: list, seen: list) -> None:
+        """Routes of the given attempts of each (query index, grasps, attempts) item, one STPIK call,
+        the collision checks; fills ``out[qi]`` with the first attempt that passes. ``seen``: paths
+        already checked for the (single) query of a CPU round (identical paths are checked once)."""
+        jobs = []  # (query index, attempt, route)
+        for qi, grasps, attempts in items:
+            rel, obj = queries[qi]
+            mine = seen if len(items) == 1 else []
+            for attempt in attempts:
+                route = self.cartesian_path(rel, obj, attempt, grasps)
+                if route is None or any(len(route.p) == len(p) and np.array_equal(route.p, p) for p in mine):
+                    continue  # an identical path (e.g. the same straight line) is checked once
+                mine.append(route.p)
+                jobs.append((qi, attempt, route))
+        if not jobs:
+            return
         tr, lens = self.stpik([queries[qi] for qi, _, _ in jobs], [r for _, _, r in jobs])
         keep = [k for k in range(len(jobs)) if tr.ok[k]]
         if not keep:
-            return out
+            return
         full = {k: _with_prefix(jobs[k][2], np.vstack([tr.q[k, :lens[k] - 1], tr.q[k, -1:]])) for k in keep}
         if isinstance(self.checker, MjxChecker):
             qs = np.concatenate([full[k] for k in keep])
@@ -459,20 +489,17 @@ class Planner:
             ends = np.cumsum([lens[k] for k in keep])
             free = {k: not hit[e - lens[k]:e].any() for k, e in zip(keep, ends)}
         else:
-            free = {}
+            free, found = {}, set()
             for k in keep:
-                if out[jobs[k][0]] is None:
+                if jobs[k][0] not in found:
                     free[k] = not self.checker.collides(full[k], self.present(*queries[jobs[k][0]])).any()
                     if free[k]:
-                        out[jobs[k][0]] = True  # mark found; the Reach is built below
-            out = [fixed.get(qi) for qi in range(len(queries))]
+                        found.add(jobs[k][0])
         for k in keep:
             qi, attempt, route = jobs[k]
             if out[qi] is None and free.get(k, False):
                 rel, obj = queries[qi]
                 out[qi] = self._reach(rel, obj, attempt, route, full[k])
-        return out
-
 
     def _reach(self, rel: frozenset, obj: int, attempt: int, route: Route, q: np.ndarray) -> Reach:
         """The :class:`Reach` of a route whose joint path q (prefix included) passed every check."""
