@@ -158,7 +158,9 @@ def draw_objects(ax_top, ax_front, scene: Scene, positions: np.ndarray, q: np.nd
             continue
         tgt = i == scene.n_obstacles
         fc = "tab:red" if tgt else ("tab:orange" if i == moving else "0.75")
-        art.append(ax_top.add_patch(Circle((p[0], p[1]), r, fc=fc, ec="k", lw=0.6, zorder=3)))
+        placed = p[2] < s.top_z  # in the place area below the shelf: dashed in the top view
+        art.append(ax_top.add_patch(Circle((p[0], p[1]), r, fc=fc, ec="k", lw=0.6, zorder=3,
+                                           alpha=0.35 if placed else 1.0, ls="--" if placed else "-")))
         if labels:
             art.append(ax_top.text(p[0], p[1], object_name(scene, i), ha="center", va="center", fontsize=5, zorder=4))
         art.append(ax_front.add_patch(Rectangle((p[0] - r, p[2] - 0.5 * h), 2 * r, h, fc=fc, ec="k", lw=0.5,
