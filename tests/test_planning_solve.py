@@ -68,6 +68,22 @@ def test_solve_cli_writes_a_plan_that_stays_within_the_limits(tmp_path):
     assert gif.n_frames >= 5
 
 
+@pytest.mark.parametrize("name", ["thesis_10", "thesis_15"])
+def test_bundled_scenarios_plan_and_resimulate(name, tmp_path):
+    """The other bundled scenes: a complete plan whose files are written and whose re-simulation
+    (finer step, ellipsoid links, mj_inverse torques) finds no collision and no limit exceeded."""
+    from jaxclutter.planning import solve_and_write
+
+    sc = load_scenario(name)
+    plan, files = solve_and_write(sc, tmp_path, config=SolveConfig.quick(), animation="none")
+    assert plan.feasible, plan.reasons
+    assert plan.sequence[-1] == sc.n_obstacles and len(plan.steps) == len(plan.sequence)
+    rs = plan.checks["resim"]
+    assert rs["ok"] and rs["speed_ratio"] <= 1 and rs["torque_ratio"] <= 1 and rs["joint_margin"] >= 0
+    assert {"plan.json", "plan.md", "report.html", "metrics.json"} <= set(files)
+    assert all((tmp_path / f"step_{k + 1}.png").exists() for k in range(len(plan.steps)))
+
+
 def test_deadlock_is_reported_in_words_and_in_plan_json(tmp_path):
     """deadlock_6: the target and O1 stand 4 mm apart; each blocks the other's grasp."""
     from jaxclutter.planning.outputs import write_plan
