@@ -12,10 +12,17 @@ the clutter? One query runs:
    the way. Each top grasp (``PlannerConfig.top_yaws``, where the shelf is tall enough) adds one
    deterministic attempt: a joint-space move to a hand-down configuration in front of the shelf
    (:meth:`Planner.top_home`), over the clutter, straight down;
+   before them (``fixed_routes``, default), per side grasp two routes that do not depend on what
+   was relocated, checked once per object and cached: the *aligned* approach (sideways in front of the
+   shelf until the hand is on the grasp's approach line, then straight in) and the RRT path planned
+   with every other object present. Each is tracked (steps 3-4) with every object present except
+   the ones its hand path must have gone (its conflicts), a superset of what stands in any query it
+   serves, so its verdict holds for every relocated set that contains its conflicts: monotone by
+   construction, where the RRT's random paths and the STPIK's reactions to the bottles present are not;
 3. the STPIK check of the path (joint limits > self-collision > obstacle avoidance > EE pose);
 4. the collision checker's test of the whole arm at every waypoint (CPU MuJoCo, or MJX in batches).
 
-The first attempt that passes is the plan. Each attempt draws from its own generator seeded by
+The first attempt that passes is the plan (a cached relocation-independent route first). Each attempt draws from its own generator seeded by
 (seed, obj, attempt), so the planner's answers do not depend on the order of queries, and the MJX
 checker (which runs all attempts of many queries and checks them in one call) gives the same answers
 as the CPU checker. Answers are cached by (obj, relocated set); a failed query reuses a cached plan of
@@ -101,12 +108,15 @@ class Planner:
     """Motion planner of one scene (host-side state: compiled model, caches)."""
 
     def __init__(self, scene: Scene, *, checker: str = "mujoco", seed: int = 0, budget: int = 6,
-                 cfg: mo.PlannerConfig = mo.PlannerConfig(), stpik: STPIKConfig = STPIKConfig()):
+                 cfg: mo.PlannerConfig = mo.PlannerConfig(), stpik: STPIKConfig = STPIKConfig(),
+                 fixed_routes: bool = True):
         if checker not in checker_names():
             raise ValueError(f"checker must be one of {checker_names()}, got {checker!r}")
         if isinstance(budget, bool) or not isinstance(budget, int) or budget < 1:
             raise ValueError(f"budget must be a positive int (attempts per query), got {budget!r}")
         self.scene, self.seed, self.budget, self.cfg, self.stpik_cfg = scene, int(seed), budget, cfg, stpik
+        self.fixed_routes = bool(fixed_routes)
+        self._fixed: dict[int, list] = {}  # obj -> [(grasp index, route, conflict mask, plan or None / unchecked)]
         self.robot = robots.jaco2()
         self.caps = jaco2_capsules()
         self.checker_name = checker
@@ -292,12 +302,96 @@ class Planner:
         path = mo.shortcut(self.hand, present, path, rng, self.cfg)
         return self.side_route(mo.densify(np.vstack([path, g.grasp[None]]), self.cfg.waypoint_step), g)
 
-    def stpik(self, relocated_obj: list[tuple[frozenset, int]], paths: list[Route]):
-        """STPIK check of many routes in one vectorised call (padded to a common length)."""
+    def aligned_route(self, g: mo.Grasp) -> Route:
+        """A side grasp's route that does not depend on the clutter: sideways along the staging line in
+        front of the shelf to where the grasp's approach line meets it, then straight in along the
+        approach to the pre-grasp and the grasp."""
+        x0, y0, _ = self.start
+        psi = g.pregrasp[2]
+        t = (g.pregrasp[1] - y0) / max(np.sin(psi), 1e-6)
+        entry = np.array([g.pregrasp[0] - t * np.cos(psi), y0, psi])
+        pts = np.stack([self.start, entry, g.pregrasp, g.grasp])
+        return self.side_route(mo.densify(pts, self.cfg.waypoint_step), g)
+
+    def full_clutter_route(self, obj: int, g: mo.Grasp, k: int) -> Route | None:
+        """The RRT route to side grasp ``k`` (``g``) of ``obj`` planned with every other object present
+        (None if none is found)."""
+        present = self.present(frozenset(), obj)
+        if not self.hand.free(np.stack([g.pregrasp, g.grasp]), present).all():
+            return None
+        rng = np.random.default_rng([self.seed, self.scene.n_objects, obj, 1000 + k])
+        path = mo.rrt_connect(self.hand, present, self.start, g.pregrasp, self.bounds, rng, self.cfg)
+        if path is None:
+            return None
+        path = mo.shortcut(self.hand, present, path, rng, self.cfg)
+        return self.side_route(mo.densify(np.vstack([path, g.grasp[None]]), self.cfg.waypoint_step), g)
+
+    def _fixed_routes(self, obj: int) -> list:
+        """Per reachable side grasp of ``obj``: its aligned and full-clutter routes with their conflict
+        masks (bottles the hand path meets, each alone; routes that meet a wall are left out); cached."""
+        if obj not in self._fixed:
+            rows = []
+            none = np.zeros(self.scene.n_objects, bool)
+            ok = self.reachable_grasps(obj)
+            for k, g in enumerate(self.grasps(obj)):
+                if g.kind != "side" or not ok[k]:
+                    continue
+                for route in (self.aligned_route(g), self.full_clutter_route(obj, g, k)):
+                    if route is None:
+                        continue
+                    states = mo.densify(route.ee, self.cfg.resolution)
+                    if not self.hand.free(states, none).all():
+                        continue
+                    conflict = 0
+                    for b in np.flatnonzero(self.present(frozenset(), obj)):
+                        one = none.copy()
+                        one[b] = True
+                        if not self.hand.free(states, one).all():
+                            conflict |= 1 << int(b)
+                    rows.append([k, route, conflict, False, None])  # [grasp, route, conflict, checked, q]
+            self._fixed[obj] = rows
+        return self._fixed[obj]
+
+    def fixed_plan(self, relocated: frozenset, obj: int, grasps: list[mo.Grasp]) -> Reach | None:
+        """The first relocation-independent route (module docstring) among the side grasps in ``grasps``
+        whose conflicts are all relocated and whose conservative check passes (checked once, cached)."""
+        if not self.fixed_routes:
+            return None
+        rel = sum(1 << i for i in relocated)
+        allowed = {id(g) for g in grasps}
+        gr = self.grasps(obj)
+        rows = [(i, row) for i, row in enumerate(self._fixed_routes(obj))
+                if id(gr[row[0]]) in allowed and not row[2] & ~rel]
+        unchecked = [row for _, row in rows if not row[3]]
+        if unchecked and not any(row[4] is not None for _, row in rows):  # check them in one STPIK call
+            envs = []
+            for row in unchecked:
+                present = self.present(frozenset(), obj)
+                present[[b for b in range(self.scene.n_objects) if row[2] >> b & 1]] = False
+                envs.append(present)
+            tr, lens = self.stpik([(frozenset(), obj)] * len(unchecked), [row[1] for row in unchecked],
+                                  present=np.stack(envs))
+            for j, row in enumerate(unchecked):
+                q = None
+                if tr.ok[j]:
+                    qq = _with_prefix(row[1], np.vstack([tr.q[j, :lens[j] - 1], tr.q[j, -1:]]))
+                    if not self.checker.collides(qq, envs[j]).any():
+                        q = qq
+                row[3], row[4] = True, q
+        for i, row in rows:
+            if row[4] is not None:
+                n_top = sum(g.kind == "top" for g in grasps)
+                return self._reach(relocated, obj, self.budget + n_top + i, row[1], row[4])
+        return None
+
+    def stpik(self, relocated_obj: list[tuple[frozenset, int]], paths: list[Route], present: np.ndarray | None = None):
+        """STPIK check of many routes in one vectorised call (padded to a common length); the bottles
+        present are those of each (relocated, obj), or ``present`` (B, N_o+1) when given."""
         W = max(len(r.p) for r in paths)
         pos = np.stack([np.vstack([r.p, np.repeat(r.p[-1:], W - len(r.p), 0)]) for r in paths])
         R = np.stack([np.concatenate([r.R, np.repeat(r.R[-1:], W - len(r.R), 0)]) for r in paths])
-        present = np.stack([self.present(r, o) for r, o in relocated_obj])
+        if present is None:
+            present = np.stack([self.present(r, o) for r, o in relocated_obj])
         q0 = np.stack([self.q_home if r.q_prefix is None else r.q_prefix[-1] for r in paths])
         tr = stpik_track(self.robot, self.geo, present, q0, pos, R, self.stpik_cfg)
         return tr, [len(r.p) for r in paths]
@@ -331,8 +425,13 @@ class Planner:
         """Many queries: every attempt's Cartesian path, ONE vectorised STPIK call over all of them,
         then the collision check of the paths that pass (MJX: one batched call; CPU MuJoCo: in attempt
         order, stopping at each query's first collision-free path). The first attempt (in order) that
-        passes both is a query's plan, whatever the checker."""
-        jobs = []  # (query index, attempt, route)
+        passes both is a query's plan, whatever the checker.
+
+        With the CPU checker each query runs in two rounds: its first attempt alone (RRT, STPIK,
+        MuJoCo), and only when that fails the other attempts in one batch, so a query whose first
+        attempt passes plans one path instead of ``budget``."""
+        out: list[Reach | None] = [None] * len(queries)
+        todo = []  # (query index, grasps)
         for qi, (rel, obj) in enumerate(queries):
             grasps = self.candidates(rel, obj)
             if grasps:
@@ -341,21 +440,45 @@ class Planner:
                 grasps = [g for g in grasps if ok[index[id(g)]]]
             if not grasps:
                 continue
-            seen = []
-            n_top = sum(g.kind == "top" for g in grasps)
-            for attempt in range(self.budget + n_top):
-                route = self.cartesian_path(rel, obj, attempt, grasps)
-                if route is None or any(len(route.p) == len(p) and np.array_equal(route.p, p) for p in seen):
-                    continue  # an identical path (e.g. the same straight line) is checked once
-                seen.append(route.p)
-                jobs.append((qi, attempt, route))
-        out: list[Reach | None] = [None] * len(queries)
-        if not jobs:
+            plan = self.fixed_plan(rel, obj, grasps)
+            if plan is not None:  # cached, relocation-independent: tried first (numbered after the others)
+                out[qi] = plan
+                continue
+            todo.append((qi, grasps))
+        def n_attempts(grasps):
+            return self.budget + sum(g.kind == "top" for g in grasps)
+
+        if isinstance(self.checker, MjxChecker):  # every attempt of every query in one batch
+            self._check(queries, [(qi, g, range(n_attempts(g))) for qi, g in todo], out, [])
             return out
+        for qi, grasps in todo:  # CPU: per query, the first attempt, then the others
+            seen: list[np.ndarray] = []
+            for attempts in (range(1), range(1, n_attempts(grasps))):
+                self._check(queries, [(qi, grasps, attempts)], out, seen)
+                if out[qi] is not None:
+                    break
+        return out
+
+    def _check(self, queries, items, out: list, seen: list) -> None:
+        """Routes of the given attempts of each (query index, grasps, attempts) item, one STPIK call,
+        the collision checks; fills ``out[qi]`` with the first attempt that passes. ``seen``: paths
+        already checked for the (single) query of a CPU round (identical paths are checked once)."""
+        jobs = []  # (query index, attempt, route)
+        for qi, grasps, attempts in items:
+            rel, obj = queries[qi]
+            mine = seen if len(items) == 1 else []
+            for attempt in attempts:
+                route = self.cartesian_path(rel, obj, attempt, grasps)
+                if route is None or any(len(route.p) == len(p) and np.array_equal(route.p, p) for p in mine):
+                    continue  # an identical path (e.g. the same straight line) is checked once
+                mine.append(route.p)
+                jobs.append((qi, attempt, route))
+        if not jobs:
+            return
         tr, lens = self.stpik([queries[qi] for qi, _, _ in jobs], [r for _, _, r in jobs])
         keep = [k for k in range(len(jobs)) if tr.ok[k]]
         if not keep:
-            return out
+            return
         full = {k: _with_prefix(jobs[k][2], np.vstack([tr.q[k, :lens[k] - 1], tr.q[k, -1:]])) for k in keep}
         if isinstance(self.checker, MjxChecker):
             qs = np.concatenate([full[k] for k in keep])
@@ -366,20 +489,17 @@ class Planner:
             ends = np.cumsum([lens[k] for k in keep])
             free = {k: not hit[e - lens[k]:e].any() for k, e in zip(keep, ends)}
         else:
-            free = {}
+            free, found = {}, set()
             for k in keep:
-                if out[jobs[k][0]] is None:
+                if jobs[k][0] not in found:
                     free[k] = not self.checker.collides(full[k], self.present(*queries[jobs[k][0]])).any()
                     if free[k]:
-                        out[jobs[k][0]] = True  # mark found; the Reach is built below
-            out = [None] * len(queries)
+                        found.add(jobs[k][0])
         for k in keep:
             qi, attempt, route = jobs[k]
             if out[qi] is None and free.get(k, False):
                 rel, obj = queries[qi]
                 out[qi] = self._reach(rel, obj, attempt, route, full[k])
-        return out
-
 
     def _reach(self, rel: frozenset, obj: int, attempt: int, route: Route, q: np.ndarray) -> Reach:
         """The :class:`Reach` of a route whose joint path q (prefix included) passed every check."""
@@ -505,7 +625,8 @@ class FeasibilityOracle:
 
 def feasibility_oracle(scene: Scene, *, checker: str = "mujoco", seed: int = 0, budget: int = 6,
                        cfg: mo.PlannerConfig = mo.PlannerConfig(),
-                       stpik: STPIKConfig = STPIKConfig(), monotone: bool = True) -> FeasibilityOracle:
+                       stpik: STPIKConfig = STPIKConfig(), monotone: bool = True,
+                       fixed_routes: bool = True) -> FeasibilityOracle:
     """The motion planner of ``scene`` as a cached feasibility oracle (see the module docstring).
 
     Args:
@@ -514,9 +635,12 @@ def feasibility_oracle(scene: Scene, *, checker: str = "mujoco", seed: int = 0, 
       seed: planner seed (answers are deterministic per seed). budget: attempts per query.
       cfg: Cartesian planner settings. stpik: STPIK settings. monotone: reuse cached plans of subsets
         when planning fails (see :class:`FeasibilityOracle`).
+      fixed_routes: first try the routes that do not depend on what was relocated, checked
+        conservatively and cached per object (see the module docstring; False: the RRT attempts and
+        top grasps only).
     """
-    return FeasibilityOracle(Planner(scene, checker=checker, seed=seed, budget=budget, cfg=cfg, stpik=stpik),
-                             monotone=monotone)
+    return FeasibilityOracle(Planner(scene, checker=checker, seed=seed, budget=budget, cfg=cfg, stpik=stpik,
+                                     fixed_routes=fixed_routes), monotone=monotone)
 
 
 def solvable(oracle, scene: Scene) -> bool:

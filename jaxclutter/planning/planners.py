@@ -11,16 +11,18 @@ number of relocations; ``math.inf`` when unsolved) and ``result.mp_queries.uniqu
 :func:`~jaxclutter.planning.feasibility_oracle`, a synthetic one, a plain function).
 
 :data:`TASK_PLANNERS` holds them by name; ``"auto"`` is the one :func:`jaxclutter.planning.solve`
-uses, :data:`AUTO` says which it is. It is the exact lazy search: on the bundled scenes and the
-synthetic benchmark it needs the fewest motion-planner queries of the registered planners and proves
-its answer optimal.
+uses, :data:`AUTO` says which it is. It is the bounded lazy A* (:mod:`~jaxclutter.planning.search`):
+it proves the same optimum as the exact lazy search and, on the bundled and generated 10-30-object
+shelves (``experiments/planning_scale.py``), asks the motion planner several times less, in less
+wall time, for both objectives; on an oracle without the planner's geometry it is the lazy exact
+search with monotone inference.
 """
 
 from __future__ import annotations
 
 from typing import Any, Callable, Sequence
 
-from jaxclutter.planning import baselines, qtree
+from jaxclutter.planning import baselines, qtree, search
 
 TaskPlanner = Callable[..., Any]
 """``planner(oracle, n_obstacles, *, weights=None, seed=0) -> result`` (see the module docstring)."""
@@ -51,7 +53,18 @@ def rnd_b(oracle, n_obstacles: int, *, weights: Sequence[float] | None = None, s
     return baselines.rnd_b(oracle, n_obstacles, weights=weights, seed=seed)
 
 
-AUTO = "exact"
+def bounded(oracle, n_obstacles: int, *, weights: Sequence[float] | None = None, seed: int = 0) -> search.SearchResult:
+    """Lazy A* with the oracle's geometric bounds and monotone inference (:func:`search.astar`, default
+    :class:`search.SearchConfig`; deterministic, ``seed`` unused): the exact optimum, proven."""
+    return search.astar(oracle, n_obstacles, weights=weights, config=search.SearchConfig())
+
+
+def bounded_batch(oracle, n_obstacles: int, *, weights: Sequence[float] | None = None, seed: int = 0) -> search.SearchResult:
+    """:func:`bounded` verifying up to 8 entries of equal f in one ``oracle.many`` call (for the MJX checker)."""
+    return search.astar(oracle, n_obstacles, weights=weights, config=search.SearchConfig(batch=8))
+
+
+AUTO = "bounded"
 """The registered planner that ``"auto"`` stands for."""
 
 TASK_PLANNERS: dict[str, TaskPlanner] = {
@@ -60,6 +73,8 @@ TASK_PLANNERS: dict[str, TaskPlanner] = {
     "qtree_thesis": qtree_thesis,
     "greedy": greedy,
     "rnd_b": rnd_b,
+    "bounded": bounded,
+    "bounded_batch": bounded_batch,
 }
 TASK_PLANNERS["auto"] = TASK_PLANNERS[AUTO]
 
