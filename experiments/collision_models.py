@@ -40,6 +40,8 @@ def main(argv=None) -> int:
     ap.add_argument("--epochs", type=int, default=18,
                     help="epochs per model: the length of the cosine schedule (early stopping may end it sooner)")
     ap.add_argument("--batches", default="1,256,1024", help="comma-separated batch sizes timed per query")
+    ap.add_argument("--noise-std", type=float, default=0.0,
+                    help="camera depth-noise std at 1 m [m] of both datasets (grows as z**2; 0: clean depth)")
     ap.add_argument("--data", default=None, help="folder holding train/ and test_unseen/ (default: generate)")
     ap.add_argument("--baseline", type=int, default=0,
                     help="also run the Alg. 4.1 mesh baseline on this many test_unseen samples (needs Open3D)")
@@ -51,7 +53,8 @@ def main(argv=None) -> int:
         cfg = StudyConfig(models=models, data=sizes, checker_sizes="quick", epochs=1, width=0.125, points=128,
                           batches=(1, 8), timing_queries=8)
     else:
-        sizes = DataConfig(train_samples=args.train_samples, unseen_samples=args.unseen_samples, workers=args.workers)
+        sizes = DataConfig(train_samples=args.train_samples, unseen_samples=args.unseen_samples, workers=args.workers,
+                           noise_std_1m=args.noise_std)
         cfg = StudyConfig(models=models, data=sizes, budget_s=args.budget, epochs=args.epochs,
                           batches=tuple(int(b) for b in args.batches.split(",")), timing_queries=256,
                           width=args.width, points=args.points)

@@ -65,6 +65,16 @@ def _write(path: Path, payload: dict, config=None) -> Path:
     return write_metrics(path, payload, config=config)
 
 
+def _child_metrics(path: Path) -> dict:
+    """The metrics JSON a sub-script wrote, its own machine and config kept under ``child_*`` keys
+    (this script's write sets ``machine`` and ``config``)."""
+    res = json.loads(path.read_text())
+    for key in ("machine", "config"):
+        if key in res:
+            res[f"child_{key}"] = res.pop(key)
+    return res
+
+
 # --------------------------------------------------------------------------------------------- kernels
 def part_kernels(out: Path, args) -> dict:
     import xml.etree.ElementTree as ET
@@ -301,16 +311,16 @@ def _zip_files(zpath: Path, files) -> None:
 
 
 def part_collision(out: Path, args) -> dict:
-    work = Path(args.work) / "collision"
+    work = Path(args.work) / ("collision" if not args.noise_std else f"collision_noise{args.noise_std:g}")
     cmd = [sys.executable, str(HERE / "collision_models.py"), "--out", str(work), "--models", args.models,
-           "--epochs", str(args.epochs), "--workers", str(os.cpu_count() or 1)]
+           "--epochs", str(args.epochs), "--workers", str(os.cpu_count() or 1), "--noise-std", str(args.noise_std)]
     if args.smoke:
         cmd.append("--smoke")
     if args.data:
         cmd += ["--data", args.data]
     t0 = time.perf_counter()
     subprocess.run(cmd, cwd=ROOT, check=True)
-    res = json.loads((work / "collision_models.json").read_text())
+    res = _child_metrics(work / "collision_models.json")
     res["gpu_all_wall_s"] = time.perf_counter() - t0
     return res
 
@@ -321,7 +331,7 @@ def part_workspace(out: Path, args) -> dict:
     if args.smoke:
         cmd.append("--smoke")
     subprocess.run(cmd, cwd=ROOT, check=True)
-    res = json.loads((work / "gpu_workspace.json").read_text())
+    res = _child_metrics(work / "gpu_workspace.json")
     figs = sorted(p for p in work.iterdir() if p.suffix in (".png", ".md"))
     if figs:
         _zip_files(out / "gpu_workspace_figures.zip", figs)
@@ -336,6 +346,8 @@ def main(argv=None) -> int:
     ap.add_argument("--models", default="fast_pointnet", help="collision part: comma-separated model names")
     ap.add_argument("--epochs", type=int, default=18, help="collision part: epochs of every model")
     ap.add_argument("--data", default=None, help="collision part: existing train/ + test_unseen/ folder")
+    ap.add_argument("--noise-std", type=float, default=0.0,
+                    help="collision part: camera depth-noise std at 1 m [m] (0: clean depth; datasets in their own folder)")
     ap.add_argument("--work", default="/tmp/gpu_all_work", help="scratch folder (datasets, checkpoints)")
     args = ap.parse_args(argv)
     out = Path(args.out)

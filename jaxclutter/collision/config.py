@@ -33,6 +33,8 @@ class DataConfig:
       seed, unseen_seed: root seeds of the train and test_unseen datasets.
       samples_per_scene, scenes_per_shard: sharding (:class:`GenerationConfig`).
       workers: generator processes (the content does not depend on it; default: all cores).
+      noise_std_1m: the camera's depth-noise std at 1 m [m] (growing as z**2, :class:`~.camera.Camera`);
+        0: clean depth.
     """
 
     train_samples: int = 60_000
@@ -42,12 +44,15 @@ class DataConfig:
     samples_per_scene: int = 200
     scenes_per_shard: int = 5
     workers: int = dataclasses.field(default_factory=_cpu_count)
+    noise_std_1m: float = 0.0
 
     def __post_init__(self):
         for name in ("train_samples", "unseen_samples", "samples_per_scene", "scenes_per_shard", "workers"):
             v = getattr(self, name)
             if int(v) != v or v < 1:
                 raise ValueError(f"{name} must be a positive integer, got {v!r}")
+        if not (float(self.noise_std_1m) >= 0.0 and float(self.noise_std_1m) < float("inf")):
+            raise ValueError(f"noise_std_1m must be a finite number >= 0, got {self.noise_std_1m!r}")
 
     @classmethod
     def quick(cls, **kw) -> "DataConfig":
@@ -65,7 +70,7 @@ class DataConfig:
         n = int(samples if samples is not None else self.train_samples if train else self.unseen_samples)
         s = int(seed if seed is not None else self.seed if train else self.unseen_seed)
         return GenerationConfig(samples=n, split=split, seed=s, samples_per_scene=min(self.samples_per_scene, n),
-                                scenes_per_shard=self.scenes_per_shard)
+                                scenes_per_shard=self.scenes_per_shard, noise_std_1m=float(self.noise_std_1m))
 
 
 @dataclasses.dataclass(frozen=True)
