@@ -1,6 +1,7 @@
 """``jaxclutter reproduce``: runs every chapter's experiment and writes one report.
 
-Each chapter registers a function ``reproduce(outdir: Path, quick: bool, progress) -> ChapterResult``,
+Each chapter registers a function ``reproduce(outdir: Path, quick: bool, progress) -> ChapterResult``
+(:class:`jaxclutter.utils.report.ChapterResult`, re-exported here),
 always in the module ``jaxclutter/<package>/experiment.py``, in :data:`CHAPTERS`. The chapter writes
 its own ``metrics.json`` and figures into ``outdir`` (``<out>/<key>/``); this module writes
 
@@ -15,32 +16,14 @@ page gets them relative to its own folder.
 
 from __future__ import annotations
 
-import dataclasses
 import importlib
 import re
 from pathlib import Path
-from typing import Any
 
 from jaxclutter.utils.bench import machine, timed
-from jaxclutter.utils.report import Progress, relpath, silent, write_metrics, write_report
+from jaxclutter.utils.report import ChapterResult, Progress, relpath, silent, write_metrics, write_report
 
-
-@dataclasses.dataclass
-class ChapterResult:
-    """What a chapter hands back to the report.
-
-    Attributes:
-      title: section title, e.g. "Kinematics and CLIK (thesis ch. 2.1.1)".
-      markdown: body of the section (tables, figure links relative to the chapter's folder, or to the
-        report folder).
-      summary: a few one-line results for the console.
-      metrics: the chapter's metrics (also written by the chapter as metrics.json).
-    """
-
-    title: str
-    markdown: str
-    summary: list[str]
-    metrics: dict[str, Any]
+__all__ = ["CHAPTERS", "ChapterResult", "TITLE", "run"]
 
 
 # (key, "module:function"): order = order in the report. Each later chapter adds its line.

@@ -154,7 +154,7 @@ def test_the_checker_catches_a_console_error(chromium, tmp_path):
 
 def _stand_in_chapter(outdir, quick, progress):
     """A chapter for ``reproduce.run``: its figure and table, linked from its own folder."""
-    from jaxclutter.reproduce import ChapterResult
+    from jaxclutter.utils.report import ChapterResult
 
     fig, ax = report.figure(figsize=(2, 2))
     ax.bar(["a", "b"], [1.0, 2.0])

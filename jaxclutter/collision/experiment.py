@@ -163,7 +163,7 @@ def _models_markdown(m: dict, cfg: StudyConfig) -> str:
 
 def reproduce(out: str | Path, quick: bool, progress: Progress = silent):
     """Chapter ``collision_data``: :func:`run` of ``DataConfig.quick()`` or ``DataConfig()``."""
-    from jaxclutter.reproduce import ChapterResult
+    from jaxclutter.utils.report import ChapterResult
 
     m = run(DataConfig.quick() if quick else DataConfig(), out, progress)
     summary = [f"{k}: {v['samples']} samples at {v['samples_per_s']:.1f}/s, colliding {v['colliding_fraction']:.3f}"
@@ -177,7 +177,7 @@ def reproduce_models(out: str | Path, quick: bool, progress: Progress = silent):
     The two best of our measurements: ``residual_pointnet`` (ours) and the thesis's best, Fast-PointNet;
     quick (2-core CPU budget) at width 0.25 and Fast-PointNet on 256-point clouds (MixNet's 156 x 156
     convolution trunk took minutes per epoch on the 2-core CPU even at width 0.25)."""
-    from jaxclutter.reproduce import ChapterResult
+    from jaxclutter.utils.report import ChapterResult
 
     cfg = StudyConfig.quick() if quick else StudyConfig()
     m = run(cfg, out, progress)

@@ -165,7 +165,7 @@ def run(cfg: DynamicsConfig, outdir: Path, progress: Progress = silent) -> dict:
 
 def reproduce(outdir: Path, quick: bool = True, progress: Progress = silent):
     """Chapter entry of ``jaxclutter reproduce``: :func:`run` with ``DynamicsConfig.quick()`` or the defaults."""
-    from jaxclutter.reproduce import ChapterResult
+    from jaxclutter.utils.report import ChapterResult
 
     cfg = DynamicsConfig.quick() if quick else DynamicsConfig()
     metrics, md = _run(cfg, outdir, progress)

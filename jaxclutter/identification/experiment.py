@@ -131,9 +131,9 @@ def reproduce(outdir: str | Path, quick: bool = True, progress: Progress = silen
     """The chapter of ``jaxclutter reproduce``: :func:`run` on :func:`reproduce_config`, summarised.
 
     Returns:
-      :class:`jaxclutter.reproduce.ChapterResult`.
+      :class:`jaxclutter.utils.report.ChapterResult`.
     """
-    from jaxclutter.reproduce import ChapterResult
+    from jaxclutter.utils.report import ChapterResult
 
     cfg = reproduce_config(quick)
     outdir = Path(outdir)

@@ -223,7 +223,7 @@ def _markdown(cfg: KinematicsConfig, m: dict) -> str:
 
 def reproduce(outdir: Path, quick: bool = True, progress: Progress = silent):
     """Chapter entry of ``jaxclutter reproduce``: :func:`run` with ``KinematicsConfig.quick()`` or the defaults."""
-    from jaxclutter.reproduce import ChapterResult
+    from jaxclutter.utils.report import ChapterResult
 
     outdir = Path(outdir)
     cfg = KinematicsConfig.quick() if quick else KinematicsConfig()

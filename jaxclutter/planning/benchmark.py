@@ -24,6 +24,8 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from jaxclutter.planning import baselines, qtree, synthetic
+from jaxclutter.planning.oracle import feasibility_oracle
+from jaxclutter.planning.scene import load_scenario
 from jaxclutter.utils.report import Progress, figure, markdown_table, save_figure, silent
 
 VARIANTS = tuple((p, s) for s in ("breadth", "depth") for p in qtree.POLICIES)
@@ -66,10 +68,8 @@ def real_problem(name: str, *, checker: str = "mujoco", seed: int = 0) -> Proble
     One cached ``planning.feasibility_oracle`` per problem: trainings that share it pay each (set, object)
     query once in wall time, while :func:`qtree.train` still counts MP_q per training.
     """
-    from jaxclutter import planning
-
-    scene = planning.load_scenario(name)
-    return Problem(name, planning.feasibility_oracle(scene, checker=checker, seed=seed), scene.n_obstacles,
+    scene = load_scenario(name)
+    return Problem(name, feasibility_oracle(scene, checker=checker, seed=seed), scene.n_obstacles,
                    tuple(float(x) for x in scene.weights), scene)
 
 
@@ -86,15 +86,13 @@ def file_problem(path: str, *, oracle: str = "mujoco", seed: int = 0) -> Problem
         return synthetic_problem(sc[path])
     if oracle not in ("mujoco", "synthetic"):
         raise ValueError(f"oracle must be 'mujoco' or 'synthetic', got {oracle!r}")
-    from jaxclutter import planning
-
-    scene = planning.load_scenario(path)
+    scene = load_scenario(path)
     name = Path(path).stem
     if oracle == "synthetic":
         xy = [tuple(map(float, o)) for o in scene.obstacles] + [tuple(map(float, scene.target))]
         return synthetic_problem(synthetic.make_scene(xy, scene.weights, name=f"{name} (synthetic oracle)",
                                                       radius=float(scene.radius)))
-    return Problem(name, planning.feasibility_oracle(scene, seed=seed), scene.n_obstacles,
+    return Problem(name, feasibility_oracle(scene, seed=seed), scene.n_obstacles,
                    tuple(float(x) for x in scene.weights), scene)
 
 

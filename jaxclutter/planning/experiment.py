@@ -140,7 +140,7 @@ def run(config: PlanningConfig, out: Path, progress: Progress = silent) -> dict[
 
 def reproduce(out: Path, quick: bool = True, progress: Progress = silent):
     """The chapter entry of ``jaxclutter reproduce``: :func:`run` with :meth:`PlanningConfig.quick` or the full config."""
-    from jaxclutter.reproduce import ChapterResult
+    from jaxclutter.utils.report import ChapterResult
 
     m = run(PlanningConfig.quick() if quick else PlanningConfig(), out, progress)
     md = m.pop("markdown")

@@ -13,6 +13,8 @@ Every chapter, experiment and CLI reports through these few names, so all run fo
   else), an atomic PNG write that closes the figure.
 * :func:`write_report`: ``report.md`` and a self-contained ``report.html`` (every image embedded as
   a ``data:`` URI, inline CSS, nothing fetched when it is opened) from the same Markdown.
+* :class:`ChapterResult`: what a chapter's ``reproduce`` hands to :mod:`jaxclutter.reproduce` (defined
+  here, so that the chapters import nothing from the module that calls them).
 
 Host-side only; never traced.
 """
@@ -38,7 +40,7 @@ from jaxclutter.utils.io import atomic_write_bytes, atomic_write_json, atomic_wr
 
 __all__ = [
     "Progress", "silent", "tqdm_progress", "write_metrics", "relpath", "markdown_table", "figure",
-    "save_figure", "write_report",
+    "save_figure", "write_report", "ChapterResult",
 ]
 
 
@@ -110,6 +112,24 @@ def tqdm_progress(file: Any = None, *, leave: bool = True) -> Iterator[Progress]
 
 
 # ------------------------------------------------------------------------------------------ metrics
+@dataclasses.dataclass
+class ChapterResult:
+    """What a chapter's ``reproduce(out, quick, progress)`` hands back to the all-chapter report.
+
+    Attributes:
+      title: section title, e.g. "Kinematics and CLIK (thesis ch. 2.1.1)".
+      markdown: body of the section (tables, figure links relative to the chapter's folder, or to the
+        report folder).
+      summary: a few one-line results for the console.
+      metrics: the chapter's metrics (also written by the chapter as metrics.json).
+    """
+
+    title: str
+    markdown: str
+    summary: list[str]
+    metrics: dict[str, Any]
+
+
 def relpath(path: str | os.PathLike, folder: str | os.PathLike) -> str:
     """``path`` relative to ``folder`` with ``/`` separators (``..`` where it lies outside).
 

@@ -329,7 +329,7 @@ def write_chapter_report(out: str | Path) -> Path:
 
 def reproduce(outdir: Path, quick: bool = True, progress: Progress = silent):
     """Chapter entry of ``jaxclutter reproduce``: :func:`run` with ``ExperimentConfig.quick()`` or the full sizes."""
-    from jaxclutter.reproduce import ChapterResult
+    from jaxclutter.utils.report import ChapterResult
 
     cfg = ExperimentConfig.quick() if quick else ExperimentConfig()
     m = run(cfg, outdir, progress or silent)
