@@ -33,6 +33,7 @@ from jaxclutter.planning import TASK_PLANNERS, Scene, feasibility_oracle, load_s
 from jaxclutter.planning.bounds import GeometricBounds
 from jaxclutter.planning.generator import GeneratorConfig, generate_scene
 from jaxclutter.planning.search import relaxed_optimum
+from jaxclutter.utils.io import atomic_write_text
 from jaxclutter.utils.report import markdown_table, write_metrics
 
 GEOMETRIC = ("bounded", "bounded_batch")
@@ -234,7 +235,7 @@ def main():
             write_metrics(out, {"uptime_start": load, "uptime_end": subprocess.run(["uptime"], capture_output=True,
                                                                                    text=True).stdout.strip(),
                                 "summary": summary, "scenes": rows, "table_md": md}, config=vars(args))
-    out.with_suffix(".md").write_text(md + "\n")
+    atomic_write_text(out.with_suffix(".md"), md + "\n")
     print(md)
 
 

@@ -84,12 +84,6 @@ def test_bench_imports_nothing_of_utils_so_there_is_no_circle():
     assert not [m for m in imported if m.startswith("jaxclutter.utils")], imported
 
 
-def test_run_metadata_is_the_machine_description():
-    from jaxclutter.utils.io import run_metadata
-
-    assert set(run_metadata()) == set(bench.machine())
-
-
 def test_time_per_query_tiles_the_rows_to_each_batch_and_picks_the_best():
     seen = []
 

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 PKG = Path(__file__).resolve().parents[1] / "jaxclutter"
-HOST_EDGE_MODULES = {"learn/trainer.py"}  # the trainer: the issue names it as a host edge
+HOST_EDGE_MODULES = {"learn/trainer.py"}  # the trainer compiles its train and eval steps (it is the edge)
 
 
 def _is_jit(node: ast.AST) -> bool:

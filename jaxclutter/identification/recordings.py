@@ -280,18 +280,22 @@ def load_recording(path, n: int, n_min: int, convention: str = "dh", robot_name:
 def save_recording(path, rec: Recording, convention: str = "dh", robot_name: str = "jaco2",
                    joint_names=None) -> Path:
     """Writes a recording as CSV or NPZ (by suffix), in the given convention (the inverse of loading);
-    CSV columns are named ``q_<joint>`` etc. when ``joint_names`` (n,) are given, else numbered."""
+    CSV columns are named ``q_<joint>`` etc. when ``joint_names`` (n,) are given, else numbered.
+    The file is written atomically."""
+    import io
+
+    from jaxclutter.utils.io import atomic_write_bytes, atomic_write_text, npz_bytes
+
     path = Path(path)
     q, tau, qd, qdd = rec.q, rec.tau, rec.qd, rec.qdd
     if convention == "kinova":
         q, tau, qd, qdd = dh_to_kinova(q, tau, qd, qdd, robot_name)
     n = q.shape[1]
-    path.parent.mkdir(parents=True, exist_ok=True)
     if path.suffix.lower() == ".npz":
         arrays = {"t": rec.t, "q": q, "tau": tau}
         if qd is not None:
             arrays.update(qd=qd, qdd=qdd)
-        np.savez(path, **arrays)
+        atomic_write_bytes(path, npz_bytes(arrays))
     else:
         cols = [rec.t[:, None], q, tau] + ([qd, qdd] if qd is not None else [])
         header = _columns(n, qd is not None)
@@ -299,7 +303,9 @@ def save_recording(path, rec: Recording, convention: str = "dh", robot_name: str
             names = list(joint_names)
             header = ["t"] + [f"{kind}_{names[int(h[len(kind):]) - 1]}" for h in header[1:]
                               for kind in [next(k for k in _KINDS if h.startswith(k) and h[len(k):].isdigit())]]
-        np.savetxt(path, np.hstack(cols), delimiter=",", header=",".join(header), comments="", fmt="%.17g")
+        buf = io.StringIO()
+        np.savetxt(buf, np.hstack(cols), delimiter=",", header=",".join(header), comments="", fmt="%.17g")
+        atomic_write_text(path, buf.getvalue())
     return path
 
 

@@ -74,12 +74,3 @@ def _to_jsonable(x: Any) -> Any:
 def atomic_write_json(path: str | os.PathLike, obj: Any) -> Path:
     """Atomic JSON write; NumPy/JAX arrays and scalars are converted to lists and numbers."""
     return atomic_write_text(path, json.dumps(_to_jsonable(obj), indent=2, sort_keys=True) + "\n")
-
-
-
-def run_metadata() -> dict[str, Any]:
-    """Alias of :func:`jaxclutter.utils.bench.machine` for callers not yet on
-    :func:`jaxclutter.utils.report.write_metrics` (which records it under ``"machine"``); to be removed."""
-    from jaxclutter.utils.bench import machine  # bench imports nothing of jaxclutter.utils: no circle
-
-    return machine()
