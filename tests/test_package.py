@@ -66,20 +66,35 @@ def test_position_and_jacobian_exported_beside_its_batch_form():
     np.testing.assert_allclose(np.asarray(J), np.asarray(jc.jacobian(robot, q)), atol=TOL)
 
 
-@pytest.mark.parametrize("package", ["kinematics", "ik", "dynamics"])
+# chapter package -> the config classes its face lists (each with a ``quick()`` variant)
+CHAPTER_CONFIGS = {
+    "ik": ("KinematicsConfig",), "dynamics": ("DynamicsConfig",), "identification": ("IdentificationConfig",),
+    "planning": ("PlanningConfig",), "collision": ("DataConfig", "StudyConfig"), "workspace": ("ExperimentConfig",),
+}
+
+
+@pytest.mark.parametrize("package", ["kinematics", "ik", "dynamics", "identification", "planning", "collision",
+                                     "workspace", "learn"])
 def test_chapter_faces_resolve_every_name_in_all(package):
-    """Every name a chapter's ``__all__`` lists is an attribute, and its experiment/config are reachable."""
+    """Every name a chapter's ``__all__`` lists is an attribute, once; its experiment module and config are listed."""
     import importlib
 
     mod = importlib.import_module(f"jaxclutter.{package}")
     missing = [name for name in mod.__all__ if not hasattr(mod, name)]
     assert not missing, missing
     assert len(set(mod.__all__)) == len(mod.__all__)
+    if package in CHAPTER_CONFIGS:
+        assert {"experiment", *CHAPTER_CONFIGS[package]} <= set(mod.__all__)
+        assert callable(mod.experiment.run) and callable(mod.experiment.reproduce)
 
 
 def test_chapter_configs_have_quick_variants():
+    import importlib
+
     import jaxclutter as jc
 
-    for cfg in (jc.ik.KinematicsConfig, jc.dynamics.DynamicsConfig, jc.kinematics.BenchConfig):
+    configs = [jc.kinematics.BenchConfig] + [getattr(importlib.import_module(f"jaxclutter.{p}"), name)
+                                             for p, names in CHAPTER_CONFIGS.items() for name in names]
+    for cfg in configs:
         full, quick = cfg(), cfg.quick()
-        assert type(quick) is cfg and quick != full
+        assert type(quick) is cfg and quick != full, cfg

@@ -13,10 +13,16 @@
   exact optimum with fewer motion-planner queries), :mod:`synthetic` (instant geometric stand-in
   oracles), :mod:`benchmark` (Tables 3.1-3.6 as code).
 * :mod:`generator`: seeded packed shelves of 20-30 objects; :mod:`monotonicity`: the oracle's
-  monotonicity counted.
+  monotonicity counted; :mod:`collision_check`: the oracle's collision checkers (:class:`MujocoChecker`,
+  :class:`MjxChecker`).
+* the chapter: :class:`PlanningConfig` (``quick()``) and :mod:`experiment` (``run``, ``reproduce``,
+  ``train_one`` of ``jaxclutter planning train``).
 """
 
-from jaxclutter.planning import baselines, benchmark, bounds, generator, monotonicity, planners, qtree, search, synthetic
+from jaxclutter.planning import (baselines, benchmark, bounds, collision_check, experiment, generator, monotonicity,
+                                 planners, qtree, search, synthetic)
+from jaxclutter.planning.collision_check import MjxChecker, MujocoChecker
+from jaxclutter.planning.experiment import PlanningConfig
 from jaxclutter.planning.bounds import GeometricBounds
 from jaxclutter.planning.generator import GeneratorConfig, generate_scene
 from jaxclutter.planning.baselines import DQNConfig, PlanResult
@@ -38,9 +44,12 @@ __all__ = [
     "solve", "solve_and_write", "Plan", "PlanStep", "SolveConfig",
     # the motion-planner oracle
     "feasibility_oracle", "FeasibilityOracle", "Reach", "solvable", "G_U", "G_O", "G_T", "monotonicity",
+    "collision_check", "MujocoChecker", "MjxChecker",
     # task planners and their results
     "TASK_PLANNERS", "task_planner", "planners", "qtree", "baselines", "benchmark", "synthetic",
     "QTreeConfig", "QTreeResult", "PlanResult", "DQNConfig",
     "search", "astar", "SearchConfig", "SearchResult", "bounds", "GeometricBounds",
     "SyntheticScene", "SyntheticOracle",
+    # the chapter
+    "PlanningConfig", "experiment",
 ]
