@@ -216,6 +216,7 @@ def test_dynamics_base_params_writes_its_table(tmp_path, capsys):
     assert cli.main(["dynamics", "base-params", "--robot", "planar3", "--samples", "200", "--out", str(tmp_path)]) == 0
     text = (tmp_path / "base_parameters_planar3.md").read_text()
     assert "n_b = 7" in text and text.strip() in capsys.readouterr().out
+    assert "n_b = 7" in (tmp_path / "report.html").read_text()  # the run folder's page
     assert cli.main(["dynamics", "base-params", "--robot", "ur5"]) == 2
     assert "robot must be one of" in _one_error_line(capsys, "dynamics")
 

@@ -22,6 +22,7 @@ def _cmd_base_params(args: argparse.Namespace) -> int:
     from jaxclutter.dynamics.experiment import base_params_report
     from jaxclutter.kinematics.files import load_robot
     from jaxclutter.utils.io import atomic_write_text
+    from jaxclutter.utils.report import write_report
 
     cfg = _config(args)
     with jax.enable_x64(True):
@@ -30,7 +31,8 @@ def _cmd_base_params(args: argparse.Namespace) -> int:
     print(text)
     if args.out is not None:
         path = atomic_write_text(f"{args.out}/base_parameters_{cfg.robot}.md", text + "\n")
-        print(f"\nwritten to {path}")
+        page = write_report(args.out, f"Base parameters of {robot.name}", text + "\n")
+        print(f"\nwritten to {path} and {page}")
     return 0
 
 
@@ -58,7 +60,7 @@ def register(subparsers) -> None:
         s.add_argument("--seed", type=int, default=None, help="seed of the samples (default 0)")
         s.add_argument("--rtol", type=float, default=None, help="rank tolerance relative to max |R_jj| (default 1e-8)")
         s.add_argument("--quick", action="store_true", help="the quick settings of `jaxclutter reproduce --quick`")
-    b.add_argument("--out", default=None, help="also write base_parameters_<robot>.md into this folder")
+    b.add_argument("--out", default=None, help="also write base_parameters_<robot>.md and report.md/.html into this folder")
     r.add_argument("--out", default="runs/dynamics", help="output folder (default runs/dynamics)")
     b.set_defaults(func=_cmd_base_params)
     r.set_defaults(func=_cmd_run)
