@@ -19,6 +19,8 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
 
+from jaxclutter.utils.report import Progress, silent
+
 BATCH_AXIS = "batch"
 
 
@@ -88,7 +90,7 @@ def replicate(tree: Any, mesh: Mesh) -> Any:
 
 
 def map_batched(fn: Callable[..., Any], *args: Any, mesh: Mesh | None = None, chunk: int | None = None,
-                progress: Callable[[int], None] | None = None) -> Any:
+                progress: Progress = silent, stage: str = "batch") -> Any:
     """Applies a batched function (already vmapped, typically jitted) over the leading axis.
 
     Every call of ``fn`` sees the same batch shape (the last chunk is padded by repeating its last
@@ -100,7 +102,9 @@ def map_batched(fn: Callable[..., Any], *args: Any, mesh: Mesh | None = None, ch
       mesh: shard the batch over this mesh (None: default device, unchanged behaviour).
       chunk: process at most this many samples per call (bounds device memory); rounded up to a
         multiple of the mesh size.
-      progress: called with the number of samples done after each chunk.
+      progress: a :class:`~jaxclutter.utils.report.Progress`, called as ``progress(stage, done, B)``
+        with the number of samples done after each chunk.
+      stage: the stage name given to ``progress``.
 
     Returns:
       fn's outputs for all B samples, as NumPy arrays (gathered on the host).
@@ -122,6 +126,5 @@ def map_batched(fn: Callable[..., Any], *args: Any, mesh: Mesh | None = None, ch
             part = shard_batch(part, mesh)
         out = fn(*part)
         outs.append(jax.tree_util.tree_map(lambda y: np.asarray(y)[:size], out))
-        if progress:
-            progress(min(start + step, b))
+        progress(stage, min(start + step, b), b)
     return jax.tree_util.tree_map(lambda *ys: np.concatenate(ys, axis=0), *outs)

@@ -147,9 +147,9 @@ def test_map_batched_pads_the_tail_and_compiles_once():
 
     x = np.arange(157, dtype=np.float32)[:, None]
     seen = []
-    out = map_batched(fn, x, chunk=64, progress=seen.append)
+    out = map_batched(fn, x, chunk=64, progress=lambda *a: seen.append(a), stage="double")
     np.testing.assert_array_equal(out, 2 * x)
     assert set(calls) == {(64, 1)}  # the 29-row tail is padded to the chunk shape
-    assert seen == [64, 128, 157]
+    assert seen == [("double", 64, 157), ("double", 128, 157), ("double", 157, 157)]  # Progress(stage, done, total)
     with pytest.raises(ValueError, match="chunk"):
         map_batched(fn, x, chunk=0)

@@ -138,8 +138,9 @@ def test_single_instance_label_pair_equals_batched():
 def test_chunked_labelling_equals_one_batch():
     q0, goal = _reference_pairs(20, seed=5)
     seen = []
-    np.testing.assert_array_equal(label_pairs(q0, goal, chunk=8, progress=seen.append), label_pairs(q0, goal))
-    assert seen == [8, 16, 20]
+    np.testing.assert_array_equal(label_pairs(q0, goal, chunk=8, progress=lambda *a: seen.append(a)),
+                                  label_pairs(q0, goal))
+    assert seen == [("label", 8, 20), ("label", 16, 20), ("label", 20, 20)]  # Progress(stage, done, total)
 
 
 TINY = DatasetConfig(n_uniform=400, shard_size=200, min_per_class=30, resample_per_round=120, max_rounds=2,

@@ -37,6 +37,7 @@ from jaxclutter import backends as bk
 from jaxclutter.core import lanes as ln
 from jaxclutter.parallel import map_batched
 from jaxclutter.robot import Array, Robot, check_q
+from jaxclutter.utils.report import Progress, silent
 
 N_CLASSES = 8
 ALGORITHMS = ("none", "manipulability", "joint_limits")
@@ -345,8 +346,7 @@ def make_jitted_labeller(config: LabelConfig, dtype: Any, robot: Robot | None = 
 
 
 def label_pairs(q0: Any, goal: Any, config: LabelConfig | None = None, *, robot: Robot | None = None,
-                chunk: int | None = None, progress: Callable[[int], None] | None = None,
-                mesh: Any = None) -> np.ndarray:
+                chunk: int | None = None, progress: Progress = silent, mesh: Any = None) -> np.ndarray:
     """Table 5.1 classes of a batch of start/goal pairs on ``planar3`` or ``robot`` (all three algorithms).
 
     One jitted batch call (:func:`make_jitted_labeller`: lane-wise on the CPU, ``vmap`` of
@@ -380,7 +380,7 @@ def label_pairs(q0: Any, goal: Any, config: LabelConfig | None = None, *, robot:
       config: settings; defaults to ``LabelConfig()``.
       robot: the chain (None: ``robots.planar3()``).
       chunk: optional chunk size (default: the whole batch at once).
-      progress: called with the number of pairs done after each chunk.
+      progress: ``progress("label", done, B)`` with the number of pairs done after each chunk.
       mesh: optional ``jax.sharding.Mesh`` from :func:`jaxclutter.parallel.make_mesh`: the batch
         axis of every chunk is sharded over its devices (data parallel, no communication). Classes
         equal the single-device ones (see tests/test_parallel.py).
@@ -399,4 +399,4 @@ def label_pairs(q0: Any, goal: Any, config: LabelConfig | None = None, *, robot:
     dtype = jnp.asarray(q0[:1] if np.issubdtype(q0.dtype, np.floating) else q0[:1].astype(float)).dtype
     np_dtype = np.dtype(dtype)
     return map_batched(make_jitted_labeller(config, np_dtype, robot), q0.astype(np_dtype), goal.astype(np_dtype), mesh=mesh,
-                       chunk=chunk, progress=progress)
+                       chunk=chunk, progress=progress or silent, stage="label")

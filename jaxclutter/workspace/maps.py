@@ -13,7 +13,7 @@ from typing import Callable
 import numpy as np
 
 from jaxclutter.utils.bench import timed
-from jaxclutter.utils.report import Progress, figure, markdown_table, save_figure
+from jaxclutter.utils.report import Progress, figure, markdown_table, save_figure, silent
 from jaxclutter.workspace.labels import N_CLASSES, LabelConfig, label_pairs
 
 MAP_Q0 = {
@@ -52,8 +52,9 @@ def grid_goals(n: int, extent: float = 3.0) -> np.ndarray:
 
 
 def label_map(q0, n: int, config: LabelConfig | None = None, chunk: int | None = None,
-              progress: Callable[[int], None] | None = None) -> np.ndarray:
-    """(n, n) Table 5.1 classes of the goal grid for one start q0 (3,) [rad], by rollouts."""
+              progress: Progress = silent) -> np.ndarray:
+    """(n, n) Table 5.1 classes of the goal grid for one start q0 (3,) [rad], by rollouts
+    (``progress("label", done, n * n)`` after each chunk)."""
     q0 = np.asarray(q0, np.float32)
     if q0.shape != (3,):
         raise ValueError(f"q0 must have shape (3,) [rad], got {q0.shape}")
@@ -92,7 +93,7 @@ def draw_thesis_maps(n: int, config: LabelConfig | None, outdir: str | Path,
     out = {"maps": {}, "areas": {}, "agreement": {}, "rollout_seconds": 0.0}
     cell = (6.0 / n) ** 2
     for key, q0 in MAP_Q0.items():
-        tick = None if progress is None else (lambda d, k=key: progress(f"map {k}", d, n * n))
+        tick = silent if progress is None else (lambda _stage, d, t, k=key: progress(f"map {k}", d, t))
         m, seconds = timed(label_map, q0, n, config, chunk=chunk, progress=tick)
         out["rollout_seconds"] += seconds
         q_txt = "[pi/4, pi/3, " + ("pi/3]" if q0[2] > 0 else "-pi/3]")

@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import functools
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -40,7 +40,7 @@ from jaxclutter import robots
 from jaxclutter.core import lanes as ln
 from jaxclutter.parallel import map_batched
 from jaxclutter.robot import Array, Robot
-from jaxclutter.utils.report import figure, save_figure
+from jaxclutter.utils.report import Progress, figure, save_figure, silent
 from jaxclutter.workspace.labels import (
     LabelConfig, check_pairs, classes_from_zeta, goal_width, rollout_margins_lanes, task_of,
 )
@@ -55,10 +55,11 @@ def _margins_fn(config: LabelConfig, dtype: Any, dh: ln.DHConstants, name: str):
 
 
 def margin_pairs(q0: Any, goal: Any, config: LabelConfig | None = None, *, robot: Robot | None = None,
-                 chunk: int | None = None, progress: Callable[[int], None] | None = None) -> np.ndarray:
+                 chunk: int | None = None, progress: Progress = silent) -> np.ndarray:
     """Signed margins (B, 3) of F1, F2, F3 for a batch of pairs (module docstring for the definition).
 
-    Same rollouts, inputs and checks as :func:`~jaxclutter.workspace.labels.label_pairs`.
+    Same rollouts, inputs and checks as :func:`~jaxclutter.workspace.labels.label_pairs`;
+    ``progress("margins", done, B)`` after each chunk.
 
     Returns:
       (B, 3) float margins; ``classes_from_margins`` of them equals ``label_pairs``.
@@ -73,7 +74,8 @@ def margin_pairs(q0: Any, goal: Any, config: LabelConfig | None = None, *, robot
     dtype = np.dtype(jnp.asarray(q0[:1].astype(float) if not np.issubdtype(q0.dtype, np.floating) else q0[:1]).dtype)
     robot = robots.planar3(dtype) if robot is None else robot
     fn = _margins_fn(config, dtype, ln.dh_constants(robot), robot.name)
-    return map_batched(fn, q0.astype(dtype), goal.astype(dtype), chunk=chunk, progress=progress)
+    return map_batched(fn, q0.astype(dtype), goal.astype(dtype), chunk=chunk, progress=progress or silent,
+                       stage="margins")
 
 
 def classes_from_margins(margins: Array) -> np.ndarray:
