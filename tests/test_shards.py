@@ -63,8 +63,10 @@ def test_resume_keeps_finished_shards_and_adopts_unlisted_ones(tmp_path):
     made = []
     w = shards.ShardWriter(tmp_path, KIND, CONFIG, n_shards=4, info={"units": "none"})
     assert sorted(w.done) == [0, 1, 2]  # shard 2 adopted after its meta was verified
-    man2 = shards.fill(w, lambda i: made.append(i) or _make(i))
+    seen = []
+    man2 = shards.fill(w, lambda i: made.append(i) or _make(i), progress=lambda *a: seen.append(a), stage="rebuild")
     assert made == [3] and os.stat(p1).st_mtime_ns == mtime1
+    assert seen == [("rebuild", 3, 4), ("rebuild", 4, 4)]  # Progress(stage, shards done, n_shards): resumed at 3
     assert man2["shards"][3]["sha256"] == sha3
     assert man2["counts"] == man["counts"]  # the adopted shard's stats came from its meta
 

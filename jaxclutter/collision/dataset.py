@@ -177,7 +177,7 @@ def generate(cfg: GenerationConfig, out: str | Path, workers: int = 1, progress:
 
     Args:
       cfg: generation config. out: output folder. workers: processes (1 = in this process).
-      progress: called as ``progress("collision <split>", samples_done, samples_total)`` after each shard.
+      progress: called as ``progress("collision <split> shards", shards_done, n_shards)`` after each shard.
 
     Raises:
       ValueError: the folder holds a dataset of another config, or a corrupt/mismatched shard.
@@ -185,9 +185,8 @@ def generate(cfg: GenerationConfig, out: str | Path, workers: int = 1, progress:
     cam = Camera.d455(noise_std_1m=cfg.noise_std_1m)
     writer = shards.ShardWriter(out, FORMAT, dataclasses.asdict(cfg), n_shards=cfg.n_shards, info=_info(cfg, cam),
                                 summary=_class_balance)
-    stage = f"collision {cfg.split}"
-    return shards.fill(writer, functools.partial(shard_content, cfg), workers=workers,
-                       progress=lambda rows, _shards: progress(stage, rows, cfg.samples))
+    return shards.fill(writer, functools.partial(shard_content, cfg), workers=workers, progress=progress,
+                       stage=f"collision {cfg.split} shards")
 
 
 def generate_splits(data, out: str | Path, progress: Progress = silent) -> dict[str, dict]:

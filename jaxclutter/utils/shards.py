@@ -43,6 +43,7 @@ from typing import Any, Callable, Iterator, Mapping, Sequence
 import numpy as np
 
 from jaxclutter.utils.io import atomic_write_bytes, atomic_write_json, npz_bytes
+from jaxclutter.utils.report import Progress, silent
 
 FORMAT = "jaxclutter.shards/1"
 MANIFEST = "manifest.json"
@@ -318,7 +319,7 @@ def _fill_job(args) -> dict[str, Any]:
 
 
 def fill(writer: ShardWriter, make_shard: Callable[[int], ShardContent], *, workers: int = 1,
-         progress: Callable[[int, int], None] | None = None, level: int | None = 1) -> dict[str, Any]:
+         progress: Progress = silent, stage: str = "shards", level: int | None = 1) -> dict[str, Any]:
     """Makes every missing shard of ``0 .. writer.n_shards - 1`` and finishes the dataset.
 
     Args:
@@ -326,7 +327,9 @@ def fill(writer: ShardWriter, make_shard: Callable[[int], ShardContent], *, work
       make_shard: ``i -> ShardContent``, deterministic in ``i`` (picklable when ``workers > 1``:
         a module-level function or a ``functools.partial`` of one).
       workers: processes ("spawn"); 1 runs in this process.
-      progress: ``progress(rows_done, shards_done)`` after each shard.
+      progress: a :class:`~jaxclutter.utils.report.Progress`, called as ``progress(stage, shards_done,
+        n_shards)`` once at the start and after each shard.
+      stage: the stage name given to ``progress``.
       level: NPZ deflate level.
 
     Returns:
@@ -339,12 +342,9 @@ def fill(writer: ShardWriter, make_shard: Callable[[int], ShardContent], *, work
 
     def record(entry):
         man = writer.add(entry)
-        if progress:
-            progress(man["counts"]["rows"], man["shards_done"])
+        progress(stage, man["shards_done"], writer.n_shards)
 
-    if progress:
-        man = writer.manifest()
-        progress(man["counts"]["rows"], man["shards_done"])
+    progress(stage, writer.manifest()["shards_done"], writer.n_shards)
     if workers > 1 and len(jobs) > 1:
         import multiprocessing as mp
 
