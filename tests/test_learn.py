@@ -238,7 +238,7 @@ def test_resume_continues_bit_identically(tmp_path, source):
             raise Stop
 
     with pytest.raises(Stop):
-        learn.fit(_Mix, train, val, cfg, ckpt_dir=tmp_path / "b", progress=stop_after_2)
+        learn.fit(_Mix, train, val, cfg, ckpt_dir=tmp_path / "b", on_epoch=stop_after_2)
     resumed = learn.fit(_Mix, train, val, cfg, ckpt_dir=tmp_path / "b")
     assert resumed.resumed_from == 2 and resumed.epochs_run == 4
     assert [h.loss for h in resumed.history] == [h.loss for h in full.history]

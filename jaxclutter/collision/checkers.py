@@ -142,8 +142,9 @@ class CheckerConfig:
 
 
 def train_checker(cfg: CheckerConfig, arrays: dict, split: dict, ckpt_dir: str | Path | None,
-                  progress: Callable | None = None):
-    """Trains ``cfg.model`` on ``split["train"]`` with early stopping on ``split["val"]``.
+                  on_epoch: Callable | None = None):
+    """Trains ``cfg.model`` on ``split["train"]`` with early stopping on ``split["val"]``; ``on_epoch``
+    as in :func:`jaxclutter.learn.fit`.
 
     Returns:
       :class:`jaxclutter.learn.TrainResult` (resumes from ``ckpt_dir`` if it holds this run).
@@ -155,7 +156,7 @@ def train_checker(cfg: CheckerConfig, arrays: dict, split: dict, ckpt_dir: str |
     val = ArrayData(inputs_of(arrays, cfg.model, split["val"], cfg.points), y[split["val"]]) \
         if len(split["val"]) else None
     meta = {"model": cfg.model, "checker": dataclasses.asdict(cfg)}
-    return fit(cfg.builder(), train, val, cfg.train_config(), ckpt_dir=ckpt_dir, progress=progress, meta=meta)
+    return fit(cfg.builder(), train, val, cfg.train_config(), ckpt_dir=ckpt_dir, on_epoch=on_epoch, meta=meta)
 
 
 def probabilities(model, batch: dict, batch_size: int = 1024) -> np.ndarray:

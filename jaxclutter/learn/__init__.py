@@ -3,7 +3,7 @@
 Public API (other chapters code against these names):
 
 Training (:mod:`~jaxclutter.learn.trainer`, the host edge that compiles):
-  * ``fit(make_model, train, val, config, *, ckpt_dir=None, mesh=None, progress=None, meta=None)
+  * ``fit(make_model, train, val, config, *, ckpt_dir=None, mesh=None, on_epoch=None, meta=None)
     -> TrainResult``: ``make_model(nnx.Rngs(config.seed)) -> nnx.Module`` mapping an input pytree to
     outputs; ``train``/``val`` are :class:`ArrayData` or :class:`StreamData` (``val`` may be None).
   * ``TrainConfig`` (epochs, batch_size, optimizer "adam"/"adamw"/"sgd", learning_rate, schedule,

@@ -357,7 +357,7 @@ def _model_of(graphdef, params, rest) -> nnx.Module:
 
 def fit(make_model: Callable[[nnx.Rngs], nnx.Module], train: ArrayData | StreamData,
         val: ArrayData | StreamData | None, config: TrainConfig, *, ckpt_dir: str | Path | None = None,
-        mesh: Any = None, progress: Callable[[EpochStats], None] | None = None, meta: Any = None) -> TrainResult:
+        mesh: Any = None, on_epoch: Callable[[EpochStats], None] | None = None, meta: Any = None) -> TrainResult:
     """Trains ``make_model(nnx.Rngs(config.seed))`` and returns a :class:`TrainResult`.
 
     Args:
@@ -372,7 +372,8 @@ def fit(make_model: Callable[[nnx.Rngs], nnx.Module], train: ArrayData | StreamD
       mesh: ``jax.sharding.Mesh`` of :func:`jaxclutter.parallel.make_mesh` for data-parallel
         training (state replicated, every batch split over the mesh's axis; batch sizes must be
         multiples of the device count). None: the default device.
-      progress: called with each epoch's :class:`EpochStats` after its checkpoint is written.
+      on_epoch: called with each epoch's :class:`EpochStats` after its checkpoint is written (a hook with
+        the epoch's numbers, not a :class:`~jaxclutter.utils.report.Progress`).
       meta: JSON-able description of the model (its settings), stored with the checkpoints and
         required to match on resume; read it back with :func:`checkpoint_info`.
 
@@ -502,8 +503,8 @@ def fit(make_model: Callable[[nnx.Rngs], nnx.Module], train: ArrayData | StreamD
                                                  **_train_state_json(best_value, best_epoch, bad_epochs, stopped)})))
                 latest_mgr.wait_until_finished()
                 atomic_write_json(ckpt_dir / "history.json", [h.to_json() for h in history])
-            if progress is not None:
-                progress(stats)
+            if on_epoch is not None:
+                on_epoch(stats)
     finally:
         if latest_mgr is not None:
             latest_mgr.close()

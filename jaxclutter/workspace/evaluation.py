@@ -277,7 +277,7 @@ def train_classifier(c: Candidate, u_train: np.ndarray, y_train: np.ndarray, u_v
             raise ValueError(f"classes of {name} must be 1..{N_CLASSES}, got range {y.min()}..{y.max()}")
         data.append(learn.ArrayData(u, y - 1))
     return learn.fit(c.make_model, data[0], data[1], c.train_config(), ckpt_dir=ckpt_dir, mesh=mesh,
-                     progress=lambda h: (progress or silent)(f"train {c.name}", h.epoch, c.epochs), meta=c.to_json())
+                     on_epoch=lambda h: (progress or silent)(f"train {c.name}", h.epoch, c.epochs), meta=c.to_json())
 
 
 def train_candidate(c: Candidate, sets: dict, folder: Path,

@@ -118,7 +118,7 @@ def run_jaco2(cfg: ExtrasConfig, outdir: Path, say: Progress) -> dict[str, Any]:
     r = learn.fit(c.make_model, learn.ArrayData(features(q0, goal), classes - 1),
                   learn.ArrayData(features(held["val"]["q0"], held["val"]["goal"]), held["val"]["classes"] - 1),
                   c.train_config(), ckpt_dir=outdir / "eval" / "ckpt_jaco2", meta=c.to_json(),
-                  progress=lambda h: say("train jaco2", h.epoch, c.epochs))
+                  on_epoch=lambda h: say("train jaco2", h.epoch, c.epochs))
     model = r.best_model
     u = held["uniform"]
     rep = report(u["classes"], predict_u(model, features(u["q0"], u["goal"])))
@@ -160,10 +160,10 @@ def run_margins(cfg: ExtrasConfig, outdir: Path, say: Progress) -> dict[str, Any
     reg = learn.fit(lambda rngs: Net(c.hidden, c.encoding, 3, rngs=rngs),
                     learn.ArrayData(sets["train"]["u"], sets["train"]["margins"]),
                     learn.ArrayData(sets["val"]["u"], sets["val"]["margins"]), reg_cfg,
-                    progress=lambda h: say("train margins", h.epoch, c.epochs))
+                    on_epoch=lambda h: say("train margins", h.epoch, c.epochs))
     cls = learn.fit(c.make_model, learn.ArrayData(sets["train"]["u"], sets["train"]["classes"] - 1),
                     learn.ArrayData(sets["val"]["u"], sets["val"]["classes"] - 1), c.train_config(),
-                    progress=lambda h: say("train 8-class", h.epoch, c.epochs))
+                    on_epoch=lambda h: say("train 8-class", h.epoch, c.epochs))
     te = sets["test"]
     pred_m = np.asarray(learn.predict(reg.best_model, te["u"]))
     cal = calibration(pred_m, te["margins"])
