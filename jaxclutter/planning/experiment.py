@@ -86,9 +86,8 @@ def run(config: PlanningConfig, out: Path, progress: Progress = silent) -> dict[
     out.mkdir(parents=True, exist_ok=True)
     metrics: dict = {"scenarios": {}}
     lines = ["Shelf scenes (thesis Fig. 3.5/3.16 style; target red, obstacles darker = heavier) and the "
-             "CPU feasibility oracle of Fig. 3.2 (Cartesian RRT-Connect, STPIK check, MuJoCo collision check).", "",
-             "| scenario | obstacles | feasible at start | greedy solution (lightest feasible first) | unique queries | median query [ms] | total [s] |",
-             "|---|---|---|---|---|---|---|"]
+             "CPU feasibility oracle of Fig. 3.2 (Cartesian RRT-Connect, STPIK check, MuJoCo collision check).", ""]
+    scene_rows = []
     for k, name in enumerate(config.scenarios):
         sc = load_scenario(name)
         orc = feasibility_oracle(sc, seed=config.oracle_seed)
@@ -102,22 +101,21 @@ def run(config: PlanningConfig, out: Path, progress: Progress = silent) -> dict[
         metrics["scenarios"][name] = {"n_obstacles": sc.n_obstacles, "feasible_at_start": start,
                                       "greedy_order": order, "unique_queries": st["unique_queries"],
                                       "raw_queries": st["raw_queries"], "median_query_ms": med, "time_s": dt}
-        lines.append(f"| {name} | {sc.n_obstacles} | {', '.join(object_name(sc, o) for o in start)} | {seq} | "
-                     f"{st['unique_queries']} | {med:.1f} | {dt:.1f} |")
+        scene_rows.append([name, sc.n_obstacles, ", ".join(object_name(sc, o) for o in start), seq,
+                           st["unique_queries"], f"{med:.1f}", f"{dt:.1f}"])
         first = next((orc.plan(frozenset(), o) for o in start), None)
         draw_scene(sc, out / f"{name}.png", plan=first, robot=orc.planner.robot,
                    title=f"{name}: planned reach of {object_name(sc, first.obj)}" if first else name)
         progress(f"planning: {name}: {len(start)} feasible at start, greedy {seq}, "
                  f"{st['unique_queries']} queries, {dt:.1f} s", k + 1, len(config.scenarios))
+    lines.append(markdown_table(["scenario", "obstacles", "feasible at start", "greedy solution (lightest feasible first)",
+                                 "unique queries", "median query [ms]", "total [s]"], scene_rows))
     lines += ["", *[f"![{n}]({out.name}/{n}.png)" for n in config.scenarios], ""]
     md, qm = benchmark.quick_section(out, runs=config.runs, progress=progress)
     lines += ["", "### Q-Tree task planner", "", md]
     metrics["qtree"] = qm
     metrics["plans"] = {}
-    if config.solve_scenarios:
-        lines += ["", "### Complete relocation plans (planning solve)", "",
-                  "| scenario | feasible | sequence | relocations | motion [s] | plan time [s] | re-simulation |",
-                  "|---|---|---|---|---|---|---|"]
+    plan_rows, plan_pictures = [], []
     for name in config.solve_scenarios:
         sc = load_scenario(name)
         plan, _ = solve_and_write(sc, out / f"plan_{name}", config=config.solve, frames=30, progress=progress)
@@ -127,11 +125,15 @@ def run(config: PlanningConfig, out: Path, progress: Progress = silent) -> dict[
                                   "resim_ok": rs.get("ok"), "reasons": list(plan.reasons),
                                   "folder": f"plan_{name}"}
         seq = " -> ".join(object_name(sc, o) for o in plan.sequence) or "-"
-        lines.append(f"| {name} | {plan.feasible} | {seq} | {max(0, len(plan.sequence) - 1)} | "
-                     f"{metrics['plans'][name]['motion_s']:.0f} | {plan.times['total']:.1f} | "
-                     f"{'clean' if rs.get('ok') else rs.get('problem', '-')} |")
+        plan_rows.append([name, plan.feasible, seq, max(0, len(plan.sequence) - 1),
+                          f"{metrics['plans'][name]['motion_s']:.0f}", f"{plan.times['total']:.1f}",
+                          "clean" if rs.get("ok") else rs.get("problem", "-")])
         if plan.steps:
-            lines.append(f"\n![{name} step 1]({out.name}/plan_{name}/step_1.png)\n")
+            plan_pictures.append(f"\n![{name} step 1]({out.name}/plan_{name}/step_1.png)\n")
+    if config.solve_scenarios:
+        lines += ["", "### Complete relocation plans (planning solve)", "",
+                  markdown_table(["scenario", "feasible", "sequence", "relocations", "motion [s]", "plan time [s]",
+                                  "re-simulation"], plan_rows), *plan_pictures]
     write_metrics(out / "metrics.json", metrics, config=config)
     write_report(out, TITLE, "\n".join(lines).replace(f"]({out.name}/", "]("))
     metrics["markdown"] = "\n".join(lines)

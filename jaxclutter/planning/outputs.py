@@ -24,7 +24,7 @@ import numpy as np
 
 from jaxclutter.planning.scene import object_name, place_spots
 from jaxclutter.utils.io import atomic_write_text
-from jaxclutter.utils.report import figure, save_figure, write_metrics, write_report
+from jaxclutter.utils.report import figure, markdown_table, save_figure, write_metrics, write_report
 
 
 def plan_title(plan) -> str:
@@ -42,32 +42,31 @@ def plan_markdown(plan, animation: bool = True) -> str:
     if plan.reasons:
         lines += ["## Why there is no plan", ""] + [f"- {r}" for r in plan.reasons] + [""]
     if plan.steps:
-        lines += ["## Steps", "", "| # | object | kind | grasp | place (x, y, z) [m] | duration [s] | "
-                  + " | ".join(s.name for s in plan.steps[0].motion.segments) + " | max speed / limit | max torque / limit |",
-                  "|---" * (8 + len(plan.steps[0].motion.segments)) + "|"]
+        segments = [s.name for s in plan.steps[0].motion.segments]
+        rows = []
         for k, st in enumerate(plan.steps):
             m = st.motion
             durs = [m.traj.t[s.end] - m.traj.t[s.start] for s in m.segments]
             g = m.grasp
             grasp = f"{g.kind}, yaw {np.degrees(g.yaw):.0f} deg" + (f", pitch {np.degrees(g.pitch):.0f} deg" if g.kind == "side" else "")
-            lines.append(f"| {k + 1} | {object_name(sc, st.object)} | {st.kind} | {grasp} | "
-                         f"({st.place[0]:.3f}, {st.place[1]:.3f}, {st.place[2]:.3f}) | {m.traj.duration:.1f} | "
-                         + " | ".join(f"{d:.1f}" for d in durs) + f" | {m.limits['speed']:.2f} | {m.limits['torque']:.2f} |")
+            rows.append([k + 1, object_name(sc, st.object), st.kind, grasp,
+                         f"({st.place[0]:.3f}, {st.place[1]:.3f}, {st.place[2]:.3f})", f"{m.traj.duration:.1f}",
+                         *(f"{d:.1f}" for d in durs), f"{m.limits['speed']:.2f}", f"{m.limits['torque']:.2f}"])
+        header = ["#", "object", "kind", "grasp", "place (x, y, z) [m]", "duration [s]", *segments,
+                  "max speed / limit", "max torque / limit"]
+        lines += ["## Steps", "", markdown_table(header, rows)]
         lines += ["", f"Place area: {sc.place_area.kind}.", ""]
         lines += [f"![step {k + 1}](step_{k + 1}.png)\n" for k in range(len(plan.steps))]
         lines += ["![animation](plan.gif)", ""] if animation else []
     if plan.checks:
-        lines += ["## Checks", "", "| check | result |", "|---|---|"]
-        for who, c in plan.checks.items():
-            for k, v in c.items():
-                lines.append(f"| {who}: {k} | {v:.3g} |" if isinstance(v, float) else f"| {who}: {k} | {v} |")
-        lines.append("")
+        rows = [(f"{who}: {k}", f"{v:.3g}" if isinstance(v, float) else str(v))
+                for who, c in plan.checks.items() for k, v in c.items()]
+        lines += ["## Checks", "", markdown_table(("check", "result"), rows), ""]
     if plan.replans:
         lines += ["## Steps vetoed on the way (the search resumed after each)", ""]
         lines += [f"- {object_name(sc, r['object'])} after {[object_name(sc, o) for o in r['relocated']]}: "
                   f"{r['segment']} ({r['reason']})" for r in plan.replans] + [""]
-    lines += ["## Times [s]", "", "| stage | seconds |", "|---|---|"]
-    lines += [f"| {k} | {v:.2f} |" for k, v in plan.times.items()] + [""]
+    lines += ["## Times [s]", "", markdown_table(("stage", "seconds"), list(plan.times.items()), fmt=(None, ".2f")), ""]
     return "\n".join(lines)
 
 
