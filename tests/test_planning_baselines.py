@@ -105,6 +105,16 @@ def test_plan_cli_writes_its_out_folder(capsys, tmp_path):
     assert (out / saved["figure"]).stat().st_size > 10_000
     assert (out / "report.html").exists() and "train.png" in (out / "report.md").read_text()
     assert main(["planning", "train", "--scenario", "no_such_file.json", "--out", str(tmp_path / "x")]) == 2
+    bench = tmp_path / "bench"
+    assert main(["plan", "bench", "--scenario", "synthetic-5", "--quick", "--out", str(bench)]) == 0
+    saved = json.loads((bench / "planning_bench.json").read_text())
+    weight = saved["problems"]["synthetic-5"]["weight"]
+    assert weight["optimum"] == pytest.approx(ref)  # the brute-force optimum of the weight objective, above
+    exact = [r for r in weight["baselines"] if r["method"].startswith("exact")]
+    assert exact and all(r["optimal_fraction"] == 1.0 for r in exact)
+    assert saved["config"]["runs"] == 10 and "machine" in saved
+    assert "](planning_convergence.png)" in (bench / "planning_bench.md").read_text()
+    assert "data:image/png;base64" in (bench / "report.html").read_text()
 
 
 def test_registry_runs_every_planner_on_any_oracle():

@@ -38,20 +38,14 @@ def _cmd_train(args) -> int:
 
 def _cmd_bench(args) -> int:
     from jaxclutter.planning import benchmark
-    from jaxclutter.utils.io import atomic_write_text
-    from jaxclutter.utils.report import tqdm_progress, write_metrics, write_report
+    from jaxclutter.planning.experiment import bench_one
+    from jaxclutter.utils.report import tqdm_progress
 
     prob = benchmark.file_problem(args.scenario, oracle=args.oracle, seed=args.seed)
-    out = Path(args.out)
-    cfg = _config(args)
     with tqdm_progress() as progress:
-        md, metrics = benchmark.quick_section(out, [prob], runs=cfg.runs, progress=progress)
-    md = md.replace(f"]({out.name}/", "](")
-    atomic_write_text(out / "planning_bench.md", md)
-    write_metrics(out / "planning_bench.json", metrics, config=cfg)
-    write_report(out, f"Task planners on {prob.name}", md)
+        md, _ = bench_one(prob, _config(args), Path(args.out), progress=progress)
     print(md)
-    print(f"written to {out}")
+    print(f"written to {args.out}")
     return 0
 
 

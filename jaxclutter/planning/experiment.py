@@ -1,5 +1,6 @@
-"""The planning chapter (thesis ch. 3): its config, ``run`` and ``reproduce``, and one Q-Tree training
-with its outputs (``jaxclutter planning train``).
+"""The planning chapter (thesis ch. 3): its config, ``run`` and ``reproduce``, one Q-Tree training
+with its outputs (``jaxclutter planning train``) and the task-planner benchmark of one scene
+(``jaxclutter planning bench``).
 
 ``run`` draws the bundled shelf scenes like Fig. 3.5 / 3.16 with a planned reach, relocates them with
 the greedy planner on the CPU feasibility oracle (Fig. 3.2) and records the oracle's statistics, then
@@ -20,6 +21,7 @@ from jaxclutter.planning.figures import draw_scene
 from jaxclutter.planning.oracle import feasibility_oracle
 from jaxclutter.planning.scene import Scene, load_scenario, object_name
 from jaxclutter.planning.solve import SolveConfig, solve_and_write
+from jaxclutter.utils.io import atomic_write_text
 from jaxclutter.utils.report import Progress, markdown_table, silent, write_metrics, write_report
 
 SCENARIOS = ("thesis_5", "thesis_10", "thesis_15")
@@ -149,6 +151,27 @@ def reproduce(out: Path, quick: bool = True, progress: Progress = silent):
     summary = [f"{n}: greedy {v['greedy_order']} -> T, {v['unique_queries']} oracle queries"
                for n, v in m["scenarios"].items()]
     return ChapterResult(title=TITLE, markdown=md, summary=summary, metrics=m)
+
+
+def bench_one(problem: benchmark.Problem, config: PlanningConfig, out: Path,
+              progress: Progress = silent) -> tuple[str, dict[str, Any]]:
+    """The task-planner benchmark on one problem (``jaxclutter planning bench``): Q-Tree (thesis and fixed
+    methods) against the baselines, both objectives, ``config.runs`` trainings per row.
+
+    Writes ``out/planning_bench.md``, ``out/planning_bench.json`` (:func:`write_metrics`, the config
+    under ``config``), ``out/planning_convergence.png`` and ``out/report.md`` / ``report.html``.
+
+    Returns:
+      (markdown, metrics) of :func:`~jaxclutter.planning.benchmark.quick_section`, the figure linked
+      relative to ``out``.
+    """
+    out = Path(out)
+    md, metrics = benchmark.quick_section(out, [problem], runs=config.runs, progress=progress)
+    md = md.replace(f"]({out.name}/", "](")
+    atomic_write_text(out / "planning_bench.md", md)
+    write_metrics(out / "planning_bench.json", metrics, config=config)
+    write_report(out, f"Task planners on {problem.name}", md)
+    return md, metrics
 
 
 def train_one(problem: benchmark.Problem, config: qtree.QTreeConfig, out: Path | None, *, objective: str = "count",
