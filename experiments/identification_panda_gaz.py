@@ -310,7 +310,7 @@ def run(gaz: Path, urdf: Path, out: Path, cfg: GazConfig) -> dict:
                 "(GPL-3.0: not redistributed; this JSON holds results only)",
         "split": {"t_start": t0, "t_split": t_split, "t_end": t1, "id_fraction": cfg.id_fraction},
         "preprocessing": {"id": m["trajectories"][0], "val": val.info},
-        "selection": selection, "chosen": best, "robot_model": model_source, "prior": str(urdf),
+        "selection": selection, "chosen": best, "robot_model": model_source, "prior": Path(urdf),
         "ours": ours, "theirs": theirs, "model": m["model"], "figure": figpath,
         "metric": "relative torque error ||tau - tau_hat|| / ||tau|| over the held-out samples (Eq. 2.59's "
                   "varsigma_r), per joint and overall; tau: the logged link-side torques, Butterworth-filtered "
