@@ -32,7 +32,7 @@ import numpy as np
 
 from jaxclutter.robot import Robot
 from jaxclutter.utils.data import data_root, read_json
-from jaxclutter.utils.se3 import dh_poses, homogeneous, rot_z, rpy_to_matrix
+from jaxclutter.utils.se3 import homogeneous, rot_z, rpy_to_matrix
 
 
 def data_dir() -> Path:
@@ -174,9 +174,11 @@ def _jaco2_dh_arrays():
 
 def jaco2_relative_poses(q_urdf) -> np.ndarray:
     """``T_DHi_URDFi`` (7, 4, 4): pose of URDF link i in DH frame i at matching angles."""
+    from jaxclutter.kinematics.numpy_fk import dh_frames  # the one NumPy DH chain (imported when used)
+
     s, o = jaco2_urdf_to_dh()
     q_dh = s * np.asarray(q_urdf, float) + o
-    T_dh = dh_poses(*_jaco2_dh_arrays(), q_dh)
+    T_dh = dh_frames(dict(zip(("a", "alpha", "d", "offset"), _jaco2_dh_arrays())), q_dh)
     T_u = jaco2_urdf_poses(q_urdf)
     return np.stack([np.linalg.inv(T_dh[i]) @ T_u[i] for i in range(1, 8)])
 

@@ -39,7 +39,8 @@ import numpy as np
 from jaxclutter.identification import geometry as geo
 from jaxclutter.identification import methods as M
 from jaxclutter.identification.model import JointModel, extend_base
-from jaxclutter.utils.se3 import dh_poses, homogeneous, rpy_to_matrix
+from jaxclutter.kinematics.numpy_fk import dh_frames
+from jaxclutter.utils.se3 import homogeneous, rpy_to_matrix
 
 # Prior attribute of the robot model per joint term (None: 0 in the prior).
 _TERM_ATTR = {"viscous": "damping", "coulomb": "friction", "offset": None, "armature": "armature"}
@@ -73,7 +74,7 @@ def chain_poses(robot, q=None) -> tuple[list[np.ndarray], list[np.ndarray], np.n
             links.append(T @ Tl[i])
         return joints, links, T @ np.asarray(robot.T_tool, float)
     # Standard DH: joint i turns about z of DH frame i - 1; link frame i is DH frame i.
-    T = dh_poses(*(np.asarray(x, float) for x in (robot.a, robot.alpha, robot.d, robot.offset)), q)
+    T = dh_frames(robot, q)
     return [T[i] for i in range(n)], [T[i + 1] for i in range(n)], T[n]
 
 

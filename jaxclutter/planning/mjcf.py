@@ -17,6 +17,7 @@ from jaxclutter.planning.geometry import RobotCapsules, jaco2_capsules
 from jaxclutter.planning.scene import PLACE_MARGIN, Scene
 from jaxclutter.robot import Robot
 from jaxclutter.utils.data import read_json
+from jaxclutter.utils.se3 import dh_fixed_part
 
 AWAY = np.array([0.0, -5.0, -5.0])
 """Mocap position of a bottle that is not in the clutter (relocated or grasped) [m]."""
@@ -39,14 +40,6 @@ def _quat_mul(p: np.ndarray, q: np.ndarray) -> np.ndarray:
 
 def _fmt(v) -> str:
     return " ".join(f"{float(x):.6g}" for x in np.ravel(v))
-
-
-def _dh_const(a: float, alpha: float, d: float) -> np.ndarray:
-    """Tz(d) Tx(a) Rx(alpha) as a 4x4 matrix."""
-    T = np.eye(4)
-    T[:3, :3] = [[1, 0, 0], [0, np.cos(alpha), -np.sin(alpha)], [0, np.sin(alpha), np.cos(alpha)]]
-    T[:3, 3] = [a, 0.0, d]
-    return T
 
 
 @functools.lru_cache(maxsize=1)
@@ -113,7 +106,7 @@ def build_mjcf(scene: Scene, robot: Robot, caps: RobotCapsules | None = None, *,
             continue
         k = int(caps.frame[c])
         # body k's frame is DH frame k-1 turned by theta_k; DH frame k = body frame @ Tz Tx Rx.
-        T = np.eye(4) if k == 0 else _dh_const(a[k - 1], al[k - 1], d[k - 1])
+        T = np.eye(4) if k == 0 else dh_fixed_part(a[k - 1], al[k - 1], d[k - 1])
         p0 = T[:3, :3] @ caps.p0[c] + T[:3, 3]
         p1 = T[:3, :3] @ caps.p1[c] + T[:3, 3]
         add(k, name, f'type="capsule" fromto="{_fmt(p0)} {_fmt(p1)}" size="{caps.radius[c]:.6g}"')
@@ -122,7 +115,7 @@ def build_mjcf(scene: Scene, robot: Robot, caps: RobotCapsules | None = None, *,
             k = int(e["link"])
             if k == hand_frame:
                 continue
-            T = _dh_const(a[k - 1], al[k - 1], d[k - 1])
+            T = dh_fixed_part(a[k - 1], al[k - 1], d[k - 1])
             pos = T[:3, :3] @ np.asarray(e["dh_pos"], float) + T[:3, 3]
             R = np.zeros(9)
             mujoco.mju_quat2Mat(R, np.asarray(e["dh_quat"], float))
@@ -135,7 +128,7 @@ def build_mjcf(scene: Scene, robot: Robot, caps: RobotCapsules | None = None, *,
     def inertial(k: int) -> str:
         if not inertials:
             return '<inertial pos="0 0 0" mass="0.5" diaginertia="1e-3 1e-3 1e-3"/>'
-        T = _dh_const(a[k - 1], al[k - 1], d[k - 1])
+        T = dh_fixed_part(a[k - 1], al[k - 1], d[k - 1])
         m, c, I_c = _com(P[k - 1])
         R = T[:3, :3]
         cb, Ib = R @ c + T[:3, 3], R @ I_c @ R.T
@@ -154,7 +147,7 @@ def build_mjcf(scene: Scene, robot: Robot, caps: RobotCapsules | None = None, *,
                and np.isfinite(hi[k - 1]) else 'limited="false"')
         inner = "".join(geoms_by_frame.get(k, []))
         if inertials and k == n:
-            T = _dh_const(a[k - 1], al[k - 1], d[k - 1])
+            T = dh_fixed_part(a[k - 1], al[k - 1], d[k - 1])
             inner += (f'<body name="{PAYLOAD}" pos="{_fmt(T[:3, 3])}" quat="{_fmt(_mat_quat(T[:3, :3]))}">'
                       '<inertial pos="0 0 0.05" mass="1e-9" diaginertia="1e-12 1e-12 1e-12"/></body>')  # pos != 0: MuJoCo applies ipos changes
         return (f'<body name="link{k}" pos="{_fmt(pos)}" quat="{_fmt(quat)}">'

@@ -54,17 +54,3 @@ def homogeneous(R: np.ndarray, p) -> np.ndarray:
 def dh_fixed_part(a: float, alpha: float, d: float) -> np.ndarray:
     """(4, 4) ``F = Tz(d) Tx(a) Rx(alpha)``: the joint-independent part of one standard DH transform."""
     return homogeneous(rot_x(alpha), [a, 0.0, d])
-
-
-def dh_poses(a, alpha, d, offset, q) -> np.ndarray:
-    """NumPy DH chain: (n + 1, 4, 4) poses ``T_0_i`` of frames 0..n, ``A_i = Rz(q_i + offset_i) F_i``.
-
-    Args:
-      a, alpha, d, offset: (n,) DH parameters [m, rad, m, rad]. q: (n,) joint angles [rad].
-    """
-    T = np.eye(4)
-    out = [T]
-    for ai, al, di, oi, qi in zip(a, alpha, d, offset, q):
-        T = T @ homogeneous(rot_z(qi + oi), np.zeros(3)) @ dh_fixed_part(ai, al, di)
-        out.append(T)
-    return np.stack(out)
