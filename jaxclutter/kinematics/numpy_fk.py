@@ -2,8 +2,9 @@
 
 The one NumPy DH implementation of the package: the planner's collision geometry over whole paths
 (:mod:`jaxclutter.planning.geometry`), the benchmark's NumPy competitor
-(:mod:`jaxclutter.kinematics.benchmark`), chapter 5's NumPy labelling reference and the tests'
-NumPy references (:mod:`jaxclutter.testing.kinematics_refs`) all call it. It shares no code with
+(:mod:`jaxclutter.kinematics.benchmark`), the Jaco2's URDF-to-DH frame map (:mod:`jaxclutter.robots`),
+the identification's link frames (:mod:`jaxclutter.identification.arm`), chapter 5's NumPy labelling
+reference and the tests' NumPy references (:mod:`jaxclutter.testing.kinematics_refs`) all call it. It shares no code with
 the JAX recursion of :mod:`jaxclutter.kinematics.forward`, so the two check each other; both are
 tested against Pinocchio.
 
