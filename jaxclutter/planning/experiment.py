@@ -1,5 +1,6 @@
-"""The planning chapter (thesis ch. 3): its config, ``run`` and ``reproduce``, and one Q-Tree training
-with its outputs (``jaxclutter planning train``).
+"""The planning chapter (thesis ch. 3): its config, ``run`` and ``reproduce``, one Q-Tree training
+with its outputs (``jaxclutter planning train``) and the task-planner benchmark of one scene
+(``jaxclutter planning bench``).
 
 ``run`` draws the bundled shelf scenes like Fig. 3.5 / 3.16 with a planned reach, relocates them with
 the greedy planner on the CPU feasibility oracle (Fig. 3.2) and records the oracle's statistics, then
@@ -20,6 +21,7 @@ from jaxclutter.planning.figures import draw_scene
 from jaxclutter.planning.oracle import feasibility_oracle
 from jaxclutter.planning.scene import Scene, load_scenario, object_name
 from jaxclutter.planning.solve import SolveConfig, solve_and_write
+from jaxclutter.utils.io import atomic_write_text
 from jaxclutter.utils.report import Progress, markdown_table, silent, write_metrics, write_report
 
 SCENARIOS = ("thesis_5", "thesis_10", "thesis_15")
@@ -86,9 +88,8 @@ def run(config: PlanningConfig, out: Path, progress: Progress = silent) -> dict[
     out.mkdir(parents=True, exist_ok=True)
     metrics: dict = {"scenarios": {}}
     lines = ["Shelf scenes (thesis Fig. 3.5/3.16 style; target red, obstacles darker = heavier) and the "
-             "CPU feasibility oracle of Fig. 3.2 (Cartesian RRT-Connect, STPIK check, MuJoCo collision check).", "",
-             "| scenario | obstacles | feasible at start | greedy solution (lightest feasible first) | unique queries | median query [ms] | total [s] |",
-             "|---|---|---|---|---|---|---|"]
+             "CPU feasibility oracle of Fig. 3.2 (Cartesian RRT-Connect, STPIK check, MuJoCo collision check).", ""]
+    scene_rows = []
     for k, name in enumerate(config.scenarios):
         sc = load_scenario(name)
         orc = feasibility_oracle(sc, seed=config.oracle_seed)
@@ -102,22 +103,21 @@ def run(config: PlanningConfig, out: Path, progress: Progress = silent) -> dict[
         metrics["scenarios"][name] = {"n_obstacles": sc.n_obstacles, "feasible_at_start": start,
                                       "greedy_order": order, "unique_queries": st["unique_queries"],
                                       "raw_queries": st["raw_queries"], "median_query_ms": med, "time_s": dt}
-        lines.append(f"| {name} | {sc.n_obstacles} | {', '.join(object_name(sc, o) for o in start)} | {seq} | "
-                     f"{st['unique_queries']} | {med:.1f} | {dt:.1f} |")
+        scene_rows.append([name, sc.n_obstacles, ", ".join(object_name(sc, o) for o in start), seq,
+                           st["unique_queries"], f"{med:.1f}", f"{dt:.1f}"])
         first = next((orc.plan(frozenset(), o) for o in start), None)
         draw_scene(sc, out / f"{name}.png", plan=first, robot=orc.planner.robot,
                    title=f"{name}: planned reach of {object_name(sc, first.obj)}" if first else name)
         progress(f"planning: {name}: {len(start)} feasible at start, greedy {seq}, "
                  f"{st['unique_queries']} queries, {dt:.1f} s", k + 1, len(config.scenarios))
+    lines.append(markdown_table(["scenario", "obstacles", "feasible at start", "greedy solution (lightest feasible first)",
+                                 "unique queries", "median query [ms]", "total [s]"], scene_rows))
     lines += ["", *[f"![{n}]({out.name}/{n}.png)" for n in config.scenarios], ""]
     md, qm = benchmark.quick_section(out, runs=config.runs, progress=progress)
     lines += ["", "### Q-Tree task planner", "", md]
     metrics["qtree"] = qm
     metrics["plans"] = {}
-    if config.solve_scenarios:
-        lines += ["", "### Complete relocation plans (planning solve)", "",
-                  "| scenario | feasible | sequence | relocations | motion [s] | plan time [s] | re-simulation |",
-                  "|---|---|---|---|---|---|---|"]
+    plan_rows, plan_pictures = [], []
     for name in config.solve_scenarios:
         sc = load_scenario(name)
         plan, _ = solve_and_write(sc, out / f"plan_{name}", config=config.solve, frames=30, progress=progress)
@@ -127,11 +127,15 @@ def run(config: PlanningConfig, out: Path, progress: Progress = silent) -> dict[
                                   "resim_ok": rs.get("ok"), "reasons": list(plan.reasons),
                                   "folder": f"plan_{name}"}
         seq = " -> ".join(object_name(sc, o) for o in plan.sequence) or "-"
-        lines.append(f"| {name} | {plan.feasible} | {seq} | {max(0, len(plan.sequence) - 1)} | "
-                     f"{metrics['plans'][name]['motion_s']:.0f} | {plan.times['total']:.1f} | "
-                     f"{'clean' if rs.get('ok') else rs.get('problem', '-')} |")
+        plan_rows.append([name, plan.feasible, seq, max(0, len(plan.sequence) - 1),
+                          f"{metrics['plans'][name]['motion_s']:.0f}", f"{plan.times['total']:.1f}",
+                          "clean" if rs.get("ok") else rs.get("problem", "-")])
         if plan.steps:
-            lines.append(f"\n![{name} step 1]({out.name}/plan_{name}/step_1.png)\n")
+            plan_pictures.append(f"\n![{name} step 1]({out.name}/plan_{name}/step_1.png)\n")
+    if config.solve_scenarios:
+        lines += ["", "### Complete relocation plans (planning solve)", "",
+                  markdown_table(["scenario", "feasible", "sequence", "relocations", "motion [s]", "plan time [s]",
+                                  "re-simulation"], plan_rows), *plan_pictures]
     write_metrics(out / "metrics.json", metrics, config=config)
     write_report(out, TITLE, "\n".join(lines).replace(f"]({out.name}/", "]("))
     metrics["markdown"] = "\n".join(lines)
@@ -140,13 +144,34 @@ def run(config: PlanningConfig, out: Path, progress: Progress = silent) -> dict[
 
 def reproduce(out: Path, quick: bool = True, progress: Progress = silent):
     """The chapter entry of ``jaxclutter reproduce``: :func:`run` with :meth:`PlanningConfig.quick` or the full config."""
-    from jaxclutter.reproduce import ChapterResult
+    from jaxclutter.utils.report import ChapterResult
 
     m = run(PlanningConfig.quick() if quick else PlanningConfig(), out, progress)
     md = m.pop("markdown")
     summary = [f"{n}: greedy {v['greedy_order']} -> T, {v['unique_queries']} oracle queries"
                for n, v in m["scenarios"].items()]
     return ChapterResult(title=TITLE, markdown=md, summary=summary, metrics=m)
+
+
+def bench_one(problem: benchmark.Problem, config: PlanningConfig, out: Path,
+              progress: Progress = silent) -> tuple[str, dict[str, Any]]:
+    """The task-planner benchmark on one problem (``jaxclutter planning bench``): Q-Tree (thesis and fixed
+    methods) against the baselines, both objectives, ``config.runs`` trainings per row.
+
+    Writes ``out/planning_bench.md``, ``out/planning_bench.json`` (:func:`write_metrics`, the config
+    under ``config``), ``out/planning_convergence.png`` and ``out/report.md`` / ``report.html``.
+
+    Returns:
+      (markdown, metrics) of :func:`~jaxclutter.planning.benchmark.quick_section`, the figure linked
+      relative to ``out``.
+    """
+    out = Path(out)
+    md, metrics = benchmark.quick_section(out, [problem], runs=config.runs, progress=progress)
+    md = md.replace(f"]({out.name}/", "](")
+    atomic_write_text(out / "planning_bench.md", md)
+    write_metrics(out / "planning_bench.json", metrics, config=config)
+    write_report(out, f"Task planners on {problem.name}", md)
+    return md, metrics
 
 
 def train_one(problem: benchmark.Problem, config: qtree.QTreeConfig, out: Path | None, *, objective: str = "count",
