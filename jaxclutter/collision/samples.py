@@ -230,22 +230,31 @@ class SceneContext:
                 "hit_unseen": bool(any(self._unseen[k] for k in objs))}
 
     def render_gripper_crop(self, T_c_g, u0: int, v0: int, size: int = CROP) -> np.ndarray:
-        """I_g inside the crop window: (size, size) raw depth (no noise: the virtual camera).
+        """I_g inside the crop window: (size, size) raw depth (:func:`render_mesh_crop`)."""
+        return render_mesh_crop(self.cam, self.g_caster, T_c_g, u0, v0, size)
 
-        Rays are cast only inside the projected bounding box of the gripper's vertices (a convex
-        hull of the mesh contains its image), the rest of the crop is "no return".
-        """
-        T_c_g = check_pose("T_c_g", T_c_g)
-        p = self.gripper.mesh.vertices @ T_c_g[:3, :3].T + T_c_g[:3, 3]
-        uv = project(self.cam, p)
-        ua, va = np.maximum(np.floor(uv.min(axis=0)).astype(int) - 1, (u0, v0))
-        ub, vb = np.minimum(np.ceil(uv.max(axis=0)).astype(int) + 1, (u0 + size - 1, v0 + size - 1))
-        z = np.zeros((size, size))
-        if ub >= ua and vb >= va:
-            w, h = ub - ua + 1, vb - va + 1
-            zz = self.g_caster.depth(T_c_g, pixel_rays(self.cam, ua, va, w, h)).reshape(h, w)
-            z[va - v0:va - v0 + h, ua - u0:ua - u0 + w] = zz
-        return metres_to_raw(self.cam, z)
+
+def render_mesh_crop(cam: Camera, caster: MeshRaycaster, T_c_m, u0: int, v0: int, size: int = CROP) -> np.ndarray:
+    """Depth of one mesh (e.g. the gripper: I_g) inside a crop window: (size, size) raw depth (no noise).
+
+    Rays are cast only inside the projected bounding box of the mesh's vertices (a convex
+    hull of the mesh contains its image), the rest of the crop is "no return".
+
+    Args:
+      cam: camera. caster: ray caster of the mesh (its frame m). T_c_m: (4, 4) mesh pose in the camera
+        frame. u0, v0: top-left pixel of the crop. size: crop [px].
+    """
+    T_c_g = check_pose("T_c_m", T_c_m)
+    p = caster.mesh.vertices @ T_c_g[:3, :3].T + T_c_g[:3, 3]
+    uv = project(cam, p)
+    ua, va = np.maximum(np.floor(uv.min(axis=0)).astype(int) - 1, (u0, v0))
+    ub, vb = np.minimum(np.ceil(uv.max(axis=0)).astype(int) + 1, (u0 + size - 1, v0 + size - 1))
+    z = np.zeros((size, size))
+    if ub >= ua and vb >= va:
+        w, h = ub - ua + 1, vb - va + 1
+        zz = caster.depth(T_c_g, pixel_rays(cam, ua, va, w, h)).reshape(h, w)
+        z[va - v0:va - v0 + h, ua - u0:ua - u0 + w] = zz
+    return metres_to_raw(cam, z)
 
 
 def approach_rotation(rng: np.random.Generator, max_tilt: float) -> np.ndarray:

@@ -109,13 +109,19 @@ class Planner:
 
     def __init__(self, scene: Scene, *, checker: str = "mujoco", seed: int = 0, budget: int = 6,
                  cfg: mo.PlannerConfig = mo.PlannerConfig(), stpik: STPIKConfig = STPIKConfig(),
-                 fixed_routes: bool = True):
+                 fixed_routes: bool = True, screen=None):
         if checker not in checker_names():
             raise ValueError(f"checker must be one of {checker_names()}, got {checker!r}")
         if isinstance(budget, bool) or not isinstance(budget, int) or budget < 1:
             raise ValueError(f"budget must be a positive int (attempts per query), got {budget!r}")
         self.scene, self.seed, self.budget, self.cfg, self.stpik_cfg = scene, int(seed), budget, cfg, stpik
         self.fixed_routes = bool(fixed_routes)
+        self.screen = screen
+        """None, or ``screen(planner, relocated, obj, grasps) -> grasps``: the candidate grasps that go on to
+        the attempts (RRT, STPIK, MuJoCo) once no relocation-independent route has answered the query
+        (e.g. :class:`~jaxclutter.planning.screen.LearnedScreen`); a grasp it drops is never planned."""
+        self.attempt_log: list | None = None
+        """None, or a list that every checked attempt appends to: (relocated, obj, grasp, passed)."""
         self._fixed: dict[int, list] = {}  # obj -> [(grasp index, route, conflict mask, plan or None / unchecked)]
         self.robot = robots.jaco2()
         self.caps = jaco2_capsules()
@@ -302,6 +308,13 @@ class Planner:
         path = mo.shortcut(self.hand, present, path, rng, self.cfg)
         return self.side_route(mo.densify(np.vstack([path, g.grasp[None]]), self.cfg.waypoint_step), g)
 
+    def attempt_grasp(self, attempt: int, grasps: list[mo.Grasp]) -> mo.Grasp:
+        """The grasp that attempt ``attempt`` of :meth:`cartesian_path` aims at."""
+        if attempt >= self.budget:
+            return [g for g in grasps if g.kind == "top"][attempt - self.budget]
+        side = [g for g in grasps if g.kind == "side"]
+        return side[attempt % len(side)]
+
     def aligned_route(self, g: mo.Grasp) -> Route:
         """A side grasp's route that does not depend on the clutter: sideways along the staging line in
         front of the shelf to where the grasp's approach line meets it, then straight in along the
@@ -444,6 +457,10 @@ class Planner:
             if plan is not None:  # cached, relocation-independent: tried first (numbered after the others)
                 out[qi] = plan
                 continue
+            if self.screen is not None:
+                grasps = self.screen(self, rel, obj, grasps)
+                if not grasps:
+                    continue
             todo.append((qi, grasps))
         def n_attempts(grasps):
             return self.budget + sum(g.kind == "top" for g in grasps)
@@ -469,6 +486,8 @@ class Planner:
             mine = seen if len(items) == 1 else []
             for attempt in attempts:
                 route = self.cartesian_path(rel, obj, attempt, grasps)
+                if route is None and self.attempt_log is not None:
+                    self.attempt_log.append((rel, obj, self.attempt_grasp(attempt, grasps), False))
                 if route is None or any(len(route.p) == len(p) and np.array_equal(route.p, p) for p in mine):
                     continue  # an identical path (e.g. the same straight line) is checked once
                 mine.append(route.p)
@@ -477,6 +496,8 @@ class Planner:
             return
         tr, lens = self.stpik([queries[qi] for qi, _, _ in jobs], [r for _, _, r in jobs])
         keep = [k for k in range(len(jobs)) if tr.ok[k]]
+        if self.attempt_log is not None:
+            self.attempt_log.extend((*queries[qi], r.grasp, False) for k, (qi, _, r) in enumerate(jobs) if not tr.ok[k])
         if not keep:
             return
         full = {k: _with_prefix(jobs[k][2], np.vstack([tr.q[k, :lens[k] - 1], tr.q[k, -1:]])) for k in keep}
@@ -495,6 +516,8 @@ class Planner:
                     free[k] = not self.checker.collides(full[k], self.present(*queries[jobs[k][0]])).any()
                     if free[k]:
                         found.add(jobs[k][0])
+        if self.attempt_log is not None:  # the collision-checked attempts
+            self.attempt_log.extend((*queries[jobs[k][0]], jobs[k][2].grasp, bool(free[k])) for k in keep if k in free)
         for k in keep:
             qi, attempt, route = jobs[k]
             if out[qi] is None and free.get(k, False):
@@ -626,7 +649,7 @@ class FeasibilityOracle:
 def feasibility_oracle(scene: Scene, *, checker: str = "mujoco", seed: int = 0, budget: int = 6,
                        cfg: mo.PlannerConfig = mo.PlannerConfig(),
                        stpik: STPIKConfig = STPIKConfig(), monotone: bool = True,
-                       fixed_routes: bool = True) -> FeasibilityOracle:
+                       fixed_routes: bool = True, screen=None) -> FeasibilityOracle:
     """The motion planner of ``scene`` as a cached feasibility oracle (see the module docstring).
 
     Args:
@@ -638,9 +661,12 @@ def feasibility_oracle(scene: Scene, *, checker: str = "mujoco", seed: int = 0, 
       fixed_routes: first try the routes that do not depend on what was relocated, checked
         conservatively and cached per object (see the module docstring; False: the RRT attempts and
         top grasps only).
+      screen: None, or a screen of the candidate grasps before they are planned (:attr:`Planner.screen`,
+        e.g. :class:`~jaxclutter.planning.screen.LearnedScreen`): MuJoCo still confirms every answer, so a
+        screen can turn a feasible answer into an infeasible one but never the reverse.
     """
     return FeasibilityOracle(Planner(scene, checker=checker, seed=seed, budget=budget, cfg=cfg, stpik=stpik,
-                                     fixed_routes=fixed_routes), monotone=monotone)
+                                     fixed_routes=fixed_routes, screen=screen), monotone=monotone)
 
 
 def solvable(oracle, scene: Scene) -> bool:
