@@ -14,7 +14,12 @@
   oracles), :mod:`benchmark` (Tables 3.1-3.6 as code).
 * :mod:`generator`: seeded packed shelves of 20-30 objects; :mod:`monotonicity`: the oracle's
   monotonicity counted.
+* :mod:`screen`: a learned checker of chapter 4 screening the oracle's candidate grasps
+  (:class:`LearnedScreen`, ``feasibility_oracle(scene, screen=...)``); imported on first access, since
+  it needs the collision package's ray casting.
 """
+
+import importlib
 
 from jaxclutter.planning import baselines, benchmark, bounds, generator, monotonicity, planners, qtree, search, synthetic
 from jaxclutter.planning.bounds import GeometricBounds
@@ -43,4 +48,20 @@ __all__ = [
     "QTreeConfig", "QTreeResult", "PlanResult", "DQNConfig",
     "search", "astar", "SearchConfig", "SearchResult", "bounds", "GeometricBounds",
     "SyntheticScene", "SyntheticOracle",
+    # the learned screen (imported on first access)
+    "screen", "LearnedScreen", "ShelfDepth",
 ]
+
+_LAZY = {"screen": None, "LearnedScreen": "screen", "ShelfDepth": "screen"}
+
+
+def __getattr__(name):
+    """Imports :mod:`.screen` (and its names) on first access (PEP 562)."""
+    if name not in _LAZY:
+        raise AttributeError(f"module 'jaxclutter.planning' has no attribute {name!r}")
+    module = importlib.import_module(f"jaxclutter.planning.{_LAZY[name] or name}")
+    return module if _LAZY[name] is None else getattr(module, name)
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))
