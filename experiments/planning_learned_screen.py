@@ -6,7 +6,9 @@ MuJoCo oracle on the same scenes.
    planner's attempts (:func:`jaxclutter.planning.screen.random_queries`); every attempted candidate grasp
    becomes a sample with the chapter-4 inputs (I_s*, I_g* from :func:`~jaxclutter.planning.screen.shelf_camera`,
    the chapter-4 gripper at the grasp) and the full check's verdict (1: every attempt on it failed).
-2. A chapter-4 checker (``fcnn2d``, Fig. 4.9, on I_s*, I_g*) trained on it with ``collision.train_checker``.
+2. A chapter-4 checker (``fast_pointnet``, thesis 4.4.3, on PC_c: the crops back-projected, 512 points)
+   trained on it with ``collision.train_checker`` (the image models were too slow to train on the shared
+   2-core CPU: no epoch of ``fcnn2d`` at width 0.25 finished in 8 minutes at load 9-11).
 3. The threshold on validation scenes only: the lowest probability at which at most ``max_wrong`` of
    the validation candidates that the full check accepted would be dropped.
 4. Benchmark, per scene (thesis_10, thesis_15 and ``random_scene(12, seed)`` shelves, seeds 3000+) and
@@ -31,6 +33,7 @@ import numpy as np
 
 from jaxclutter.planning import feasibility_oracle, load_scenario, random_scene, task_planner
 from jaxclutter.planning import screen as scr
+from jaxclutter.planning.scene import Shelf
 from jaxclutter.utils.report import write_metrics
 
 
@@ -45,9 +48,9 @@ class Config:
     test_seed0: int = 3000
     test_generated: int = 3
     test_size: int = 12
-    model: str = "fcnn2d"
+    model: str = "fast_pointnet"
     width: float = 0.25
-    epochs: int = 10
+    epochs: int = 20
     batch_size: int = 32
     learning_rate: float = 3e-3
     max_wrong: float = 0.0
@@ -63,10 +66,18 @@ def scene_set(cfg: Config, seed0: int, count: int):
     return [random_scene(cfg.sizes[i % len(cfg.sizes)], seed0 + i) for i in range(count)]
 
 
+def with_points(d: dict) -> dict:
+    """Adds PC_c (from the stored crops) to a dataset written before it held one."""
+    if "pc" not in d:
+        cam = scr.shelf_camera(Shelf())
+        d["pc"] = np.stack([scr.point_cloud(cam, a, b, uv) for a, b, uv in zip(d["I_s"], d["I_g"], d["crop_uv"])])
+    return d
+
+
 def dataset(cfg: Config, split: str, seed0: int, count: int, work: Path) -> dict:
     path = work / f"data_{split}.npz"
     if path.exists():
-        return dict(np.load(path))
+        return with_points(dict(np.load(path)))
     parts = []
     for i, sc in enumerate(scene_set(cfg, seed0, count)):
         t0 = time.perf_counter()
@@ -85,11 +96,11 @@ def train(cfg: Config, tr: dict, va: dict, work: Path):
     from jaxclutter.collision import CheckerConfig, load_checker, train_checker
 
     ckpt = work / "checkpoint"
-    arrays = {k: np.concatenate([tr[k], va[k]]) for k in ("I_s", "I_g", "collision", "scene_index")}
+    arrays = {k: np.concatenate([tr[k], va[k]]) for k in ("I_s", "I_g", "pc", "collision", "scene_index")}
     split = {"train": np.arange(len(tr["collision"])),
              "val": np.arange(len(tr["collision"]), len(arrays["collision"])), "test": np.zeros(0, int)}
     cc = CheckerConfig(model=cfg.model, width=cfg.width, epochs=cfg.epochs, batch_size=cfg.batch_size,
-                       learning_rate=cfg.learning_rate, patience=None)
+                       learning_rate=cfg.learning_rate, patience=None, eval_batch_size=64)
     t0 = time.perf_counter()
     res = train_checker(cc, arrays, split, ckpt, progress=lambda s: print(f"epoch {s}", flush=True))
     train_s = time.perf_counter() - t0
@@ -154,15 +165,15 @@ def main():
     va = dataset(cfg, "val", cfg.val_seed0, cfg.val_scenes, work)
     data_s = time.perf_counter() - t0
     checker, train_info, res = train(cfg, tr, va, work)
-    p_tr = checker({"I_s": tr["I_s"], "I_g": tr["I_g"]})
-    p_va = checker({"I_s": va["I_s"], "I_g": va["I_g"]})
+    p_tr = checker({k: tr[k] for k in scr.INPUT_KEYS})
+    p_va = checker({k: va[k] for k in scr.INPUT_KEYS})
     thr = pick_threshold(p_va, va["collision"], cfg.max_wrong)
     uptime["after_training"] = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
     print(f"threshold {thr:.4f}; val {rates(p_va, va['collision'], thr)}", flush=True)
 
     # warm the checker's compiled chunk before anything is timed
     t1 = time.perf_counter()
-    checker({"I_s": va["I_s"][:1], "I_g": va["I_g"][:1]})
+    checker({k: va[k][:1] for k in scr.INPUT_KEYS})
     warm_s = time.perf_counter() - t1
 
     tests = [load_scenario("thesis_10"), load_scenario("thesis_15")]
@@ -233,7 +244,7 @@ def main():
             f"{cfg.train_scenes} random_scene shelves (N_o in {list(cfg.sizes)}, seeds {cfg.train_seed0}.."
             f"{cfg.train_seed0 + cfg.train_scenes - 1}), {cfg.queries} random queries each that reach the motion "
             "planner's attempts; label = full check (RRT, STPIK, MuJoCo) rejected every attempt on the grasp; "
-            "inputs I_s*, I_g* (156 x 156) from shelf_camera with the chapter-4 gripper at the grasp"),
+            "inputs PC_c (512 x 4, from the 156 x 156 crops I_s*, I_g*) of shelf_camera with the chapter-4 gripper at the grasp"),
             "validation": f"{cfg.val_scenes} random_scene shelves, seeds {cfg.val_seed0}..{cfg.val_seed0 + cfg.val_scenes - 1}",
             "test_seeds": [cfg.test_seed0 + i for i in range(cfg.test_generated)],
             "train_samples": int(len(tr["collision"])), "train_rejected_fraction": float(tr["collision"].mean()),

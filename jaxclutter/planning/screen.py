@@ -28,27 +28,39 @@ from typing import Callable
 
 import numpy as np
 
-from jaxclutter.collision.camera import Camera, metres_to_raw, pixel_rays
+from jaxclutter.collision.camera import Camera, depth_to_points, metres_to_raw, pixel_rays
 from jaxclutter.collision.gripper import make_gripper
 from jaxclutter.collision.render import MeshRaycaster
-from jaxclutter.collision.samples import CROP, crop_window, render_mesh_crop
+from jaxclutter.collision.samples import CROP, crop_window, render_mesh_crop, resample_points
 from jaxclutter.planning import motion as mo
-from jaxclutter.planning.scene import Scene
+from jaxclutter.planning.scene import Scene, Shelf
 from jaxclutter.planning.stpik import grasp_rotation
 
-INPUT_KEYS = ("I_s", "I_g", "T_c_g", "crop_uv")
-"""The sample arrays :func:`candidate_inputs` returns (those of the chapter-4 datasets that describe a pose)."""
+INPUT_KEYS = ("I_s", "I_g", "T_c_g", "crop_uv", "pc")
+"""The sample arrays :meth:`ShelfDepth.inputs` returns (those of the chapter-4 datasets)."""
+
+N_POINTS = 512
+"""Rows of the merged point cloud PC_c of a candidate (:func:`point_cloud`)."""
 
 
-def shelf_camera(scene: Scene, *, width: int = 320, height: int = 240, f: float = 133.0) -> Camera:
+def point_cloud(cam: Camera, I_s: np.ndarray, I_g: np.ndarray, crop_uv, n: int = N_POINTS, seed: int = 0) -> np.ndarray:
+    """PC_c of Eq. (4.1)/(4.4) from the crops: (n, 4) float32 [x, y, z, source] in the camera frame [m]
+    (source 0: scene I_s*, 1: gripper I_g*), resampled to n rows with a fixed seed (deterministic)."""
+    u0, v0 = int(crop_uv[0]), int(crop_uv[1])
+    pc_s, pc_g = depth_to_points(cam, I_s, u0, v0), depth_to_points(cam, I_g, u0, v0)
+    merged = np.concatenate([np.c_[pc_s, np.zeros(len(pc_s))], np.c_[pc_g, np.ones(len(pc_g))]])
+    return resample_points(np.random.default_rng(seed), merged, n).astype(np.float32)
+
+
+def shelf_camera(shelf: Shelf, *, width: int = 320, height: int = 240, f: float = 133.0) -> Camera:
     """The screen's depth camera: in front of the shelf's centre, just under its ceiling, looking at
     the middle of the top board (about 30 degrees down), so it sees the bottles' tops and fronts.
 
     Args:
-      scene: the shelf scene. width, height: image size [px]. f: focal length [px] (a wide view, so a
+      shelf: the cabinet. width, height: image size [px]. f: focal length [px] (a wide view, so a
         156 px crop holds the gripper and the bottles around it).
     """
-    s = scene.shelf
+    s = shelf
     eye = np.array([0.0, s.front_y - 0.30, s.top_z + s.clearance - 0.02])
     look = np.array([0.0, s.front_y + 0.5 * s.depth, s.top_z])
     z = (look - eye) / np.linalg.norm(look - eye)
@@ -83,7 +95,7 @@ class ShelfDepth:
         import trimesh
 
         self.scene = scene
-        self.cam = shelf_camera(scene) if cam is None else cam
+        self.cam = shelf_camera(scene.shelf) if cam is None else cam
         T_c_w = np.linalg.inv(self.cam.T_w_c_array)
         rays = pixel_rays(self.cam)
         hw = (self.cam.height, self.cam.width)
@@ -114,7 +126,7 @@ class ShelfDepth:
 
     def inputs(self, present: np.ndarray, grasps: list[mo.Grasp]) -> dict[str, np.ndarray]:
         """The checker's batch for candidate grasps with the bottles ``present``: I_s, I_g (G, 156, 156)
-        uint16 raw depth crops, T_c_g (G, 4, 4) float32, crop_uv (G, 2) int16."""
+        uint16 raw depth crops, T_c_g (G, 4, 4) float32, crop_uv (G, 2) int16, pc (G, N_POINTS, 4) float32."""
         I = self.depth(present)
         out = {k: [] for k in INPUT_KEYS}
         for g in grasps:
@@ -124,9 +136,11 @@ class ShelfDepth:
             out["I_g"].append(render_mesh_crop(self.cam, self.g_caster, T_c_g, u0, v0, CROP))
             out["T_c_g"].append(T_c_g.astype(np.float32))
             out["crop_uv"].append(np.array([u0, v0], np.int16))
+            out["pc"].append(point_cloud(self.cam, out["I_s"][-1], out["I_g"][-1], (u0, v0)))
         if not grasps:
             return {"I_s": np.zeros((0, CROP, CROP), np.uint16), "I_g": np.zeros((0, CROP, CROP), np.uint16),
-                    "T_c_g": np.zeros((0, 4, 4), np.float32), "crop_uv": np.zeros((0, 2), np.int16)}
+                    "T_c_g": np.zeros((0, 4, 4), np.float32), "crop_uv": np.zeros((0, 2), np.int16),
+                    "pc": np.zeros((0, N_POINTS, 4), np.float32)}
         return {k: np.stack(v) for k, v in out.items()}
 
 
