@@ -15,9 +15,14 @@
 * :mod:`generator`: seeded packed shelves of 20-30 objects; :mod:`monotonicity`: the oracle's
   monotonicity counted; :mod:`collision_check`: the oracle's collision checkers (:class:`MujocoChecker`,
   :class:`MjxChecker`).
+* :mod:`screen`: a learned checker of chapter 4 screening the oracle's candidate grasps
+  (:class:`LearnedScreen`, ``feasibility_oracle(scene, screen=...)``); imported on first access, since
+  it needs the collision package's ray casting.
 * the chapter: :class:`PlanningConfig` (``quick()``) and :mod:`experiment` (``run``, ``reproduce``,
   ``train_one`` of ``jaxclutter planning train``).
 """
+
+import importlib
 
 from jaxclutter.planning import (baselines, benchmark, bounds, collision_check, experiment, generator, monotonicity,
                                  planners, qtree, search, synthetic)
@@ -52,4 +57,20 @@ __all__ = [
     "SyntheticScene", "SyntheticOracle",
     # the chapter
     "PlanningConfig", "experiment",
+    # the learned screen (imported on first access)
+    "screen", "LearnedScreen", "ShelfDepth",
 ]
+
+_LAZY = {"screen": None, "LearnedScreen": "screen", "ShelfDepth": "screen"}
+
+
+def __getattr__(name):
+    """Imports :mod:`.screen` (and its names) on first access (PEP 562)."""
+    if name not in _LAZY:
+        raise AttributeError(f"module 'jaxclutter.planning' has no attribute {name!r}")
+    module = importlib.import_module(f"jaxclutter.planning.{_LAZY[name] or name}")
+    return module if _LAZY[name] is None else getattr(module, name)
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))
