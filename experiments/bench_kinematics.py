@@ -13,6 +13,9 @@ What is timed, in one process on the same inputs (float32 joint angles, uniform 
   7-DoF Jaco2 in float32).
   - ``jaxclutter``: ``jax.jit(jax.vmap(position_and_jacobian))`` on q (B, n) -> p (B, 3),
     R (B, 3, 3), J (B, 6, n) (array-of-structures layout, what a user gets by default).
+  - ``dh-frozen``: the same through the frozen copy of the DH recursion the library ran before its
+    robot model became a general chain (``jaxclutter.testing.dh_reference``): the fixed baseline,
+    ``x_dh-frozen`` = jaxclutter / dh-frozen.
   - ``jaxclutter-soa`` (GPU variants): the same function vmapped with ``in_axes=1, out_axes=-1``:
     q (n, B) -> p (3, B), R (3, 3, B), J (6, n, B), so that consecutive threads write consecutive
     addresses. The same numbers per configuration, transposed.
@@ -279,7 +282,8 @@ def bench_fk_jacobian(cfg: BenchConfig, robot, log, mesh=None) -> list[dict[str,
     import numpy as np
 
     from jaxclutter.kinematics import position_and_jacobian
-    from jaxclutter.core.chain import jacobian_from_axes, chain_frames, joint_axes
+    from jaxclutter.core.chain import jacobian_from_axes, joint_axes
+    from jaxclutter.testing import dh_reference as D
 
     n = robot.n
     dh = _dh_numpy(robot, np.float32)
@@ -287,11 +291,13 @@ def bench_fk_jacobian(cfg: BenchConfig, robot, log, mesh=None) -> list[dict[str,
     rows: list[dict[str, Any]] = []
     sync = jax.block_until_ready
 
+    arm = D.dh_arm(robot)
+
     def variant(unroll):
         """position_and_jacobian with an explicit scan unroll (None: the library default)."""
         def f(q):
-            if unroll == "python":  # the pre-optimisation code path: Python-unrolled frames
-                frames = chain_frames(robot, q)
+            if unroll == "python":  # the pre-optimisation code path: Python-unrolled DH frames
+                frames = D.chain_frames(arm, q)
                 e = frames[-1]
                 z = jnp.stack([f.z for f in frames[:-1]])
                 p = jnp.stack([f.p for f in frames[:-1]])
@@ -302,6 +308,7 @@ def bench_fk_jacobian(cfg: BenchConfig, robot, log, mesh=None) -> list[dict[str,
 
     impls: list[tuple[str, Callable, int, int]] = [  # name, single-instance fn, in_axis, out_axis
         ("jaxclutter", lambda q: position_and_jacobian(robot, q), 0, 0),
+        ("dh-frozen", lambda q: D.position_and_jacobian(arm, q), 0, 0),
     ]
     if cfg.variants:
         impls += [
@@ -354,7 +361,7 @@ def bench_fk_jacobian(cfg: BenchConfig, robot, log, mesh=None) -> list[dict[str,
         timers: dict[str, Callable[[], float]] = {}  # name -> one timing sample [s]
         ref = None
         for name, fn, in_ax, out_ax in impls:
-            if name != "jaxclutter" and B < 4_000_000 and cfg.gpu_only:
+            if name not in ("jaxclutter", "dh-frozen") and B < 4_000_000 and cfg.gpu_only:
                 continue  # layout variants only where they matter (large batch)
             x = jnp.asarray(q_np if in_ax == 0 else q_np.T.copy())
             x = _shard(x, mesh, 0 if in_ax == 0 else 1)
@@ -429,7 +436,7 @@ def bench_fk_jacobian(cfg: BenchConfig, robot, log, mesh=None) -> list[dict[str,
                        key=lambda k: row[k], default=None)
             if best is not None:
                 row[mode], row[mode + "_threads"] = row[best], int(best.rsplit("-t", 1)[1])
-        for other in ("pk-compiled", "pk-plain", "pinocchio", "numpy"):
+        for other in ("dh-frozen", "pk-compiled", "pk-plain", "pinocchio", "numpy"):
             if other in row:
                 row[f"x_{other}"] = row["jaxclutter"] / row[other]
         rows.append(row)
@@ -565,7 +572,7 @@ def run(cfg: BenchConfig, out: str | os.PathLike, host_devices: int = 0, log=pri
 
 
 def render_markdown(result: dict[str, Any], mach: dict[str, Any]) -> str:
-    fk_cols = [c for c in ("robot", "batch", "jaxclutter", "jaxclutter-soa", "python-unrolled",
+    fk_cols = [c for c in ("robot", "batch", "jaxclutter", "dh-frozen", "x_dh-frozen", "jaxclutter-soa", "python-unrolled",
                            "python-unrolled-soa", "scan-rolled", "scan-rolled-soa", "jaxclutter-soa-tuple", "pk-compiled",
                            "pk-compiled_threads", "pk-plain", "pinocchio", "numpy", "x_pk-compiled", "x_pk-plain", "x_pinocchio",
                            "x_numpy", "jaxclutter_compile_s")

@@ -1,6 +1,10 @@
-"""Robot models of the thesis in one place: DH tables, URDF <-> DH maps, limits, ratings and inertials.
+"""Robot models: the thesis's arms (DH tables, URDF <-> DH maps, limits, ratings, inertials) and any
+arm from a file.
 
-Everything is read from the hand-typed tables ``data/robots/<name>.json`` through
+* :func:`from_urdf` and :func:`from_mjcf` (:mod:`jaxclutter.robot_io`): a serial chain read from a
+  URDF or an MJCF file (a sub-chain of a tree picked by its base and tip links).
+
+The thesis's arms are read from the hand-typed tables ``data/robots/<name>.json`` through
 :func:`jaxclutter.utils.data.read_json` (host-side NumPy; the models are built once per call).
 
 * :func:`planar3`: three-link planar arm of ch. 5.2 (1 m links, limits +-120 deg), uniform 1 kg rods
@@ -31,8 +35,14 @@ from typing import Any
 import numpy as np
 
 from jaxclutter.robot import Robot
+from jaxclutter.robot_io import from_mjcf, from_urdf
 from jaxclutter.utils.data import data_root, read_json
 from jaxclutter.utils.se3 import dh_poses, homogeneous, rot_z, rpy_to_matrix
+
+
+__all__ = ["from_urdf", "from_mjcf", "planar3", "jaco2", "planar3_inertial_dh", "jaco2_urdf_to_dh",
+           "jaco2_limits_dh", "jaco2_ratings_dh", "jaco2_urdf_poses", "jaco2_relative_poses", "jaco2_dh_from_urdf",
+           "jaco2_frame_mismatch", "jaco2_urdf_link_inertials", "jaco2_inertial_dh", "data_dir"]
 
 
 def data_dir() -> Path:

@@ -1,5 +1,5 @@
 """Batched FK + Jacobian and CLIK (Pallas kernels in interpret mode, lane-wise XLA) against the
-single-instance code and the NumPy DH product; their CUDA lowering; bad input."""
+single-instance code and NumPy products (DH tables and URDF arms); their CUDA lowering; bad input."""
 
 from __future__ import annotations
 
@@ -15,6 +15,7 @@ from jaxclutter.ik.batched import clik_rollout_batch
 from jaxclutter.kinematics import fk, rotation_to_quat
 from jaxclutter.kinematics.batched import position_and_jacobian_batch
 
+import _arms
 import _kin_refs
 
 TOL_BATCH = 1e-13
@@ -31,20 +32,30 @@ def _to_aos(out, layout):
     return tuple(np.moveaxis(np.asarray(o), -1, 0) for o in out)
 
 
+def _robot(name, dtype=jnp.float64):
+    if name.startswith("random"):
+        return _kin_refs.random_dh_robot(int(name[6:])).astype(dtype)
+    return _arms.arm(name, dtype) if name in _arms.ARMS else getattr(robots, name)(dtype)
+
+
 @pytest.mark.parametrize("backend,kw", KERNELS)
 @pytest.mark.parametrize("layout", ["aos", "soa"])
-@pytest.mark.parametrize("name", ["jaco2", "planar3", "random3", "random11"])
-def test_fk_jacobian_batch_matches_numpy_dh_product(name, layout, backend, kw):
-    robot = (_kin_refs.random_dh_robot(int(name[6:])) if name.startswith("random")
-             else getattr(robots, name)(jnp.float64))
+@pytest.mark.parametrize("name", ["jaco2", "planar3", "random3", "random11", "ur5", "tiago_left"])
+def test_fk_jacobian_batch_matches_numpy_product(name, layout, backend, kw):
+    """DH tables against the textbook DH product; URDF arms (y axes, a prismatic joint, a general
+    start frame) against the product of their placements and joint motions."""
+    robot = _robot(name)
     q = _kin_refs.random_q(robot, np.random.default_rng(7), 37)  # 37: not a multiple of the block
     x = q if layout == "aos" else q.T.copy()
     p, R, J = _to_aos(position_and_jacobian_batch(robot, x, layout=layout, backend=backend, **kw), layout)
     for b in range(len(q)):
-        T = _kin_refs.numpy_dh_fk(robot, q[b])[-1]
+        if robot.dh is not None:
+            T, J_ref = _kin_refs.numpy_dh_fk(robot, q[b])[-1], _kin_refs.numpy_jacobian(robot, q[b])
+        else:
+            T, J_ref = _kin_refs.numpy_chain_fk(robot, q[b])[1], _kin_refs.numpy_chain_jacobian(robot, q[b])
         np.testing.assert_allclose(p[b], T[:3, 3], atol=_kin_refs.TOL_NUMPY)
         np.testing.assert_allclose(R[b], T[:3, :3], atol=_kin_refs.TOL_NUMPY)
-        np.testing.assert_allclose(J[b], _kin_refs.numpy_jacobian(robot, q[b]), atol=_kin_refs.TOL_NUMPY)
+        np.testing.assert_allclose(J[b], J_ref, atol=_kin_refs.TOL_NUMPY)
     ref = position_and_jacobian_batch(robot, q, backend="vmap")
     for a, r in zip((p, R, J), ref):
         np.testing.assert_allclose(a, r, atol=TOL_BATCH)
@@ -70,15 +81,16 @@ def _goals(robot, task, q):
 
 CLIK_CASES = [("jaco2", "pose", "none"), ("jaco2", "pose", "manipulability"), ("jaco2", "pose", "joint_limits"),
               ("jaco2", "position", "manipulability"), ("planar3", "position2d", "manipulability"),
-              ("planar3", "position2d", "joint_limits")]
+              ("planar3", "position2d", "joint_limits"), ("panda", "pose", "joint_limits"),
+              ("tiago_left", "position", "manipulability")]
 
 
 @pytest.mark.parametrize("name,task,secondary", CLIK_CASES)
 def test_clik_rollout_batch_matches_vmap(name, task, secondary):
-    """Both lane-wise backends against the vmap reference (computed once per case)."""
-    robot = getattr(robots, name)(jnp.float64)
+    """Both lane-wise backends against the vmap reference (computed once per case), also on URDF arms."""
+    robot = _robot(name)
     rng = np.random.default_rng(3)
-    q_goal = rng.uniform(-1.5, 1.5, (21, robot.n))
+    q_goal = _kin_refs.random_q(robot, rng, 21) if name in _arms.ARMS else rng.uniform(-1.5, 1.5, (21, robot.n))
     q0 = q_goal + rng.normal(0, 0.15, q_goal.shape)
     goal = _goals(robot, task, q_goal)
     goal[-1, :2] = 5.0  # one unreachable goal

@@ -141,10 +141,11 @@ def test_pure_self_motion_from_the_goal(rollouts, name):
 
 
 def numpy_clik_step(robot, q, goal, cfg):
-    """Eq. (2.27) in NumPy: qd = J# K e + (I - J# J) qd_a, J# = J^T (J J^T + lambda^2 I)^-1."""
+    """Eq. (2.27) in NumPy on any chain (``_kin_refs.numpy_chain_fk``): qd = J# K e + (I - J# J) qd_a,
+    J# = J^T (J J^T + lambda^2 I)^-1."""
     rows = {"position2d": slice(0, 2), "position": slice(0, 3), "pose": slice(0, 6)}[cfg.task]
-    T = R.numpy_dh_fk(robot, q)[-1]
-    J = R.numpy_jacobian(robot, q)[rows]
+    T = R.numpy_chain_fk(robot, q)[1]
+    J = R.numpy_chain_jacobian(robot, q)[rows]
     if cfg.task == "position2d":
         Ke = cfg.gain * (goal - T[:2, 3])
     elif cfg.task == "position":
@@ -164,7 +165,7 @@ def numpy_clik_step(robot, q, goal, cfg):
         qd_a = cfg.k0 * np.where(fin, -(q - mid) / (n * rng**2), 0.0)  # grad of Eq. (2.25)
     else:
         def w_m(qq):
-            Jq = R.numpy_jacobian(robot, qq)[rows]
+            Jq = R.numpy_chain_jacobian(robot, qq)[rows]
             return np.sqrt(np.linalg.det(Jq @ Jq.T))
 
         h = R.FD_STEP

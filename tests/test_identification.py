@@ -18,6 +18,7 @@ from jaxclutter.identification import simulate as sim
 from jaxclutter.identification import trajectories as tj
 from jaxclutter.identification import validation as va
 from jaxclutter.identification.toolbox import jaco2_setup, parse_methods
+from jaxclutter.robot import Robot
 
 # Noise-free ULS: the known-answer tolerance on the base parameters (float64, cond(Y_b) ~ 1e3).
 ULS_TOL = 1e-8
@@ -225,7 +226,8 @@ def test_regressor_cache_invalidation(setup, noisy, tmp_path):
     s3 = dataclasses.replace(s, q=s.q + 1e-6)  # another trajectory
     ls3, built3 = rg.build_ls_data(setup.robot, s3, tmp_path)
     assert built3 and ls3.key != ls1.key
-    robot2 = dataclasses.replace(setup.robot, d=setup.robot.d.at[2].add(1e-3))  # another model
+    r = setup.robot  # another model: d_3 changed by 1 mm
+    robot2 = Robot.from_dh(r.a, r.alpha, r.d.at[2].add(1e-3), r.offset, r.lower, r.upper, dtype=r.dtype)
     ls4, built4 = rg.build_ls_data(robot2, s, tmp_path)
     assert built4 and ls4.key not in (ls1.key, ls3.key)
     assert len(list(tmp_path.glob("*.npz"))) == 3

@@ -6,9 +6,9 @@ compared here directly, so a change to one copy that is not made to the other fa
 
 * quaternion of a rotation (``orientation.rotation_to_quat`` / ``lanes.rotation_to_quat``);
 * quaternion product (``orientation.quat_multiply`` / ``lanes.quat_multiply``);
-* CLIK task error (``clik._task_error`` / ``ik.batched._task``), all three tasks;
+* CLIK task error (``clik.task_error`` / ``ik.batched.lane_task_error``), all three tasks;
 * manipulability (``redundancy.manipulability``, ``manipulability_of_jacobian``, CLIK's Cholesky
-  form and ``ik.batched._manipulability``);
+  form and ``ik.batched.lane_manipulability``);
 * joint-limit gradient (``redundancy.joint_limit_grad``, autodiff / ``ik.batched.joint_limit_grad_lanes``);
 * one whole CLIK step for every secondary objective (``clik_step`` / ``ik.batched.lane_step``);
 * ``rollout_ok`` / ``rollout_ok_lanes`` of the workspace labeller (the flags zeta themselves).
@@ -28,6 +28,7 @@ from jaxclutter.ik import batched as ikb
 from jaxclutter.ik import clik
 from jaxclutter.kinematics import orientation, redundancy
 
+import _arms
 import _kin_refs
 
 TOL_TWIN = 1e-13
@@ -84,12 +85,12 @@ def test_task_error_twins(task):
     cfg = clik.CLIKConfig(gain=7.0, gain_ori=3.0, task=task)
 
     def single(Ri, pi, gi):
-        return clik._task_error(Frame(Ri[:, 0], Ri[:, 1], Ri[:, 2], pi), gi, cfg)
+        return clik.task_error(Frame(Ri[:, 0], Ri[:, 1], Ri[:, 2], pi), gi, cfg)
 
     e_ref, pe_ref, ang_ref = jax.vmap(single)(jnp.asarray(R), jnp.asarray(p), jnp.asarray(goal))
     col = lambda c: tuple(jnp.asarray(R[:, r, c]) for r in range(3))  # noqa: E731
     end = ln.LaneFrame(col(0), col(1), col(2), _lanes_of(p))
-    e, pe, ang = ikb._task(end, list(_lanes_of(goal)), task, ikb.concrete_gains(cfg))
+    e, pe, ang = ikb.lane_task_error(end, list(_lanes_of(goal)), task, ikb.concrete_gains(cfg))
     np.testing.assert_allclose(np.stack(e, axis=1), e_ref, atol=TOL_TWIN)
     np.testing.assert_allclose(pe, pe_ref, atol=TOL_TWIN)
     np.testing.assert_allclose(np.broadcast_to(ang, (B,)), ang_ref, atol=TOL_TWIN)
@@ -106,24 +107,25 @@ def test_manipulability_twins(task):
     cfg = clik.CLIKConfig(task=task)
     chol = jax.vmap(lambda x: clik._kinematics(robot, x, cfg, with_grad=False).w_m)(q)
     Jl = [[J[:, r, i] for i in range(7)] for r in range(rows.stop)]
-    _, lanes = ikb._manipulability(Jl, float(jnp.finfo(jnp.float64).eps))
+    _, lanes = ikb.lane_manipulability(Jl, float(jnp.finfo(jnp.float64).eps))
     for w in (logdet, chol, lanes):
         np.testing.assert_allclose(w, det, rtol=1e-10, atol=TOL_TWIN)  # det: relative round-off of J J^T
 
 
 def test_joint_limit_grad_twins():
     rng = np.random.default_rng(4)
-    for robot in (robots.jaco2(jnp.float64), robots.planar3(jnp.float64), _kin_refs.random_dh_robot(5)):
+    for robot in (robots.jaco2(jnp.float64), robots.planar3(jnp.float64), _kin_refs.random_dh_robot(5), _arms.arm("tiago_left")):
         q = rng.uniform(-3, 3, (B, robot.n))
         ref = jax.vmap(lambda x: redundancy.joint_limit_grad(robot, x))(jnp.asarray(q))
-        got = ikb.joint_limit_grad_lanes(ln.dh_constants(robot), list(_lanes_of(q)), float(jnp.finfo(jnp.float64).tiny))
+        got = ikb.joint_limit_grad_lanes(ln.chain_constants(robot), list(_lanes_of(q)), float(jnp.finfo(jnp.float64).tiny))
         np.testing.assert_allclose(np.stack([np.broadcast_to(g, (B,)) for g in got], axis=1), ref, atol=TOL_TWIN)
 
 
 @pytest.mark.parametrize("secondary", clik.SECONDARY)
-@pytest.mark.parametrize("name,task", [("jaco2", "pose"), ("planar3", "position2d")])
+@pytest.mark.parametrize("name,task", [("jaco2", "pose"), ("planar3", "position2d"), ("tiago_left", "position")])
 def test_clik_step_twins(name, task, secondary):
-    robot = getattr(robots, name)(jnp.float64)
+    """Also on a URDF arm with a prismatic joint and a general start frame (TIAGo++ torso + left arm)."""
+    robot = _arms.arm(name) if name in _arms.ARMS else getattr(robots, name)(jnp.float64)
     rng = np.random.default_rng(5)
     q = rng.uniform(-1.5, 1.5, (B, robot.n))
     m = clik.GOAL_SIZE[task]
@@ -131,7 +133,7 @@ def test_clik_step_twins(name, task, secondary):
     cfg = clik.CLIKConfig(task=task, secondary=secondary, k0=2.0)
     q_ref, info_ref = jax.vmap(lambda a, b: clik.clik_step(robot, a, b, cfg))(jnp.asarray(q), jnp.asarray(goal))
     fi = jnp.finfo(jnp.float64)
-    q_got, info = ikb.lane_step(ln.dh_constants(robot), list(_lanes_of(q)), list(_lanes_of(goal)), task, secondary,
+    q_got, info = ikb.lane_step(ln.chain_constants(robot), list(_lanes_of(q)), list(_lanes_of(goal)), task, secondary,
                                 ikb.concrete_gains(cfg), float(fi.eps), float(fi.tiny))
     np.testing.assert_allclose(np.stack(q_got, axis=1), q_ref, atol=TOL_STEP)
     for got, ref in zip(info, info_ref):

@@ -38,7 +38,7 @@ def test_urdf_structure(robot):
     root = ET.fromstring(to_urdf(robot, name="exported"))
     assert root.tag == "robot" and root.get("name") == "exported"
     joints = root.findall("joint")
-    assert [j.get("name") for j in joints] == [f"joint_{i + 1}" for i in range(robot.n)] + ["joint_ee"]
+    assert [j.get("name") for j in joints] == [f"joint_{i + 1}" for i in range(robot.n)] + ["ee_link_joint"]
     assert [j.get("type") for j in joints] == ["revolute"] * robot.n + ["fixed"]
     links = [link.get("name") for link in root.findall("link")]
     assert links == ["base_link"] + [f"link_{i + 1}" for i in range(robot.n)] + ["ee_link"]

@@ -90,3 +90,28 @@ def test_volume_fractions_far_goals_and_bad_q0():
     v = volume_fractions(Q0_MAPS["q0_pos"], 2000, seed=1)
     assert v["union"] == 1.0 and 0 < v["union_m3"] < (2 * REACH) ** 3
     assert max(v["no_optimization"], v["manipulability"], v["joint_limits"]) <= 1.0
+
+
+def test_labeller_runs_on_a_urdf_arm_with_the_3d_position_task():
+    """The chapter-5 labeller on the Franka Panda read from its URDF: the lane-wise labeller (concrete
+    chain constants) gives the classes of vmap(label_pair) (the single-instance CLIK step, robot traced)."""
+    import jax
+
+    import _arms
+    from jaxclutter.kinematics import fk
+    from jaxclutter.workspace.labels import jitted_vmap_labeller, task_of
+
+    panda = _arms.arm("panda")
+    assert task_of(panda) == "position"
+    cfg = jaco2_label_config(horizon=60, gain=20.0)  # short: the error shrinks by 0.8 per step
+    rng = np.random.default_rng(8)
+    q0, _ = sample_uniform(rng, 48, panda)
+    lo, hi = sampling_box(panda)
+    goal = np.stack([np.asarray(fk(panda, q))[:3, 3] for q in rng.uniform(lo, hi, (48, 7))])
+    goal[::3] += rng.uniform(-0.3, 0.3, goal[::3].shape)  # some goals moved off the sampled poses
+    q0, goal = q0.astype(np.float64), goal.astype(np.float64)
+    with jax.enable_x64(True):
+        ours = label_pairs(q0, goal, cfg, robot=panda)
+        ref = np.asarray(jitted_vmap_labeller(cfg)(panda, q0, goal))
+    np.testing.assert_array_equal(ours, ref)
+    assert len(np.unique(ours)) >= 3, np.bincount(ours)

@@ -1,4 +1,4 @@
-"""DH kinematics written lane-wise, for hand-written batched kernels.
+"""Chain kinematics written lane-wise, for hand-written batched kernels.
 
 Every scalar of the single-configuration math (:mod:`jaxclutter.core.chain`) becomes a
 *lane*: a (L,) vector holding that scalar for L independent configurations, or a Python float
@@ -14,18 +14,21 @@ Written this way the same code runs
   the 6 n Jacobian entries), and
 * as ordinary XLA operations on (B,) arrays (the reference the kernel is tested against).
 
-The DH parameters are Python floats taken from a concrete :class:`~jaxclutter.robot.Robot`
-(:func:`dh_constants`); a traced robot cannot be compiled into a kernel.
+The chain's constants are Python floats taken from a concrete :class:`~jaxclutter.robot.Robot`
+(:func:`chain_constants`: the concrete step-frame recursion of :mod:`jaxclutter.core.chain`, a DH
+table's own parameters for a DH chain); a traced robot cannot be compiled into a kernel.
 """
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple, Sequence, Union
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxclutter.core.chain import concrete_form, is_concrete
 from jaxclutter.core.trig import sincos
 from jaxclutter.robot import Array, Robot
 
@@ -33,25 +36,31 @@ Lane = Union[float, Array]
 Vec3 = tuple[Lane, Lane, Lane]
 
 
-class DHConstants(NamedTuple):
-    """DH parameters of a chain as Python floats (cos/sin of alpha snapped to exact 0 and +-1).
+class ChainConstants(NamedTuple):
+    """The concrete step-frame recursion of a chain (:func:`jaxclutter.core.chain.concrete_form`) as
+    Python floats, snapped to exact 0 and +-1 where within 1e-12 (hashable).
 
     Attributes:
-      ca, sa: cos/sin of alpha per joint. a, d, offset: per joint [m, m, rad].
-      lower, upper: joint limits in q [rad] (+-inf where unlimited).
+      start: 12 floats, the start frame N_0 (x, y, z columns, then origin).
+      offset: per joint, the constant part of theta [rad]. t: per joint (tx, ty, tz) [m].
+      ca, sa: cos/sin of alpha per joint. end: (cos, sin) of the final z rotation, or None.
+      revolute: per joint, True for revolute, False for prismatic.
+      lower, upper: joint limits in q [rad or m] (+-inf where unlimited).
     """
 
+    start: tuple[float, ...]
+    offset: tuple[float, ...]
+    t: tuple[tuple[float, float, float], ...]
     ca: tuple[float, ...]
     sa: tuple[float, ...]
-    a: tuple[float, ...]
-    d: tuple[float, ...]
-    offset: tuple[float, ...]
+    end: tuple[float, float] | None
+    revolute: tuple[bool, ...]
     lower: tuple[float, ...]
     upper: tuple[float, ...]
 
     @property
     def n(self) -> int:
-        return len(self.a)
+        return len(self.offset)
 
 
 def _snap(x: float) -> float:
@@ -62,20 +71,31 @@ def _snap(x: float) -> float:
     return float(x)
 
 
-def dh_constants(robot: Robot) -> DHConstants:
-    """The DH constants of a concrete robot.
+def chain_constants(robot: Robot, snap: bool = True) -> ChainConstants:
+    """The lane-wise constants of a concrete robot.
+
+    Args:
+      robot: a concrete robot.
+      snap: round constants within 1e-12 of 0 or +-1 to them, so the arithmetic on them folds away at
+        trace time (the Pallas kernels: fewer register operations). The lane-wise XLA paths pass False:
+        XLA:CPU's loop fusion recomputes the shared chain once per output, and the folded graph
+        (``cos(pi/2) = 0``) fused into more duplicated work (float32 Jaco2 FK + J: 8,600 against 5,060
+        flops per configuration in XLA's cost analysis, and about 1.3x the time).
 
     Raises:
       ValueError: if the robot's arrays are traced (inside ``jit`` with the robot as an argument).
     """
-    leaves = (robot.a, robot.alpha, robot.d, robot.offset, robot.lower, robot.upper)
-    if any(isinstance(x, jax.core.Tracer) for x in leaves):
+    if not is_concrete(robot):
         raise ValueError("robot must be concrete (not a traced jit argument) to be compiled into a kernel; "
                          "close over it instead of passing it to jit")
-    a, alpha, d, off, lo, hi = (np.asarray(x, np.float64) for x in leaves)
-    return DHConstants(tuple(_snap(np.cos(x)) for x in alpha), tuple(_snap(np.sin(x)) for x in alpha),
-                       tuple(float(x) for x in a), tuple(float(x) for x in d), tuple(float(x) for x in off),
-                       tuple(float(x) for x in lo), tuple(float(x) for x in hi))
+    f = concrete_form(robot, snap)
+    S = np.asarray(f.start, np.float64)
+    fl = lambda xs: tuple(float(x) for x in xs)  # noqa: E731
+    return ChainConstants(
+        start=fl(S[:3, 0]) + fl(S[:3, 1]) + fl(S[:3, 2]) + fl(S[:3, 3]), offset=fl(f.offset),
+        t=tuple(fl(row) for row in np.asarray(f.t)), ca=fl(f.ca), sa=fl(f.sa),
+        end=None if f.end is None else fl(f.end), revolute=tuple(f.revolute),
+        lower=fl(np.asarray(robot.lower, np.float64)), upper=fl(np.asarray(robot.upper, np.float64)))
 
 
 # --- scalar arithmetic with trace-time constant folding --------------------------------------------
@@ -159,55 +179,69 @@ class LaneFrame(NamedTuple):
     p: Vec3
 
 
-BASE = LaneFrame((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0), (0.0, 0.0, 0.0))
-
-
-def dh_step(f: LaneFrame, ct: Lane, st: Lane, ca: float, sa: float, a: float, d: float) -> LaneFrame:
-    """Same arithmetic as :func:`jaxclutter.core.chain.dh_step`, lane-wise."""
+def step(f: LaneFrame, ct: Lane, st: Lane, t: Sequence[Lane], ca: float, sa: float) -> LaneFrame:
+    """One step ``N Rz(theta) Tr(t) Rx(alpha)`` of the recursion (:func:`jaxclutter.core.chain.step_scalars`), lane-wise."""
     x1 = tuple(add(mul(ct, f.x[k]), mul(st, f.y[k])) for k in range(3))
     y1 = tuple(sub(mul(ct, f.y[k]), mul(st, f.x[k])) for k in range(3))
-    p = tuple(add(add(f.p[k], mul(d, f.z[k])), mul(a, x1[k])) for k in range(3))
+    p = tuple(total([f.p[k], mul(t[0], x1[k]), mul(t[1], y1[k]), mul(t[2], f.z[k])]) for k in range(3))
     y2 = tuple(add(mul(ca, y1[k]), mul(sa, f.z[k])) for k in range(3))
     z2 = tuple(sub(mul(ca, f.z[k]), mul(sa, y1[k])) for k in range(3))
     return LaneFrame(x1, y2, z2, p)
 
 
-def chain(dh: DHConstants, q: Sequence[Lane]) -> tuple[LaneFrame, list[Vec3], list[Vec3]]:
-    """DH recursion: end frame plus every joint's axis z[i] and origin p[i] (frame i, 0-based).
+def chain(cc: ChainConstants, q: Sequence[Lane]) -> tuple[LaneFrame, list[Vec3], list[Vec3]]:
+    """The recursion: tool frame plus every joint's axis z[i] and a point p[i] on it (0-based).
 
     Args:
-      dh: constants. q: n lanes of joint angles [rad].
+      cc: constants. q: n lanes of joint positions [rad or m].
     """
-    f = BASE
+    s = cc.start
+    f = LaneFrame(s[0:3], s[3:6], s[6:9], s[9:12])
     zs, ps = [], []
-    for i in range(dh.n):
+    for i in range(cc.n):
         zs.append(f.z)
         ps.append(f.p)
-        th = add(q[i], dh.offset[i])
-        st, ct = sincos(th)
-        f = dh_step(f, ct, st, dh.ca[i], dh.sa[i], dh.a[i], dh.d[i])
+        t = cc.t[i]
+        if cc.revolute[i]:
+            st, ct = sincos(add(q[i], cc.offset[i]))
+        else:  # prismatic: constant angle (folded), the joint slides along z
+            st, ct = _snap(math.sin(cc.offset[i])), _snap(math.cos(cc.offset[i]))
+            t = (t[0], t[1], add(q[i], t[2]))
+        f = step(f, ct, st, t, cc.ca[i], cc.sa[i])
+    if cc.end is not None:
+        c, sn = cc.end
+        f = LaneFrame(tuple(add(mul(c, f.x[k]), mul(sn, f.y[k])) for k in range(3)),
+                      tuple(sub(mul(c, f.y[k]), mul(sn, f.x[k])) for k in range(3)), f.z, f.p)
     return f, zs, ps
 
 
-def jacobian(zs: Sequence[Vec3], ps: Sequence[Vec3], pe: Vec3) -> list[list[Lane]]:
-    """Geometric Jacobian as 6 rows of n lanes, [linear; angular], Eq. (2.9)-(2.11)."""
-    cols = [cross(z, vsub(pe, p)) + tuple(z) for z, p in zip(zs, ps)]
+def jacobian(zs: Sequence[Vec3], ps: Sequence[Vec3], pe: Vec3, revolute: Sequence[bool] | None = None
+             ) -> list[list[Lane]]:
+    """Geometric Jacobian as 6 rows of n lanes, [linear; angular], Eq. (2.9)-(2.11); a prismatic
+    column is ``[z; 0]``."""
+    revolute = [True] * len(zs) if revolute is None else revolute
+    cols = [cross(z, vsub(pe, p)) + tuple(z) if r else tuple(z) + (0.0, 0.0, 0.0)
+            for z, p, r in zip(zs, ps, revolute)]
     return [[c[r] for c in cols] for r in range(6)]
 
 
-def hessian(zs: Sequence[Vec3], J: Sequence[Sequence[Lane]], rows: int) -> list[list[list[Lane]]]:
+def hessian(zs: Sequence[Vec3], J: Sequence[Sequence[Lane]], rows: int, revolute: Sequence[bool] | None = None
+            ) -> list[list[list[Lane]]]:
     """dJ[r][i]/dq_j for the first ``rows`` Jacobian rows (see :func:`jaxclutter.core.chain.jacobian_derivative`).
 
     Returns:
       H[r][i][j] lanes, r < rows.
     """
     n = len(zs)
+    revolute = [True] * n if revolute is None else revolute
     Jv = [tuple(J[r][i] for r in range(3)) for i in range(n)]
     H = [[[0.0] * n for _ in range(n)] for _ in range(rows)]
+    zero = (0.0, 0.0, 0.0)
     for i in range(n):
         for j in range(n):
-            hv = cross(zs[min(i, j)], Jv[max(i, j)])
-            hw = cross(zs[j], zs[i]) if j < i else (0.0, 0.0, 0.0)
+            a, b = min(i, j), max(i, j)
+            hv = cross(zs[a], Jv[b]) if revolute[a] else zero
+            hw = cross(zs[j], zs[i]) if j < i and revolute[i] and revolute[j] else zero
             for r in range(rows):
                 H[r][i][j] = hv[r] if r < 3 else hw[r - 3]
     return H

@@ -99,30 +99,41 @@ def _preference_order(n: int) -> np.ndarray:
     return np.array(idx(range(4, 10)) + idx((1, 2, 3)) + idx((0,)))
 
 
+def random_states(key: jax.Array, n: int, n_samples: int) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """The random states of :func:`sample_regressor_jit`: q ~ U[-pi, pi], qd, qdd ~ N(0, 1), each
+    (n_samples, n) float64 (call inside ``jax.enable_x64``)."""
+    k_q, k_qd, k_qdd = jax.random.split(key, 3)
+    shape = (n_samples, n)
+    q = jax.random.uniform(k_q, shape, jnp.float64, -jnp.pi, jnp.pi)
+    return q, jax.random.normal(k_qd, shape, jnp.float64), jax.random.normal(k_qdd, shape, jnp.float64)
+
+
 def sample_regressor_jit(robot: Robot, key: jax.Array, n_samples: int) -> np.ndarray:
     """Host edge (the dynamics package's one ``jax.jit``): the stacked float64 regressor at random states.
 
     Args:
-      robot: the chain. key: PRNG key. n_samples: number of random states
-        q ~ U[-pi, pi], qd, qdd ~ N(0, 1).
+      robot: the chain. key: PRNG key. n_samples: number of random states (:func:`random_states`).
 
     Returns:
       W: (n_samples n, 10 n) ``jit(vmap(regressor))`` of the states, rows stacked.
     """
     with jax.enable_x64(True):
         r = robot.astype(jnp.float64)
-        k_q, k_qd, k_qdd = jax.random.split(key, 3)
-        shape = (n_samples, robot.n)
-        q = jax.random.uniform(k_q, shape, jnp.float64, -jnp.pi, jnp.pi)
-        qd = jax.random.normal(k_qd, shape, jnp.float64)
-        qdd = jax.random.normal(k_qdd, shape, jnp.float64)
+        q, qd, qdd = random_states(key, robot.n, n_samples)
         Y = jax.jit(_batched_regressor)(r, q, qd, qdd)  # same function object: compiled once per robot shape
         return np.asarray(Y).reshape(-1, 10 * robot.n)
 
 
-def _dh_lengths(robot: Robot) -> list[tuple[str, float]]:
+def _named_lengths(robot: Robot) -> list[tuple[str, float]]:
+    """Lengths that coefficients are named by: the DH ``d_i``, ``a_i`` of a robot built from a DH
+    table, else the joint-origin translations ``x_i``, ``y_i``, ``z_i`` (of ``T_parent_joint[i - 1]``)."""
+    if robot.dh is not None:
+        named = [("d", robot.dh.d), ("a", robot.dh.a)]
+    else:
+        t = np.asarray(robot.T_parent_joint, float)[:, :3, 3]
+        named = [(c, t[:, k]) for k, c in enumerate("xyz")]
     out = []
-    for sym, arr in (("d", robot.d), ("a", robot.a)):
+    for sym, arr in named:
         for i, v in enumerate(np.asarray(arr, float)):
             if abs(v) > 1e-12:
                 out.append((f"{sym}_{i + 1}", float(v)))
@@ -170,14 +181,16 @@ def _expressions(K_row: np.ndarray, lead: int, names: list[str], lengths) -> tup
     return render(sym_groups), render(num_groups)
 
 
-def base_parameters(robot: Robot, key: jax.Array, n_samples: int = 1000, rtol: float = 1e-8) -> BaseParameters:
+def base_parameters(robot: Robot, key: jax.Array, n_samples: int = 1000, rtol: float = 1e-8, *,
+                    W: np.ndarray | None = None) -> BaseParameters:
     """Base parameters of the rigid-body model by Gautier's numerical QR (module docstring).
 
     Args:
       robot: a concrete float64 robot (its ``inertial`` is not used).
-      key: PRNG key for the random samples (same key, same result).
+      key: PRNG key for the random samples (same key, same result); unused when ``W`` is given.
       n_samples: random (q, qd, qdd) samples; W has ``n_samples * n`` rows.
       rtol: rank tolerance relative to the largest |R_jj| of the pivoted QR (float64 regressor).
+      W: (rows, 10 n) a stacked regressor to use instead of sampling one (``key`` is then unused).
 
     Returns:
       :class:`BaseParameters`.
@@ -189,19 +202,25 @@ def base_parameters(robot: Robot, key: jax.Array, n_samples: int = 1000, rtol: f
         samples; use more of them).
     """
     n = robot.n
-    if robot.a.dtype != np.float64:
+    if robot.dtype != np.float64:
         raise ValueError(
-            f"robot must be float64 for base_parameters (got {robot.a.dtype}): rounding DH values to float32 "
+            f"robot must be float64 for base_parameters (got {robot.dtype}): rounding DH values to float32 "
             "(cos(pi/2) = -4e-8) couples parameters weakly and blurs the rank gap; build it with "
             "`with jax.enable_x64(True): robot = robots.jaco2(jnp.float64)`"
         )
     import scipy.linalg  # not at module level: robots.jaco2() imports this package (scipy: +0.18 s)
 
-    if n_samples * n < 10 * n:
+    if W is None and n_samples * n < 10 * n:
         raise ValueError(f"n_samples must be at least 10 (W needs >= 10 n rows), got {n_samples}")
     if not 0.0 < rtol < 1.0:
         raise ValueError(f"rtol must be in (0, 1), got {rtol}")
-    W = sample_regressor_jit(robot, key, n_samples)
+    if W is None:
+        W = sample_regressor_jit(robot, key, n_samples)
+    elif np.shape(W)[1:] != (10 * n,) or np.shape(W)[0] < 10 * n:
+        raise ValueError(f"W must have shape (rows, {10 * n}) with rows >= {10 * n}, got {np.shape(W)}")
+    else:
+        n_samples = np.shape(W)[0] // n
+    W = np.asarray(W, np.float64)
     names = full_param_names(n)
 
     _, R, qr_perm = scipy.linalg.qr(W, mode="economic", pivoting=True)
@@ -237,7 +256,7 @@ def base_parameters(robot: Robot, key: jax.Array, n_samples: int = 1000, rtol: f
     if np.any(groups[base_idx] == NOT_IDENTIFIABLE):
         raise RuntimeError("base_parameters: a base column has zero norm (inconsistent tolerance)")
 
-    lengths = _dh_lengths(robot)
+    lengths = _named_lengths(robot)
     combos = [k for k in range(n_b) if nnz_row[k] > 1]
     singles = [k for k in range(n_b) if nnz_row[k] == 1]
     # Report combinations first (beta_1..), then the single parameters, each in pi_full order.

@@ -1,11 +1,12 @@
 """The joint-torque regressor ``Y_full(q, qd, qdd)`` with ``tau = Y_full pi_full`` (thesis Eq. 2.42).
 
 Built from the linearity of the Newton-Euler equations, not from 10 n inverse-dynamics calls: the
-wrench of link i about the origin of DH frame i is ``A_i(w, wd, a) pi_i`` with a (6, 10) block
+wrench of link i about the origin of its link frame is ``A_i(w, wd, a) pi_i`` with a (6, 10) block
 ``A_i`` that depends only on the link's motion (:func:`link_columns`). One forward ``lax.scan`` over
-the links computes each block's columns, rotated to the base frame with the moment taken about the
-base origin (``F_k``, ``N0_k``), together with each joint's Plucker axis ``(u_j, v_j) = (z_j, p_j x z_j)``.
-The torque at joint j of a unit wrench about the origin is ``u_j . N0 + v_j . F``, so
+the links computes each block's columns, rotated to the world frame with the moment taken about the
+world origin (``F_k``, ``N0_k``), together with each joint's Plucker axis ``(u_j, v_j)``:
+``(z_j, p_j x z_j)`` for a revolute joint, ``(0, z_j)`` for a prismatic one. The torque (force) at
+joint j of a unit wrench about the origin is ``u_j . N0 + v_j . F``, so
 
     Y_full[j, 10 i + k] = u_j . N0_k(i) + v_j . F_k(i)   for links i at or after joint j, else 0
 
@@ -19,15 +20,18 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
+import numpy as np
+
+from jaxclutter.core.chain import chain_form
 from jaxclutter.dynamics.rnea import (
     V3,
     check_g0,
     check_state,
     cross3,
     dot3,
-    soa_init,
-    soa_link_step,
-    soa_scan_inputs,
+    motion_init,
+    motion_inputs,
+    motion_step,
     to_base,
 )
 from jaxclutter.robot import Array, Robot
@@ -65,12 +69,12 @@ def regressor(robot: Robot, q: Array, qd: Array, qdd: Array, g0: Array | None = 
 
     Args:
       robot: the chain (its ``inertial`` is not used).
-      q, qd, qdd: (n,) joint positions, velocities, accelerations [rad, rad/s, rad/s^2].
-      g0: (3,) gravity in the base frame [m/s^2]; default (0, 0, -9.81).
+      q, qd, qdd: (n,) joint positions, velocities, accelerations [rad or m, /s, /s^2].
+      g0: (3,) gravity in the world frame [m/s^2]; default (0, 0, -9.81).
 
     Returns:
-      Y_full: (n, 10 n), column block i (link i + 1) for ``pi_i`` in the thesis order, about DH frame
-      i + 1; block upper triangular.
+      Y_full: (n, 10 n), column block i (link i + 1) for ``pi_i`` in the thesis order, about link
+      frame i + 1; block upper triangular.
 
     Raises:
       ValueError: naming the argument, for wrong shapes or non-finite concrete input.
@@ -78,27 +82,33 @@ def regressor(robot: Robot, q: Array, qd: Array, qdd: Array, g0: Array | None = 
     q, qd, qdd = check_state(robot, q, qd, qdd)
     dtype, n = q.dtype, robot.n
     g0 = check_g0(g0, dtype)
+    form = chain_form(robot)
+    pri = ~np.asarray(form.revolute)
 
     def forward(carry, x):
-        carry, z, p, f, motion = soa_link_step(carry, x)
+        carry, z, p, f, motion = motion_step(carry, x)
         f_cols, n_cols = link_columns(*motion)
         F = [to_base(f, c) for c in f_cols]
         N = [to_base(f, c) for c in n_cols]
         N0 = [cross3(f.p, F[0])] + [N[k] + cross3(f.p, F[k + 1]) for k in range(3)] + N[3:]
         return carry, (z, cross3(p, z), F, N0)
 
-    _, (u, v, F, N0) = jax.lax.scan(forward, soa_init(g0), soa_scan_inputs(robot, q, qd, qdd))
+    _, (z, pz, F, N0) = jax.lax.scan(forward, motion_init(form, g0), motion_inputs(form, q, qd, qdd))
+    u, v = z, pz  # Plucker axes of revolute joints; prismatic: (0, z)
     o = jnp.zeros((), dtype)
     pick = lambda V, i: V3(V.x[i], V.y[i], V.z[i])  # noqa: E731
     rows = []
     for j in range(n):
-        uj, vj = pick(u, j), pick(v, j)
+        uj, vj = (None, pick(z, j)) if pri[j] else (pick(u, j), pick(v, j))
         row = []
         for i in range(n):
             if i < j:  # link i + 1 comes before joint j + 1: its parameters do not act on joint j + 1
                 row += [o] * 10
                 continue
             for k in range(10):
+                if uj is None:  # prismatic: only the force acts along the axis
+                    row.append(dot3(vj, pick(F[k], i)) if k < 4 else o)
+                    continue
                 e = dot3(uj, pick(N0[k], i))
                 row.append(e + dot3(vj, pick(F[k], i)) if k < 4 else e)
         rows.append(jnp.stack(row))

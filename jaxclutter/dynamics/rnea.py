@@ -1,28 +1,33 @@
-"""Rigid-body dynamics of DH chains (thesis Sec. 2.1.2 and 2.1.4, Eq. 2.39-2.42).
+"""Rigid-body dynamics of serial chains (thesis Sec. 2.1.2 and 2.1.4, Eq. 2.39-2.42).
 
-``tau = M(q) qdd + C(q, qd) qd + g(q)`` at the link side (no rotor inertia, no friction), with the
-inertial parameters of each link in its DH frame (module docstring of :mod:`jaxclutter.robot`) and
-gravity ``g0 = (0, 0, -9.81)`` m/s^2 in the base frame.
+``tau = M(q) qdd + C(q, qd) qd + g(q)`` at the link side (no rotor inertia, no friction: the robot's
+``armature``, ``damping`` and ``friction`` are not used here), with the inertial parameters of each
+link about its link frame (module docstring of :mod:`jaxclutter.robot`) and gravity
+``g0 = (0, 0, -9.81)`` m/s^2 in the world frame.
 
 Every function is pure, unjitted and single-instance; batch with ``jax.vmap``.
 
-Forward pass (``lax.scan`` over the links, base frame), for link i rotating about ``z_{i-1}``
-through ``p_{i-1}``::
+Forward pass (``lax.scan`` over the joints, world frame), on the step frames N_i of
+:mod:`jaxclutter.core.chain` (joint i turns about, or slides along, ``z_i`` through ``p_i``, the z
+axis and origin of N_i)::
 
-    w_i  = w_{i-1} + qd_i z_{i-1}
-    wd_i = wd_{i-1} + qdd_i z_{i-1} + qd_i w_{i-1} x z_{i-1}
-    a_i  = a_{i-1} + wd_i x r_i + w_i x (w_i x r_i),   r_i = p_i - p_{i-1},  a_0 = -g0
+    revolute:  w_i = w_{i-1} + qd_i z_i,   wd_i = wd_{i-1} + qdd_i z_i + qd_i w_{i-1} x z_i
+    prismatic: w_i = w_{i-1},              wd_i = wd_{i-1}
+    a_{i+1} = a_i + wd_i x r + w_i x (w_i x r)  [+ 2 qd_i w_i x z_i + qdd_i z_i, prismatic],
+              r = p_{i+1} - p_i,  a_0 = -g0
 
-(``a_i`` is the acceleration of the origin of DH frame i, gravity included). The wrench of link i
-about that origin, in frame i, is ``f = m a + wd x h + w x (w x h)``, ``n = L wd + w x (L w) + h x a``
-(``h = m c``), linear in ``pi_i``. The backward pass accumulates ``F_i = f_i + F_{i+1}`` and the
-subtree moment about the base origin, ``tau_i = z_{i-1} . (N_i - p_{i-1} x F_i)``.
+(``a_i`` is the acceleration of the origin of N_i, gravity included; the link frame's origin is
+reached from N_{i+1} by the same rigid-body rule). The wrench of link i about its link-frame origin,
+in that frame, is ``f = m a + wd x h + w x (w x h)``, ``n = L wd + w x (L w) + h x a`` (``h = m c``),
+linear in ``pi_i``. The backward pass sums ``F_i = f_i + F_{i+1}`` and the subtree moment about the
+world origin (reverse cumulative sums over the links: one scan fewer, which more than halved the
+time of one call); ``tau_i = z_i . (N_i - p_i x F_i)`` (revolute) or ``z_i . F_i`` (prismatic).
 
 Why a scan and link-vectorised arrays rather than a python-unrolled recursion: unrolled (python loop,
 or ``lax.scan(unroll=True)``), XLA fuses the whole chain into element-wise kernels that re-compute
 shared sub-expressions in every consumer, which for the 7-link arm compiled slowly and ran RNEA two
-orders of magnitude slower under vmap (RESULTS.md, "Dynamics, regressor and base parameters"). The
-scan body is compiled once and everything after it is a few array operations over the (n,) or (n, n) link axes.
+orders of magnitude slower under vmap. The scan body is compiled once and everything after it is a
+few array operations over the (n,) or (n, n) link axes.
 """
 
 from __future__ import annotations
@@ -33,7 +38,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxclutter.core.chain import Frame, base_frame, dh_step
+from jaxclutter.core.chain import ChainForm, chain_form, link_frames, start_scalars, step_frames, step_inputs, step_scalars
 from jaxclutter.core.linalg import spd_solve
 from jaxclutter.robot import Array, Robot, check_q
 
@@ -68,7 +73,7 @@ def check_pi(robot: Robot, pi_full: Array, name: str = "pi_full") -> Array:
 
 
 def check_g0(g0, dtype) -> Array:
-    """Gravity (3,) [m/s^2, base frame] as an array of ``dtype`` (default :data:`GRAVITY`); ValueError on a bad shape."""
+    """Gravity (3,) [m/s^2, world frame] as an array of ``dtype`` (default :data:`GRAVITY`); ValueError on a bad shape."""
     g0 = jnp.asarray(GRAVITY if g0 is None else g0, dtype)
     if g0.shape != (3,):
         raise ValueError(f"g0 must have shape (3,), got {g0.shape}")
@@ -81,21 +86,6 @@ def check_state(robot: Robot, q, qd, qdd):
     qd = check_q(robot, qd, "qd").astype(q.dtype)
     qdd = check_q(robot, qdd, "qdd").astype(q.dtype)
     return q, qd, qdd
-
-
-def _frame_poses(robot: Robot, q: Array) -> tuple[Array, Array]:
-    """Rotations (n + 1, 3, 3) and origins (n + 1, 3) of DH frames 0..n at q [base frame, m]."""
-    dtype = q.dtype
-
-    def step(f: Frame, x):
-        f = dh_step(f, *x)
-        return f, f
-
-    zero = jnp.zeros_like(q)
-    _, fs = jax.lax.scan(step, base_frame(dtype), soa_scan_inputs(robot, q, zero, zero)[:5])
-    R = jnp.concatenate([jnp.eye(3, dtype=dtype)[None], jnp.stack([fs.x, fs.y, fs.z], axis=-1)])
-    p = jnp.concatenate([jnp.zeros((1, 3), dtype), fs.p])
-    return R, p
 
 
 def _inertia_matrices(P: Array) -> Array:
@@ -134,61 +124,96 @@ def dot3(u: V3, v: V3) -> Array:
     return u.x * v.x + u.y * v.y + u.z * v.z
 
 
-def to_base(f: Frame, v: V3) -> V3:
-    """Base-frame components of a vector given in frame f (``R v``)."""
+def to_base(f: "LinkFrame", v: V3) -> V3:
+    """World-frame components of a vector given in frame f (``R v``)."""
     return f.x * v.x + f.y * v.y + f.z * v.z
 
 
-def soa_scan_inputs(robot: Robot, q: Array, qd: Array, qdd: Array) -> tuple:
-    """Per-link scan inputs ``(theta, cos alpha, sin alpha, a, d, qd, qdd)``, each (n,)."""
+class LinkFrame(NamedTuple):
+    """A frame as columns x, y, z and origin p, each a :class:`V3` [world frame]."""
+
+    x: V3
+    y: V3
+    z: V3
+    p: V3
+
+
+def _flat(f: LinkFrame) -> tuple:
+    return tuple(f.x) + tuple(f.y) + tuple(f.z) + tuple(f.p)
+
+
+def _unflat(t: tuple) -> LinkFrame:
+    return LinkFrame(V3(*t[0:3]), V3(*t[3:6]), V3(*t[6:9]), V3(*t[9:12]))
+
+
+def motion_inputs(form: ChainForm, q: Array, qd: Array, qdd: Array) -> dict:
+    """Per-joint scan inputs of :func:`motion_step`: the chain step, qd, qdd, and (when needed) the
+    prismatic mask and the link-frame offsets G."""
     dtype = q.dtype
-    return (q + robot.offset.astype(dtype), jnp.cos(robot.alpha).astype(dtype), jnp.sin(robot.alpha).astype(dtype),
-            robot.a.astype(dtype), robot.d.astype(dtype), qd, qdd)
+    return dict(step=step_inputs(form, q), qd=qd, qdd=qdd,
+                pri=None if form.all_revolute else jnp.asarray(~np.asarray(form.revolute), dtype),
+                G=None if form.links_at_steps else jnp.asarray(form.G, dtype))
 
 
-def soa_init(g0: Array) -> tuple:
-    """Initial carry of :func:`soa_link_step`: base frame, zero velocities, ``a_0 = -g0``."""
-    o, l = jnp.zeros((), g0.dtype), jnp.ones((), g0.dtype)
+def motion_init(form: ChainForm, g0: Array) -> tuple:
+    """Initial carry of :func:`motion_step`: N_0, zero velocities, ``a_0 = -g0``."""
+    o = jnp.zeros((), g0.dtype)
     zero = V3(o, o, o)
-    return (V3(l, o, o), V3(o, l, o), V3(o, o, l), zero, zero, zero, V3(-g0[0], -g0[1], -g0[2]))
+    return (_unflat(start_scalars(form, g0.dtype)), zero, zero, V3(-g0[0], -g0[1], -g0[2]))
 
 
-def soa_link_step(carry: tuple, x: tuple):
-    """One link of the forward Newton-Euler pass (module docstring) on three-scalar vectors.
+def motion_step(carry: tuple, x: dict):
+    """One joint of the forward Newton-Euler pass (module docstring) on three-scalar vectors.
 
     Args:
-      carry: (x, y, z, p) of DH frame i-1 and (w, wd, a) of link i-1, base frame.
-      x: scan inputs of joint i (:func:`soa_scan_inputs`).
+      carry: (N_i, w, wd, a at the origin of N_i), world frame.
+      x: scan inputs of joint i (:func:`motion_inputs`).
 
     Returns:
-      (new carry, z_{i-1}, p_{i-1}, DH frame i, (w, wd, a) of link i in frame i).
+      (new carry, z_i, p_i, link frame i, (w, wd, a) of link i at its link-frame origin, in its axes).
     """
-    X, Y, Z, p, w, wd, acc = carry
-    th, ca, sa, a, d, qd_i, qdd_i = x
-    f = dh_step(Frame(X, Y, Z, p), th, ca, sa, a, d)
-    wd = wd + Z * qdd_i + cross3(w, Z) * qd_i
-    w = w + Z * qd_i
-    r = f.p - p
+    f, w, wd, acc = carry
+    qd_i, qdd_i, pri = x["qd"], x["qdd"], x["pri"]
+    Z, p = f.z, f.p
+    rot = cross3(w, Z) * qd_i
+    if pri is None:
+        wd = wd + Z * qdd_i + rot
+        w = w + Z * qd_i
+    else:
+        rev = 1 - pri
+        wd = wd + (Z * qdd_i + rot) * rev
+        w = w + Z * (qd_i * rev)
+    nf = _unflat(step_scalars(_flat(f), *x["step"]))
+    r = nf.p - p
     acc = acc + cross3(wd, r) + cross3(w, cross3(w, r))
-    loc = lambda v: V3(dot3(f.x, v), dot3(f.y, v), dot3(f.z, v))  # noqa: E731
-    return (f.x, f.y, f.z, f.p, w, wd, acc), Z, p, f, (loc(w), loc(wd), loc(acc))
+    if pri is not None:
+        acc = acc + (rot * 2 + Z * qdd_i) * pri
+    link, acc_l = nf, acc
+    if x["G"] is not None:
+        G = x["G"]
+        col = lambda c: to_base(nf, V3(G[0, c], G[1, c], G[2, c]))  # noqa: E731
+        rG = col(3)
+        link = LinkFrame(col(0), col(1), col(2), nf.p + rG)
+        acc_l = acc + cross3(wd, rG) + cross3(w, cross3(w, rG))
+    loc = lambda v: V3(dot3(link.x, v), dot3(link.y, v), dot3(link.z, v))  # noqa: E731
+    return (nf, w, wd, acc), Z, p, link, (loc(w), loc(wd), loc(acc_l))
 
 
 def rnea(robot: Robot, pi_full: Array, q: Array, qd: Array, qdd: Array, g0: Array | None = None) -> Array:
     """Inverse dynamics by recursive Newton-Euler, Eq. (2.42).
 
-    Two ``lax.scan`` passes over the links (forward: motion and link wrench; backward: subtree
-    wrench and torque) on 3-vectors held as three scalars, so that under ``vmap`` every operation is
-    element-wise on contiguous (B,) arrays.
+    One ``lax.scan`` over the links (motion and link wrench) on 3-vectors held as three scalars, so
+    that under ``vmap`` every operation is element-wise on contiguous (B,) arrays; the backward pass
+    (subtree wrench and torque) is a reverse cumulative sum over the link axis.
 
     Args:
       robot: the chain.
-      pi_full: (10 n,) inertial parameters, link-major, each in its DH frame (thesis order).
-      q, qd, qdd: (n,) joint positions, velocities, accelerations [rad, rad/s, rad/s^2].
-      g0: (3,) gravity in the base frame [m/s^2]; default (0, 0, -9.81).
+      pi_full: (10 n,) inertial parameters, link-major, each about its link frame (thesis order).
+      q, qd, qdd: (n,) joint positions, velocities, accelerations [rad or m, /s, /s^2].
+      g0: (3,) gravity in the world frame [m/s^2]; default (0, 0, -9.81).
 
     Returns:
-      tau: (n,) joint torques at the link side [N m].
+      tau: (n,) joint torques [N m] (forces [N] for prismatic joints) at the link side.
 
     Raises:
       ValueError: naming the argument, for wrong shapes or non-finite concrete input.
@@ -197,11 +222,12 @@ def rnea(robot: Robot, pi_full: Array, q: Array, qd: Array, qdd: Array, g0: Arra
     dtype = q.dtype
     P = check_pi(robot, pi_full).astype(dtype).reshape(robot.n, 10)
     g0 = check_g0(g0, dtype)
-    xs = soa_scan_inputs(robot, q, qd, qdd) + (P,)
+    form = chain_form(robot)
+    xs = dict(motion=motion_inputs(form, q, qd, qdd), P=P)
 
     def forward(carry, x):
-        carry, z, p, f, (wl, wdl, al) = soa_link_step(carry, x[:7])
-        prm = x[7]
+        carry, z, p, f, (wl, wdl, al) = motion_step(carry, x["motion"])
+        prm = x["P"]
         m, h = prm[0], V3(prm[1], prm[2], prm[3])
         xx, xy, xz, yy, yz, zz = (prm[k] for k in range(4, 10))
         L = lambda v: V3(xx * v.x + xy * v.y + xz * v.z, xy * v.x + yy * v.y + yz * v.z,  # noqa: E731
@@ -209,19 +235,17 @@ def rnea(robot: Robot, pi_full: Array, q: Array, qd: Array, qdd: Array, g0: Arra
         fl = al * m + cross3(wdl, h) + cross3(wl, cross3(wl, h))
         nl = L(wdl) + cross3(wl, L(wl)) + cross3(h, al)
         fw = to_base(f, fl)
-        nw = to_base(f, nl) + cross3(f.p, fw)  # about the base origin
+        nw = to_base(f, nl) + cross3(f.p, fw)  # about the world origin
         return carry, (z, p, fw, nw)
 
-    def backward(carry, x):
-        F, N = carry
-        z, p, fw, nw = x
-        F, N = F + fw, N + nw
-        return (F, N), dot3(z, N - cross3(p, F))  # subtree moment about p_{i-1}, along z_{i-1}
-
-    _, per_link = jax.lax.scan(forward, soa_init(g0), xs)
-    zero = V3(*jnp.zeros((3,), dtype))
-    _, tau = jax.lax.scan(backward, (zero, zero), per_link, reverse=True)
-    return tau
+    _, (z, p, fw, nw) = jax.lax.scan(forward, motion_init(form, g0), xs)
+    # backward pass: subtree sums F_i = sum_{k >= i} f_k, N_i likewise (reverse cumulative sums)
+    tail = lambda v: V3(*(jnp.cumsum(c[::-1])[::-1] for c in v))  # noqa: E731
+    F, N = tail(fw), tail(nw)
+    moment = dot3(z, N - cross3(p, F))  # subtree moment about p_i, along z_i
+    if form.all_revolute:
+        return moment
+    return jnp.where(np.asarray(form.revolute), moment, dot3(z, F))
 
 
 def bias_forces(robot: Robot, pi_full: Array, q: Array, qd: Array, g0: Array | None = None) -> Array:
@@ -264,41 +288,48 @@ def coriolis(robot: Robot, pi_full: Array, q: Array, qd: Array) -> Array:
     return rnea(robot, pi_full, q, qd, jnp.zeros_like(q), jnp.zeros(3, q.dtype))
 
 
-def link_jacobians(R: Array, p: Array) -> tuple[Array, Array]:
-    """Jacobians of the origins of DH frames 1..n, each in its own frame.
+def link_jacobians(z: Array, p0: Array, R_L: Array, p_L: Array, revolute: tuple[bool, ...]) -> tuple[Array, Array]:
+    """Jacobians of the link-frame origins, each in its own link frame.
 
     Args:
-      R: (n + 1, 3, 3) rotations and p: (n + 1, 3) origins of DH frames 0..n (base frame).
+      z: (n, 3) joint axes and p0: (n, 3) points on them; R_L: (n, 3, 3) and p_L: (n, 3) link frames
+        [world frame]. revolute: (n,) static joint types.
 
     Returns:
-      (Jv, Jw): (n, n, 3) each; ``Jv[i, j]`` is the linear velocity of the origin of frame i + 1 per
-      unit ``qd_j`` in frame i + 1, zero for j > i (later joints do not move link i + 1).
+      (Jv, Jw): (n, n, 3) each; ``Jv[i, j]`` is the linear velocity of the origin of link frame i + 1
+      per unit ``qd_j`` in that frame, zero for j > i (later joints do not move link i + 1).
     """
-    n = R.shape[0] - 1
-    z, p0 = R[:-1, :, 2], p[:-1]  # joint axes and points (n, 3)
-    R1, p1 = R[1:], p[1:]
+    n = z.shape[0]
     mask = (jnp.arange(n)[None, :] <= jnp.arange(n)[:, None])[..., None]
-    lin = jnp.cross(z[None, :, :], p1[:, None, :] - p0[None, :, :])
-    Jv = jnp.where(mask, _local(R1[:, None], lin), 0)
-    Jw = jnp.where(mask, _local(R1[:, None], jnp.broadcast_to(z[None], (n, n, 3))), 0)
+    lin = jnp.cross(z[None, :, :], p_L[:, None, :] - p0[None, :, :])
+    ang = jnp.broadcast_to(z[None], (n, n, 3))
+    if not all(revolute):
+        rev = np.asarray(revolute)[None, :, None]
+        lin, ang = jnp.where(rev, lin, ang), jnp.where(rev, ang, 0.0)
+    Jv = jnp.where(mask, _local(R_L[:, None], lin), 0)
+    Jw = jnp.where(mask, _local(R_L[:, None], ang), 0)
     return Jv, Jw
 
 
 def mass_matrix(robot: Robot, pi_full: Array, q: Array) -> Array:
     """Joint-space inertia matrix ``M(q)`` (Eq. 2.33) as ``sum_i J_i^T M_i J_i``.
 
-    ``M_i = [[m I, -S(h)], [S(h), L]]`` is the spatial inertia of link i about the origin of DH
-    frame i and ``J_i`` the (6, n) Jacobian of that origin, both in frame i (so no inertia is rotated).
+    ``M_i = [[m I, -S(h)], [S(h), L]]`` is the spatial inertia of link i about the origin of its
+    link frame and ``J_i`` the (6, n) Jacobian of that origin, both in the link frame (so no
+    inertia is rotated).
 
     Args:
-      robot: the chain. pi_full: (10 n,) inertial parameters. q: (n,) [rad].
+      robot: the chain. pi_full: (10 n,) inertial parameters. q: (n,) [rad or m].
 
     Returns:
-      M: (n, n) symmetric [kg m^2]; positive definite for physically consistent parameters.
+      M: (n, n) symmetric [kg m^2, kg for prismatic rows/columns]; positive definite for
+      physically consistent parameters.
     """
     q = check_q(robot, q, "q")
     P = check_pi(robot, pi_full).astype(q.dtype).reshape(robot.n, 10)
-    Jv, Jw = link_jacobians(*_frame_poses(robot, q))
+    form = chain_form(robot)
+    R, p = step_frames(robot, q, form)
+    Jv, Jw = link_jacobians(R[:-1, :, 2], p[:-1], *link_frames(form, R, p), form.revolute)
     m, h, L = P[:, 0], P[:, 1:4], _inertia_matrices(P)
     Wh = jnp.cross(Jw, h[:, None, :])
     LJw = _base(L[:, None], Jw)
@@ -312,7 +343,7 @@ def forward_dynamics(robot: Robot, pi_full: Array, q: Array, qd: Array, tau: Arr
 
     Args:
       robot: the chain. pi_full: (10 n,) physically consistent parameters. q, qd, tau: (n,)
-        [rad, rad/s, N m]. g0: (3,) gravity [m/s^2].
+        [rad or m, /s, N m or N]. g0: (3,) gravity [m/s^2].
 
     Returns:
       qdd: (n,) [rad/s^2].

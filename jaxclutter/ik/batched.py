@@ -15,8 +15,8 @@
 ``"auto"`` follows the "clik" rows of :data:`jaxclutter.backends.RULES`: ``"pallas"`` on a GPU for
 chains of more than 3 joints and, for shorter chains, with the manipulability objective; ``"vmap"``
 for the other short-chain cases on a GPU and whenever the robot or the config is traced; ``"lanes"``
-on other backends (CPU). The kernel compiles the robot's DH constants and the config's gains in, so
-both must be concrete. Speeds of each backend: RESULTS.md, "Throughput: FK + Jacobian and CLIK".
+on other backends (CPU). The kernel compiles the robot's chain constants
+(:func:`jaxclutter.core.lanes.chain_constants`) and the config's gains in, so both must be concrete. Speeds of each backend: RESULTS.md, "Throughput: FK + Jacobian and CLIK".
 """
 
 from __future__ import annotations
@@ -37,7 +37,8 @@ from jaxclutter.kinematics.redundancy import TASK_ROWS
 from jaxclutter.robot import Array, Robot
 
 BACKENDS = bk.BACKENDS
-_ROWS = {task: rows.stop for task, rows in TASK_ROWS.items()}  # Jacobian rows per task: 6, 3, 2
+TASK_SIZE = {task: rows.stop for task, rows in TASK_ROWS.items()}
+"""Jacobian rows per task: 6, 3, 2."""
 
 
 class _Gains(NamedTuple):
@@ -72,8 +73,8 @@ class LaneInfo(NamedTuple):
     w_m: ln.Lane
 
 
-def _task(end: ln.LaneFrame, goal: list, task: str, g: _Gains):
-    """(gain-weighted error (m lanes), position-error norm, orientation angle), as ``clik._task_error``."""
+def lane_task_error(end: ln.LaneFrame, goal: list, task: str, g: _Gains):
+    """(gain-weighted error (m lanes), position-error norm, orientation angle), as ``clik.task_error``."""
     if task in ("position2d", "position"):
         ep = ln.vsub(goal, end.p[:len(goal)])
         return [g.gain * e for e in ep], ln.norm(ep), 0.0
@@ -87,7 +88,7 @@ def _task(end: ln.LaneFrame, goal: list, task: str, g: _Gains):
     return [g.gain * e for e in ep] + [g.gain_ori * e for e in eo], ln.norm(ep), angle
 
 
-def _manipulability(J: list, eps: float) -> tuple[list, ln.Lane]:
+def lane_manipulability(J: list, eps: float) -> tuple[list, ln.Lane]:
     """Cholesky factor of J J^T (pivot floor eps * trace, as ``clik._kinematics``) and w_m."""
     m = len(J)
     JJt = [[ln.dot(J[r], J[s]) for s in range(m)] for r in range(m)]
@@ -99,16 +100,16 @@ def _manipulability(J: list, eps: float) -> tuple[list, ln.Lane]:
     return L, w
 
 
-def joint_limit_grad_lanes(dh: ln.DHConstants, q: list, tiny: float) -> list:
+def joint_limit_grad_lanes(cc: ln.ChainConstants, q: list, tiny: float) -> list:
     """Gradient of the joint-limit functional w_jl, Eq. (2.25), lane-wise: n lanes [1/rad].
 
     ``dw_jl/dq_i = -(q_i - qbar_i) / (n (q_iM - q_im)^2)``, 0 for a joint without finite limits; the
     lane-wise twin of :func:`jaxclutter.kinematics.joint_limit_grad` (tests/test_twins.py holds them
     together). ``tiny`` floors the range as ``jnp.finfo(dtype).tiny`` does there.
     """
-    n, out = dh.n, []
+    n, out = cc.n, []
     for i in range(n):
-        lo, hi = dh.lower[i], dh.upper[i]
+        lo, hi = cc.lower[i], cc.upper[i]
         if math.isfinite(lo) and math.isfinite(hi):
             rng = max(hi - lo, tiny)
             out.append(-(q[i] - 0.5 * (lo + hi)) / (n * rng * rng))
@@ -117,23 +118,23 @@ def joint_limit_grad_lanes(dh: ln.DHConstants, q: list, tiny: float) -> list:
     return out
 
 
-def lane_step(dh: ln.DHConstants, q: list, goal: list, task: str, secondary: str, g: _Gains, eps: float,
+def lane_step(cc: ln.ChainConstants, q: list, goal: list, task: str, secondary: str, g: _Gains, eps: float,
               tiny: float):
     """One CLIK step, Eq. (2.27), lane-wise: (q_next (n lanes), LaneInfo of q)."""
-    n, m = dh.n, _ROWS[task]
-    end, zs, ps = ln.chain(dh, q)
-    Jfull = ln.jacobian(zs, ps, end.p)
+    n, m = cc.n, TASK_SIZE[task]
+    end, zs, ps = ln.chain(cc, q)
+    Jfull = ln.jacobian(zs, ps, end.p, cc.revolute)
     J = Jfull[:m]
-    L, w_m = _manipulability(J, eps)
-    Ke, pos_err, ori_err = _task(end, goal, task, g)
+    L, w_m = lane_manipulability(J, eps)
+    Ke, pos_err, ori_err = lane_task_error(end, goal, task, g)
     if secondary == "manipulability":
-        H = ln.hessian(zs, Jfull, m)
+        H = ln.hessian(zs, Jfull, m, cc.revolute)
         # M = (J J^T)^{-1} J column by column, then dw_m/dq_j = w_m <M, dJ/dq_j>
         Mcols = [solve_unrolled(L, [J[r][i] for r in range(m)]) for i in range(n)]
         qd_a = [g.k0 * w_m * ln.total([ln.mul(Mcols[i][r], H[r][i][j]) for r in range(m) for i in range(n)])
                 for j in range(n)]
     elif secondary == "joint_limits":
-        qd_a = [ln.mul(g.k0, x) for x in joint_limit_grad_lanes(dh, q, tiny)]
+        qd_a = [ln.mul(g.k0, x) for x in joint_limit_grad_lanes(cc, q, tiny)]
     else:
         qd_a = [0.0] * n
     A = [[ln.add(ln.dot(J[r], J[s]), g.damping ** 2 if r == s else 0.0) for s in range(m)] for r in range(m)]
@@ -147,12 +148,12 @@ def lane_step(dh: ln.DHConstants, q: list, goal: list, task: str, secondary: str
     return [ln.add(q[i], ln.mul(dq[i], scale)) for i in range(n)], LaneInfo(pos_err, ori_err, w_m)
 
 
-def lane_evaluate(dh: ln.DHConstants, q: list, goal: list, task: str, g: _Gains, eps: float) -> LaneInfo:
+def lane_evaluate(cc: ln.ChainConstants, q: list, goal: list, task: str, g: _Gains, eps: float) -> LaneInfo:
     """Diagnostics at q without a step (the rollout's last configuration)."""
-    end, zs, ps = ln.chain(dh, q)
-    J = ln.jacobian(zs, ps, end.p)[:_ROWS[task]]
-    _, w_m = _manipulability(J, eps)
-    _, pos_err, ori_err = _task(end, goal, task, g)
+    end, zs, ps = ln.chain(cc, q)
+    J = ln.jacobian(zs, ps, end.p, cc.revolute)[:TASK_SIZE[task]]
+    _, w_m = lane_manipulability(J, eps)
+    _, pos_err, ori_err = lane_task_error(end, goal, task, g)
     return LaneInfo(pos_err, ori_err, w_m)
 
 
@@ -184,32 +185,33 @@ def clik_rollout_batch(robot: Robot, q0: Array, goal: Array, cfg: CLIKConfig | N
         backend = _auto(robot, cfg)
     if backend == "vmap":
         return jax.vmap(lambda a, b: clik_rollout(robot, a, b, cfg))(q0, goal)
-    dh, g = ln.dh_constants(robot), concrete_gains(cfg)
+    g = concrete_gains(cfg)
     fi = jnp.finfo(q0.dtype)
     eps, tiny = float(fi.eps), float(fi.tiny)
     if backend == "lanes" or q0.shape[0] == 0:  # an empty batch has no kernel grid to launch
-        return _lanes_rollout(dh, q0, goal, cfg, g, eps, tiny)
+        # XLA: constants unsnapped, which XLA:CPU fuses with less duplicated work (lanes.chain_constants)
+        return _lanes_rollout(ln.chain_constants(robot, snap=False), q0, goal, cfg, g, eps, tiny)
     bk.check_kernel_launch(block, interpret, q0)
-    return _pallas_rollout(dh, q0, goal, cfg, g, eps, tiny, block, num_warps, interpret)
+    return _pallas_rollout(ln.chain_constants(robot), q0, goal, cfg, g, eps, tiny, block, num_warps, interpret)
 
 
-def _lanes_rollout(dh, q0, goal, cfg, g, eps, tiny) -> Rollout:
+def _lanes_rollout(cc, q0, goal, cfg, g, eps, tiny) -> Rollout:
     gl = [goal[:, k] for k in range(goal.shape[1])]
     like = q0[:, 0]
 
     def body(qs, _):
-        qn, info = lane_step(dh, list(qs), gl, cfg.task, cfg.secondary, g, eps, tiny)
+        qn, info = lane_step(cc, list(qs), gl, cfg.task, cfg.secondary, g, eps, tiny)
         return tuple(ln.full(x, like) for x in qn), (jnp.stack(qs, 1), *(ln.full(x, like) for x in info))
 
-    qT, (qs, pe, oe, wm) = lax.scan(body, tuple(q0[:, i] for i in range(dh.n)), None, length=cfg.horizon)
-    last = lane_evaluate(dh, list(qT), gl, cfg.task, g, eps)
+    qT, (qs, pe, oe, wm) = lax.scan(body, tuple(q0[:, i] for i in range(cc.n)), None, length=cfg.horizon)
+    last = lane_evaluate(cc, list(qT), gl, cfg.task, g, eps)
     last = [ln.full(x, like) for x in last]
     cat = lambda xs, x: jnp.concatenate([jnp.moveaxis(xs, 0, 1), x[:, None]], axis=1)  # noqa: E731
     return Rollout(q=cat(qs, jnp.stack(qT, 1)), pos_err=cat(pe, last[0]), ori_err=cat(oe, last[1]),
                    w_m=cat(wm, last[2]), reached=(last[0] <= g.tol_pos) & (last[1] <= g.tol_ori))
 
 
-def _pallas_rollout(dh, q0, goal, cfg, g, eps, tiny, block, num_warps, interpret) -> Rollout:
+def _pallas_rollout(cc, q0, goal, cfg, g, eps, tiny, block, num_warps, interpret) -> Rollout:
     from jax.experimental import pallas as pl
     from jax.experimental.pallas import triton as plt
 
@@ -233,12 +235,12 @@ def _pallas_rollout(dh, q0, goal, cfg, g, eps, tiny, block, num_warps, interpret
 
         def body(t, qs):
             qs = list(qs)
-            qn, info = lane_step(dh, qs, gl, cfg.task, cfg.secondary, g, eps, tiny)
+            qn, info = lane_step(cc, qs, gl, cfg.task, cfg.secondary, g, eps, tiny)
             put(t, qs, info)
             return tuple(ln.full(x, like) for x in qn)
 
         qT = list(lax.fori_loop(i32(0), i32(T), body, tuple(q)))
-        last = lane_evaluate(dh, qT, gl, cfg.task, g, eps)
+        last = lane_evaluate(cc, qT, gl, cfg.task, g, eps)
         put(i32(T), qT, last)
         ok = (ln.full(last.pos_err, like) <= g.tol_pos) & (ln.full(last.ori_err, like) <= g.tol_ori)
         plt.store(ok_ref.at[rows], ok.astype(jnp.int32), mask=mask)

@@ -23,7 +23,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import lax
 
-from jaxclutter.core.chain import Frame, jacobian_derivative, jacobian_from_axes, joint_axes
+from jaxclutter.core.chain import Frame, chain_form, jacobian_derivative, jacobian_from_axes, joint_axes
 from jaxclutter.core.linalg import cholesky_solve, cholesky_unrolled, spd_solve
 from jaxclutter.kinematics.orientation import quat_multiply, quat_conjugate, rotation_to_quat
 from jaxclutter.kinematics.redundancy import TASK_ROWS, joint_limit_grad
@@ -148,8 +148,9 @@ def check_goal(goal: Array, cfg: CLIKConfig, dtype, batch: int | None = None) ->
     return goal
 
 
-def _task_error(e: Frame, goal: Array, cfg: CLIKConfig) -> tuple[Array, Array, Array]:
-    """(gain-weighted error (m,), position-error norm, orientation angle) at end frame ``e``."""
+def task_error(e: Frame, goal: Array, cfg: CLIKConfig) -> tuple[Array, Array, Array]:
+    """(gain-weighted error (m,), position-error norm, orientation angle) at the tool frame ``e``
+    (anything with columns ``x``, ``y``, ``z`` and origin ``p``, (3,) each)."""
     if cfg.task == "position2d":
         ep = goal - e.p[:2]
         return cfg.gain * ep, jnp.linalg.norm(ep), jnp.zeros((), ep.dtype)
@@ -174,10 +175,11 @@ class _Kinematics(NamedTuple):
 
 
 def _kinematics(robot: Robot, q: Array, cfg: CLIKConfig, with_grad: bool) -> _Kinematics:
-    """One pass of the DH recursion, then w_m = sqrt(det(J J^T)), Eq. (2.24), and (optionally) its
+    """One pass of the chain recursion, then w_m = sqrt(det(J J^T)), Eq. (2.24), and (optionally) its
     analytic gradient ``dw_m/dq_j = w_m <(J J^T)^{-1} J, dJ/dq_j>`` from the kinematic Hessian."""
-    end, z, p = joint_axes(robot, q)
-    J_full = jacobian_from_axes(z, p, end.p)
+    form = chain_form(robot)
+    end, z, p = joint_axes(robot, q, form=form)
+    J_full = jacobian_from_axes(z, p, end.p, form.revolute)
     J = J_full[TASK_ROWS[cfg.task]]
     JJt = J @ J.T
     # J J^T is only semi-definite at singularities; rounding can then make a pivot negative
@@ -186,7 +188,7 @@ def _kinematics(robot: Robot, q: Array, cfg: CLIKConfig, with_grad: bool) -> _Ki
     w_m = jnp.exp(sum(jnp.log(L[i][i]) for i in range(len(L))))
     dw_m = None
     if with_grad:
-        H = jacobian_derivative(z, J_full[:3])[TASK_ROWS[cfg.task]]  # (m, n, n)
+        H = jacobian_derivative(z, J_full[:3], form.revolute)[TASK_ROWS[cfg.task]]  # (m, n, n)
         M = cholesky_solve(L, J)  # (J J^T)^{-1} J, (m, n)
         dw_m = w_m * jnp.einsum("ri,rij->j", M, H)
     return _Kinematics(end, J, w_m, dw_m)
@@ -206,7 +208,7 @@ def clik_step(robot: Robot, q: Array, goal: Array, cfg: CLIKConfig) -> tuple[Arr
 
     Args:
       robot: the chain.
-      q: (n,) current joints [rad].
+      q: (n,) current joints [rad or m].
       goal: (m,) task goal, see module docstring.
       cfg: settings.
 
@@ -221,7 +223,7 @@ def clik_step(robot: Robot, q: Array, goal: Array, cfg: CLIKConfig) -> tuple[Arr
 def _step(robot: Robot, q: Array, goal: Array, cfg: CLIKConfig) -> tuple[Array, StepInfo]:
     kin = _kinematics(robot, q, cfg, with_grad=cfg.secondary == "manipulability")
     J = kin.J
-    Ke, pos_err, ori_err = _task_error(kin.end, goal, cfg)
+    Ke, pos_err, ori_err = task_error(kin.end, goal, cfg)
     qd_a = _secondary_velocity(robot, q, kin, cfg)
     m = J.shape[0]
     A = J @ J.T + (cfg.damping**2) * jnp.eye(m, dtype=q.dtype)
@@ -234,7 +236,7 @@ def _step(robot: Robot, q: Array, goal: Array, cfg: CLIKConfig) -> tuple[Array, 
 
 def _evaluate(robot: Robot, q: Array, goal: Array, cfg: CLIKConfig) -> StepInfo:
     kin = _kinematics(robot, q, cfg, with_grad=False)
-    _, pos_err, ori_err = _task_error(kin.end, goal, cfg)
+    _, pos_err, ori_err = task_error(kin.end, goal, cfg)
     return StepInfo(pos_err, ori_err, kin.w_m)
 
 

@@ -3,7 +3,7 @@
 ``position_and_jacobian_batch(robot, q)`` gives what ``jax.vmap(position_and_jacobian)`` gives,
 computed by one of three backends (:mod:`jaxclutter.backends`):
 
-* ``"pallas"``: a Pallas (Triton) kernel, one program per block of configurations, the whole DH
+* ``"pallas"``: a Pallas (Triton) kernel, one program per block of configurations, the whole chain
   recursion and Jacobian in registers (:mod:`jaxclutter.core.lanes`). GPU only (or
   ``interpret=True`` anywhere, for tests).
 * ``"lanes"``: the same lane-wise code as ordinary XLA operations on (B,) arrays.
@@ -41,11 +41,11 @@ def _pick(backend: str, layout: str, robot: Robot | None = None) -> str:
     return backend
 
 
-def lanes_position_and_jacobian(dh: ln.DHConstants, q: list) -> tuple[ln.Vec3, list, list]:
+def lanes_position_and_jacobian(cc: ln.ChainConstants, q: list) -> tuple[ln.Vec3, list, list]:
     """Lane-wise p (3 lanes), R (3 rows of 3 lanes) and J (6 rows of n lanes)."""
-    end, zs, ps = ln.chain(dh, q)
+    end, zs, ps = ln.chain(cc, q)
     R = [[end.x[r], end.y[r], end.z[r]] for r in range(3)]
-    return end.p, R, ln.jacobian(zs, ps, end.p)
+    return end.p, R, ln.jacobian(zs, ps, end.p, cc.revolute)
 
 
 def position_and_jacobian_batch(robot: Robot, q: Array, *, layout: str = "aos", backend: str = "auto",
@@ -55,7 +55,7 @@ def position_and_jacobian_batch(robot: Robot, q: Array, *, layout: str = "aos", 
 
     Args:
       robot: the chain (concrete for the "pallas" and "lanes" backends).
-      q: (B, n) joint angles [rad] ("aos") or (n, B) ("soa").
+      q: (B, n) joint positions [rad or m] ("aos") or (n, B) ("soa").
       layout: "aos" or "soa" (module docstring).
       backend: "auto", "pallas", "lanes" or "vmap" (module docstring).
       block: configurations per kernel program (a power of 2; "pallas" only).
@@ -70,24 +70,24 @@ def position_and_jacobian_batch(robot: Robot, q: Array, *, layout: str = "aos", 
     if backend == "vmap":
         ax = 0 if layout == "aos" else -1
         return jax.vmap(lambda x: position_and_jacobian(robot, x), in_axes=ax, out_axes=ax)(q)
-    dh = ln.dh_constants(robot)
     if q.size == 0:
         backend = "lanes"  # an empty batch: no kernel grid to launch, same (empty) outputs
+    cc = ln.chain_constants(robot, snap=backend != "lanes")  # lanes on XLA: unsnapped (chain_constants)
     if backend == "lanes":
         cols = [q[:, i] for i in range(robot.n)] if layout == "aos" else [q[i] for i in range(robot.n)]
-        p, R, J = lanes_position_and_jacobian(dh, cols)
+        p, R, J = lanes_position_and_jacobian(cc, cols)
         ax = 1 if layout == "aos" else 0  # where the (3,) / (3, 3) / (6, n) axes go around the batch
         stack = lambda xs: jnp.stack([ln.full(x, cols[0]) for x in xs], axis=ax)  # noqa: E731
         return stack(p), jnp.stack([stack(r) for r in R], ax), jnp.stack([stack(r) for r in J], ax)
     bk.check_kernel_launch(block, interpret, q)
-    return _pallas_fkj(dh, q, layout, block, num_warps, interpret)
+    return _pallas_fkj(cc, q, layout, block, num_warps, interpret)
 
 
-def _pallas_fkj(dh: ln.DHConstants, q: Array, layout: str, block: int, num_warps: int, interpret: bool):
+def _pallas_fkj(cc: ln.ChainConstants, q: Array, layout: str, block: int, num_warps: int, interpret: bool):
     from jax.experimental import pallas as pl
     from jax.experimental.pallas import triton as plt
 
-    n = dh.n
+    n = cc.n
     aos = layout == "aos"
     B = q.shape[0] if aos else q.shape[1]
     i32 = jnp.int32
@@ -102,7 +102,7 @@ def _pallas_fkj(dh: ln.DHConstants, q: Array, layout: str, block: int, num_warps
         rows = pl.ds(start, block)
         mask = start + jnp.arange(block) < B
         qs = [plt.load(at(q_ref, (i,), rows), mask=mask, other=0.0) for i in range(n)]
-        p, R, J = lanes_position_and_jacobian(dh, qs)
+        p, R, J = lanes_position_and_jacobian(cc, qs)
         like = qs[0]
         for r in range(3):
             plt.store(at(p_ref, (r,), rows), ln.full(p[r], like), mask=mask)

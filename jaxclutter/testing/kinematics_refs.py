@@ -1,8 +1,9 @@
 """Independent references and random models for the kinematics tests and agreement experiment.
 
 Nothing here uses jaxclutter's kinematics: the references are Pinocchio, pytorch-kinematics,
-MuJoCo (all fed the URDF from :func:`jaxclutter.to_urdf`) and a plain NumPy product of 4x4 DH
-matrices, so a bug in the JAX recursion cannot hide in its own reference.
+MuJoCo (all fed the URDF from :func:`jaxclutter.to_urdf` or a robot file), a plain NumPy product of
+4x4 DH matrices, and a NumPy product of a robot's placements and joint motions (any chain), so a bug in
+the JAX recursion cannot hide in its own reference.
 """
 
 from __future__ import annotations
@@ -12,8 +13,9 @@ import numpy as np
 from jaxclutter.robot import Robot
 
 __all__ = ["TOL_PIN", "TOL_PK", "TOL_NUMPY", "TOL_AUTODIFF", "TOL_FD", "FD_STEP", "TOL_F32", "N_RANDOM_ROBOTS",
-           "random_dh_robot", "random_inertial", "random_q", "numpy_dh_fk", "numpy_jacobian", "PinocchioRef",
-           "PytorchKinematicsRef", "skew_to_vec", "jitted"]
+           "random_dh_robot", "random_inertial", "random_q", "numpy_dh_fk", "numpy_jacobian", "numpy_chain_fk",
+           "numpy_chain_jacobian", "PinocchioRef",
+           "PinocchioChainRef", "PytorchKinematicsRef", "skew_to_vec", "jitted"]
 
 # --- Named tolerances (float64 unless stated) ------------------------------------------------
 TOL_PIN = 1e-12
@@ -121,6 +123,42 @@ def numpy_jacobian(robot: Robot, q: np.ndarray) -> np.ndarray:
     return np.stack([np.concatenate([np.cross(Ti[:3, 2], pe - Ti[:3, 3]), Ti[:3, 2]]) for Ti in T[:-1]], axis=1)
 
 
+def _joint_motion(axis: np.ndarray, q: float, revolute: bool) -> np.ndarray:
+    """(4, 4) Rodrigues rotation about a unit axis, or a translation along it."""
+    a = np.asarray(axis, float) / np.linalg.norm(axis)
+    T = np.eye(4)
+    if revolute:
+        K = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+        T[:3, :3] = np.eye(3) + np.sin(q) * K + (1.0 - np.cos(q)) * K @ K
+    else:
+        T[:3, 3] = a * q
+    return T
+
+
+def numpy_chain_fk(robot: Robot, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Joint frames (n, 4, 4) and the tool frame (4, 4) in the world by multiplying 4x4 matrices of
+    the robot's placements and joint motions (Rodrigues), independent of the step-frame recursion."""
+    T = np.asarray(robot.T_base, float)
+    frames = []
+    for i in range(robot.n):
+        T = T @ np.asarray(robot.T_parent_joint[i], float) @ _joint_motion(np.asarray(robot.axis[i]), q[i],
+                                                                            bool(robot.revolute[i]))
+        frames.append(T)
+    return np.stack(frames), T @ np.asarray(robot.T_tool, float)
+
+
+def numpy_chain_jacobian(robot: Robot, q: np.ndarray) -> np.ndarray:
+    """(6, n) geometric Jacobian at the tool origin from :func:`numpy_chain_fk`: revolute column
+    ``[a x (p_tool - p_i); a]``, prismatic ``[a; 0]`` with a the world axis through joint frame i's origin."""
+    frames, tool = numpy_chain_fk(robot, q)
+    cols = []
+    for i, F in enumerate(frames):
+        a = F[:3, :3] @ np.asarray(robot.axis[i], float)
+        cols.append(np.concatenate([np.cross(a, tool[:3, 3] - F[:3, 3]), a]) if robot.revolute[i]
+                    else np.concatenate([a, np.zeros(3)]))
+    return np.stack(cols, axis=1)
+
+
 # --- Library references on the exported URDF -----------------------------------------------------
 class PinocchioRef:
     """Pinocchio model built from a URDF string; FK/Jacobian of frame ``ee_link``."""
@@ -144,6 +182,95 @@ class PinocchioRef:
         T = self.data.oMf[self.fid].homogeneous.copy()
         J = pin.computeFrameJacobian(self.model, self.data, q, self.fid, pin.LOCAL_WORLD_ALIGNED)
         return T, np.asarray(J).reshape(6, self.model.nv).copy()  # n = 1 comes back as (6,)
+
+
+class PinocchioChainRef:
+    """Pinocchio on a robot file: the joints outside our chain locked at q = 0 (``buildReducedModel``,
+    which also lumps their links' inertias into the moving parents, as our importer does), every
+    result expressed in our base frame (the chain's ``link_names[0]``) and in our joint order.
+
+    Continuous joints (nq = 2 in Pinocchio: cos, sin) are mapped from our angles. With ``in_world``
+    the results stay in Pinocchio's world frame (the URDF's root), for robots exported with ``T_base``.
+    """
+
+    def __init__(self, urdf: str, robot: Robot, in_world: bool = False):
+        import pinocchio as pin
+
+        self.pin = pin
+        full = pin.buildModelFromXML(urdf)
+        keep = set(robot.joint_names)
+        lock = [full.getJointId(nm) for nm in full.names[1:] if nm not in keep]
+        self.model = pin.buildReducedModel(full, lock, pin.neutral(full)) if lock else full
+        self.data = self.model.createData()
+        m = self.model
+        self.jid = [m.getJointId(nm) for nm in robot.joint_names]
+        if any(j >= m.njoints for j in self.jid):
+            raise KeyError(f"joints {robot.joint_names} not all in the Pinocchio model")
+        self.vidx = [m.idx_vs[j] for j in self.jid]
+        self.tool = m.getFrameId(robot.tool_name)
+        self.base = m.getFrameId(robot.link_names[0])
+        if self.tool >= m.nframes or self.base >= m.nframes:
+            raise KeyError(f"frames {robot.tool_name} / {robot.link_names[0]} not in the Pinocchio model")
+        pin.framesForwardKinematics(m, self.data, pin.neutral(m))
+        # constant: everything above the base is locked
+        self.T_world_base = np.eye(4) if in_world else self.data.oMf[self.base].homogeneous.copy()
+        self.n = robot.n
+
+    def q_pin(self, q: np.ndarray) -> np.ndarray:
+        m = self.model
+        out = self.pin.neutral(m)
+        for k, j in enumerate(self.jid):
+            iq = m.idx_qs[j]
+            if m.nqs[j] == 2:
+                out[iq:iq + 2] = [np.cos(q[k]), np.sin(q[k])]
+            else:
+                out[iq] = q[k]
+        return out
+
+    def v_pin(self, v: np.ndarray) -> np.ndarray:
+        out = np.zeros(self.model.nv)
+        out[self.vidx] = v
+        return out
+
+    @property
+    def gravity_in_base(self) -> np.ndarray:
+        """(3,) Pinocchio's gravity in our base frame: the g0 to give our dynamics."""
+        return self.T_world_base[:3, :3].T @ np.asarray(self.model.gravity.linear)
+
+    def fk_jac(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(T_base_tool (4, 4), J (6, n) [linear; angular] at the tool origin, base axes)."""
+        pin, m, d = self.pin, self.model, self.data
+        qp = self.q_pin(np.asarray(q, float))
+        pin.computeJointJacobians(m, d, qp)
+        pin.updateFramePlacements(m, d)
+        Rb = self.T_world_base[:3, :3]
+        T = np.linalg.inv(self.T_world_base) @ d.oMf[self.tool].homogeneous
+        J = np.asarray(pin.getFrameJacobian(m, d, self.tool, pin.LOCAL_WORLD_ALIGNED)).reshape(6, m.nv)[:, self.vidx]
+        return T, np.concatenate([Rb.T @ J[:3], Rb.T @ J[3:]])
+
+    def rnea(self, q, qd, qdd) -> np.ndarray:
+        tau = self.pin.rnea(self.model, self.data, self.q_pin(q), self.v_pin(qd), self.v_pin(qdd))
+        return np.asarray(tau)[self.vidx]
+
+    def mass_matrix(self, q) -> np.ndarray:
+        M = np.asarray(self.pin.crba(self.model, self.data, self.q_pin(q)))
+        M = np.triu(M) + np.triu(M, 1).T
+        return M[np.ix_(self.vidx, self.vidx)]
+
+    def regressor(self, q, qd, qdd) -> np.ndarray:
+        """(n, 10 n) in our parameter order (thesis order per link, our joint order)."""
+        from jaxclutter.dynamics.inertia import PIN_ORDER
+
+        Y = np.asarray(self.pin.computeJointTorqueRegressor(self.model, self.data, self.q_pin(q), self.v_pin(qd),
+                                                             self.v_pin(qdd)))
+        cols = [10 * v + PIN_ORDER for v in self.vidx]  # joint v's parameters, pinocchio -> thesis order
+        return np.concatenate([Y[np.ix_(self.vidx, c)] for c in cols], axis=1)
+
+    def inertial(self) -> np.ndarray:
+        """(n, 10) the reduced model's joint inertias, thesis order, about the joint frames."""
+        from jaxclutter.dynamics.inertia import PIN_ORDER
+
+        return np.stack([np.asarray(self.model.inertias[j].toDynamicParameters())[PIN_ORDER] for j in self.jid])
 
 
 class PytorchKinematicsRef:
@@ -175,8 +302,9 @@ _JIT_CACHE: dict = {}
 
 
 def jitted(f):
-    """``jax.jit(f)`` for ``f(robot, *args)``, compiled once per shape: the static robot name is
-    replaced by a fixed one so robots of equal n share one compilation. For loops in tests; the
+    """``jax.jit(f)`` for ``f(robot, *args)``, compiled once per shape: the static labels (name,
+    joint and link names, DH record) are replaced by fixed ones so robots of equal n and joint types
+    share one compilation (the robot is then traced: the general form of :mod:`jaxclutter.core.chain`). For loops in tests; the
     eager path is tested separately against it."""
     import dataclasses
 
@@ -187,6 +315,7 @@ def jitted(f):
     g = _JIT_CACHE[f]
 
     def call(robot, *args):
-        return g(dataclasses.replace(robot, name="jitted"), *args)
+        return g(dataclasses.replace(robot, name="jitted", joint_names=(), link_names=(), tool_name="t", dh=None,
+                                     dropped_joints=(), notes=()), *args)
 
     return call

@@ -244,20 +244,20 @@ def lane_rollout_setup(robot: Robot, q0: Array, goal: Array, cfgs: tuple[CLIKCon
     """What every lane-wise rollout of k algorithms side by side starts from (labels and margins).
 
     Returns:
-      (horizon, DH constants, finfo of q0's dtype, concrete gains per config, goal lanes (m lists of (B,)),
+      (horizon, chain constants, finfo of q0's dtype, concrete gains per config, goal lanes (m lists of (B,)),
       a (B,) array to broadcast constants like). ValueError when the configs' horizons differ.
     """
     horizon = cfgs[0].horizon
     if any(c.horizon != horizon for c in cfgs):
         raise ValueError(f"{caller}: all CLIK configs must share one horizon")
-    return (horizon, ln.dh_constants(robot), jnp.finfo(q0.dtype), [concrete_gains(c) for c in cfgs],
+    return (horizon, ln.chain_constants(robot, snap=False), jnp.finfo(q0.dtype), [concrete_gains(c) for c in cfgs],
             [goal[:, i] for i in range(goal.shape[1])], q0[:, 0])
 
 
 def rollout_ok_lanes(robot: Robot, q0: Array, goal: Array, cfgs: tuple[CLIKConfig, ...], w_min: float) -> Array:
     """:func:`rollout_ok` for a batch, written lane-wise (:func:`jaxclutter.ik.batched.lane_step`).
 
-    Every scalar of the three rollouts is a (B,) array and the robot's DH constants and limits are
+    Every scalar of the three rollouts is a (B,) array and the robot's chain constants and limits are
     compiled in (no tiny batched matmuls; speed against ``vmap`` of :func:`rollout_ok`: RESULTS.md,
     "Throughput of ``label_pairs``"); same formulas and the same success rule, held to
     :func:`rollout_ok` by tests/test_workspace.py (``test_lanes_labeller_equals_vmap_labeller``).
@@ -295,16 +295,14 @@ def rollout_ok_lanes(robot: Robot, q0: Array, goal: Array, cfgs: tuple[CLIKConfi
 
 def jitted_lanes_labeller(config: LabelConfig, dtype: Any, robot: Robot | None = None) -> Callable[[Array, Array], Array]:
     """Host edge: jitted lane-wise labeller for one configuration, dtype and robot (default ``planar3``):
-    ((B, n), (B, m)) -> (B,) classes. Cached by the robot's DH constants and limits."""
-    robot = robots.planar3(dtype) if robot is None else robot
-    return _jitted_lanes_labeller(config, np.dtype(dtype), ln.dh_constants(robot), robot.name)
+    ((B, n), (B, m)) -> (B,) classes. Cached by the robot's fingerprint (:meth:`Robot.cache_key`)."""
+    robot = robots.planar3(dtype) if robot is None else robot.astype(dtype)
+    return _jitted_lanes_labeller(config, np.dtype(dtype), robot.cache_key())
 
 
 @functools.lru_cache(maxsize=16)
-def _jitted_lanes_labeller(config: LabelConfig, dtype: Any, dh: ln.DHConstants, name: str):
-    # Rebuilt from its (hashable) constants so the cache never holds a stale chain.
-    robot = Robot.from_dh(dh.a, np.arctan2(dh.sa, dh.ca), dh.d, dh.offset, dh.lower, dh.upper, name=name,
-                          dtype=dtype)
+def _jitted_lanes_labeller(config: LabelConfig, dtype: Any, key):
+    robot = key.robot  # equal keys have equal fingerprints: the cache never holds a stale chain
     cfgs = config.clik_configs(task_of(robot))
     return jax.jit(lambda q, g: classes_from_zeta(rollout_ok_lanes(robot, q, g, cfgs, config.w_min)))
 
@@ -315,7 +313,7 @@ def make_jitted_labeller(config: LabelConfig, dtype: Any, robot: Robot | None = 
     planar3 (``robot`` None): the "labeller" rule of :data:`jaxclutter.backends.RULES` picks it:
     ``"lanes"`` (on the CPU) gives :func:`jitted_lanes_labeller`, ``"vmap"`` (elsewhere)
     :func:`jitted_vmap_labeller`; both give the same classes (tests/test_workspace.py). Any other chain
-    (the 7-joint Jaco2): the lane-wise scan on every backend. Speeds: RESULTS.md, "Throughput of
+    (the 7-joint Jaco2, an arm loaded from a URDF): the lane-wise scan on every backend. Speeds: RESULTS.md, "Throughput of
     ``label_pairs``".
     """
     if (robot is not None and robot.name != "planar3") or bk.auto_backend("labeller") == "lanes":

@@ -84,9 +84,8 @@ def rollout_margins_lanes(robot: Robot, q0: Array, goal: Array, cfgs: tuple[CLIK
 
 
 @functools.lru_cache(maxsize=16)
-def _margins_fn(config: LabelConfig, dtype: Any, dh: ln.DHConstants, name: str):
-    robot = Robot.from_dh(dh.a, np.arctan2(dh.sa, dh.ca), dh.d, dh.offset, dh.lower, dh.upper, name=name,
-                          dtype=dtype)
+def _margins_fn(config: LabelConfig, dtype: Any, key):
+    robot = key.robot  # a Robot.cache_key(): equal by fingerprint
     cfgs = config.clik_configs(task_of(robot))
     return jax.jit(lambda q, g: rollout_margins_lanes(robot, q, g, cfgs, config.w_min))
 
@@ -108,8 +107,8 @@ def margin_pairs(q0: Any, goal: Any, config: LabelConfig | None = None, *, robot
     name = "planar3" if robot is None else robot.name
     q0, goal = check_pairs(q0, goal, 3 if robot is None else robot.n, 2 if robot is None else goal_width(robot), name)
     dtype = np.dtype(jnp.asarray(q0[:1].astype(float) if not np.issubdtype(q0.dtype, np.floating) else q0[:1]).dtype)
-    robot = robots.planar3(dtype) if robot is None else robot
-    fn = _margins_fn(config, dtype, ln.dh_constants(robot), robot.name)
+    robot = robots.planar3(dtype) if robot is None else robot.astype(dtype)
+    fn = _margins_fn(config, dtype, robot.cache_key())
     return map_batched(fn, q0.astype(dtype), goal.astype(dtype), chunk=chunk, progress=progress)
 
 
