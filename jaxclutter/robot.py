@@ -270,9 +270,7 @@ class Robot:
         if not np.all(norm > 1e-9):
             raise ValueError(f"{where}: axis of joint(s) {np.nonzero(~(norm > 1e-9))[0].tolist()} is zero")
         ax = ax / norm[:, None]
-        types = tuple([REVOLUTE] * n if joint_types is None else joint_types)
-        if len(types) != n or any(t not in JOINT_TYPES for t in types):
-            raise ValueError(f"{where}: joint_types must be {n} of {JOINT_TYPES}, got {list(types)}")
+        types = _joint_types(joint_types, n, where)
         for i in range(n):
             _check_rigid(T[i], f"T_parent_joint[{i}]", where)
         Tb = np.eye(4) if T_base is None else _as_float(T_base, "T_base", where)
@@ -383,10 +381,7 @@ class Robot:
           ValueError: naming the argument, for unequal lengths, non-finite DH values, NaN limits,
             lower > upper, or speed/torque limits that are not > 0.
         """
-        arrs, n = _dh_arrays(a, alpha, d, offset, "Robot.from_dh")
-        types = tuple([REVOLUTE] * n if joint_types is None else joint_types)
-        if len(types) != n or any(t not in JOINT_TYPES for t in types):
-            raise ValueError(f"Robot.from_dh: joint_types must be {n} of {JOINT_TYPES}, got {list(types)}")
+        arrs, n, types, dh = _dh_table(a, alpha, d, offset, joint_types, "standard", "Robot.from_dh")
         a_, al, d_, off = (arrs[k] for k in ("a", "alpha", "d", "offset"))
         # joint frame i = DH_{i-1} Rz(theta_off) [Tz(d) for a prismatic joint]; DH_i = joint frame i  C_i
         C = np.stack([_trans(0, 0, 0 if types[i] == PRISMATIC else d_[i]) @ _trans(a_[i], 0, 0) @ _rotx(al[i])
@@ -399,8 +394,7 @@ class Robot:
         return Robot.from_transforms(
             np.stack(T), np.tile([0.0, 0.0, 1.0], (n, 1)), types, lower, upper, T_base=T_base, T_tool=Tt,
             T_joint_link=C, inertial=inertial, qd_max=qd_max, tau_max=tau_max, name=name, joint_names=joint_names,
-            link_names=link_names, dh=DHTable(*(tuple(float(x) for x in arrs[k]) for k in ("a", "alpha", "d", "offset"))),
-            dtype=dtype, where="Robot.from_dh",
+            link_names=link_names, dh=dh, dtype=dtype, where="Robot.from_dh",
         )
 
     @staticmethod
@@ -434,13 +428,9 @@ class Robot:
 
         Args and Raises: as :meth:`from_dh`.
         """
-        arrs, n = _dh_arrays(a, alpha, d, offset, "Robot.from_mdh")
-        types = tuple([REVOLUTE] * n if joint_types is None else joint_types)
-        if len(types) != n or any(t not in JOINT_TYPES for t in types):
-            raise ValueError(f"Robot.from_mdh: joint_types must be {n} of {JOINT_TYPES}, got {list(types)}")
+        arrs, n, types, dh = _dh_table(a, alpha, d, offset, joint_types, "modified", "Robot.from_mdh")
         T = [_rotx(arrs["alpha"][i]) @ _trans(arrs["a"][i], 0, 0) @ _rotz(arrs["offset"][i]) @ _trans(0, 0, arrs["d"][i])
              for i in range(n)]
-        dh = DHTable(*(tuple(float(x) for x in arrs[k]) for k in ("a", "alpha", "d", "offset")), convention="modified")
         return Robot.from_transforms(
             np.stack(T), np.tile([0.0, 0.0, 1.0], (n, 1)), types, lower, upper, T_base=T_base, T_tool=T_tool,
             inertial=inertial, qd_max=qd_max, tau_max=tau_max, name=name, joint_names=joint_names,
@@ -483,6 +473,20 @@ def _check_rigid(T: np.ndarray, key: str, where: str, tol: float = 1e-6) -> None
             or np.linalg.det(R) < 0):
         raise ValueError(f"{where}: {key} is not a rigid transform (rotation not orthonormal with det +1, "
                          "or last row not [0, 0, 0, 1])")
+
+
+def _joint_types(joint_types, n: int, where: str) -> tuple[str, ...]:
+    types = tuple([REVOLUTE] * n if joint_types is None else joint_types)
+    if len(types) != n or any(t not in JOINT_TYPES for t in types):
+        raise ValueError(f"{where}: joint_types must be {n} of {JOINT_TYPES}, got {list(types)}")
+    return types
+
+
+def _dh_table(a, alpha, d, offset, joint_types, convention: str, where: str):
+    """(checked arrays, n, joint types, DHTable) of a DH table's arguments."""
+    arrs, n = _dh_arrays(a, alpha, d, offset, where)
+    dh = DHTable(*(tuple(float(x) for x in arrs[k]) for k in ("a", "alpha", "d", "offset")), convention=convention)
+    return arrs, n, _joint_types(joint_types, n, where), dh
 
 
 def _dh_arrays(a, alpha, d, offset, where: str) -> tuple[dict[str, np.ndarray], int]:

@@ -22,7 +22,6 @@ import jax.numpy as jnp
 
 import _arms
 import _kin_refs as R
-from jaxclutter import dynamics as dyn
 from jaxclutter import robots, to_urdf
 from jaxclutter.kinematics import fk, fk_and_jacobian
 

@@ -243,3 +243,48 @@ def test_gradients_with_respect_to_the_robot_match_finite_differences():
         e = jnp.zeros_like(robot.axis).at[idx].set(h)
         fd = (f(robot.T_parent_joint, robot.axis + e) - f(robot.T_parent_joint, robot.axis - e)) / (2 * h)
         np.testing.assert_allclose(float(g_a[idx]), float(fd), atol=1e-6)
+
+
+@pytest.mark.parametrize("name", ["jaco2", "tiago_left"])
+def test_rnea_forms_agree_and_differentiate(name):
+    """rnea runs its cumulative-sum form on one configuration and its scan form under vmap and in
+    derivatives: the two agree, and grad matches central differences (a prismatic joint and link
+    frames away from the step frames on the TIAGo++)."""
+    robot = robots.jaco2(jnp.float64) if name == "jaco2" else _arms.arm(name)
+    pi = jnp.asarray(robot.inertial).reshape(-1)
+    q, qd, qdd = _states(robot, 7)
+    one = jax.jit(dyn.rnea)
+    batched = jax.jit(jax.vmap(dyn.rnea, in_axes=(None, None, 0, 0, 0)))(robot, pi, q, qd, qdd)
+    for k in range(N_Q):
+        np.testing.assert_allclose(np.asarray(one(robot, pi, q[k], qd[k], qdd[k])), np.asarray(batched[k]),
+                                   atol=TOL_SAME_MODEL * 100)  # torques up to ~2e3 N (the torso lift)
+        np.testing.assert_allclose(np.asarray(dyn.rnea(robot, pi, q[k], qd[k], qdd[k])), np.asarray(batched[k]),
+                                   atol=TOL_SAME_MODEL * 100)  # concrete robot, eager
+    f = jax.jit(lambda x: jnp.sum(jnp.sin(dyn.rnea(robot, pi, x, qd[0], qdd[0]))))
+    g = np.asarray(jax.jit(jax.grad(lambda x: jnp.sum(jnp.sin(dyn.rnea(robot, pi, x, qd[0], qdd[0])))))(q[0]))
+    h = 1e-6
+    fd = [(float(f(q[0] + h * e)) - float(f(q[0] - h * e))) / (2 * h) for e in jnp.eye(robot.n)]
+    np.testing.assert_allclose(g, fd, atol=1e-5)
+
+
+def test_base_parameters_of_a_urdf_arm_with_a_prismatic_joint():
+    """Numerical QR on any chain: the TIAGo++ torso lift (prismatic) and left arm, parameters about the
+    URDF link frames; the base model reproduces fresh samples' regressor and torques."""
+    from jaxclutter.dynamics import base_parameters
+    from jaxclutter.dynamics.base_params import random_states
+
+    robot = _arms.arm("tiago_left")
+    bp = base_parameters(robot, jax.random.PRNGKey(1), n_samples=40)
+    n = robot.n
+    assert 10 < bp.n_b < 10 * n and bp.K.shape == (bp.n_b, 10 * n)
+    assert bp.r_diag[bp.n_b] / bp.r_diag[0] < 1e-10 < bp.r_diag[bp.n_b - 1] / bp.r_diag[0]  # a clear rank gap
+    # the prismatic first joint: its link's inertia and first moment act on no joint (it only translates)
+    assert all(bp.groups[k] == 0 for k in range(1, 10))
+    q, qd, qdd = random_states(jax.random.PRNGKey(2), n, 5)
+    Y = np.asarray(_REGRESSOR_BATCH(robot, q, qd, qdd)).reshape(-1, 10 * n)
+    pi = np.asarray(robot.inertial).reshape(-1)
+    np.testing.assert_allclose(bp.base_regressor(Y) @ bp.K, Y, atol=1e-8)
+    np.testing.assert_allclose(bp.base_regressor(Y) @ bp.pi_b(pi), Y @ pi, atol=1e-8)
+
+
+_REGRESSOR_BATCH = jax.jit(jax.vmap(dyn.regressor, in_axes=(None, 0, 0, 0)))

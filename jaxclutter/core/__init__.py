@@ -5,8 +5,9 @@ Like MJX's ``_src``: the code here is what :mod:`jaxclutter.kinematics`, :mod:`j
 jaxclutter may import it. Users should call those packages' public functions instead; names here may
 change without notice.
 
-* :mod:`jaxclutter.core.chain`: the DH recursion on 3-vector columns (frames, joint axes, the geometric
-  Jacobian and its derivative), single instance, for ``vmap``.
+* :mod:`jaxclutter.core.chain`: the step-frame recursion every serial chain is run as (a DH-like
+  form for a concrete robot, a general one for a traced robot), frames, joint axes, the geometric
+  Jacobian and its derivative, single instance, for ``vmap``.
 * :mod:`jaxclutter.core.lanes`: the same chain written lane-wise (every scalar a (B,) vector or a Python
   float folded at trace time), for the hand-written Pallas kernels and the lane-wise XLA paths.
 * :mod:`jaxclutter.core.linalg`: small dense solves unrolled over static sizes (Cholesky, SPD solve,

@@ -24,7 +24,6 @@ from __future__ import annotations
 import math
 from typing import NamedTuple, Sequence, Union
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 

@@ -119,10 +119,14 @@ def joint_limit_grad_lanes(cc: ln.ChainConstants, q: list, tiny: float) -> list:
 
 
 def lane_step(cc: ln.ChainConstants, q: list, goal: list, task: str, secondary: str, g: _Gains, eps: float,
-              tiny: float):
-    """One CLIK step, Eq. (2.27), lane-wise: (q_next (n lanes), LaneInfo of q)."""
+              tiny: float, chain=ln.chain):
+    """One CLIK step, Eq. (2.27), lane-wise: (q_next (n lanes), LaneInfo of q).
+
+    ``chain(cc, q) -> (tool frame, axes, points)`` is the kinematics (:func:`jaxclutter.core.lanes.chain`;
+    the DH baseline of the benchmarks passes its own); ``cc`` needs ``n``, ``revolute``, ``lower``, ``upper``.
+    """
     n, m = cc.n, TASK_SIZE[task]
-    end, zs, ps = ln.chain(cc, q)
+    end, zs, ps = chain(cc, q)
     Jfull = ln.jacobian(zs, ps, end.p, cc.revolute)
     J = Jfull[:m]
     L, w_m = lane_manipulability(J, eps)

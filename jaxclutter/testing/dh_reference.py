@@ -23,7 +23,9 @@ import numpy as np
 from jax import lax
 
 from jaxclutter.core import lanes as ln
-from jaxclutter.core.linalg import cholesky_solve, cholesky_unrolled, solve_unrolled, spd_solve, spd_solve_unrolled
+from jaxclutter.dynamics.regressor import link_columns
+from jaxclutter.dynamics.rnea import V3, cross3, dot3
+from jaxclutter.core.linalg import cholesky_solve, cholesky_unrolled, spd_solve
 from jaxclutter.core.trig import sincos
 
 Array = jax.Array
@@ -156,31 +158,6 @@ def link_poses(arm: DHArm, q: Array) -> Array:
 # --- dynamics (was jaxclutter/dynamics/rnea.py and regressor.py) ----------------------------------
 
 
-class V3(NamedTuple):
-    x: Array
-    y: Array
-    z: Array
-
-    def __add__(self, o):  # type: ignore[override]
-        return V3(self.x + o.x, self.y + o.y, self.z + o.z)
-
-    def __sub__(self, o):
-        return V3(self.x - o.x, self.y - o.y, self.z - o.z)
-
-    def __mul__(self, s):  # type: ignore[override]
-        return V3(self.x * s, self.y * s, self.z * s)
-
-    __rmul__ = __mul__
-
-
-def cross3(u: V3, v: V3) -> V3:
-    return V3(u.y * v.z - u.z * v.y, u.z * v.x - u.x * v.z, u.x * v.y - u.y * v.x)
-
-
-def dot3(u: V3, v: V3):
-    return u.x * v.x + u.y * v.y + u.z * v.z
-
-
 def to_base(f: Frame, v: V3) -> V3:
     return f.x * v.x + f.y * v.y + f.z * v.z
 
@@ -286,27 +263,13 @@ def mass_matrix(arm: DHArm, pi_full, q) -> Array:
     return jnp.einsum("i,ijc,ikc->jk", m, Jv, Jv) + X + X.T + jnp.einsum("ijc,ikc->jk", Jw, LJw)
 
 
-def _link_columns(w: V3, wd: V3, a: V3):
-    wx, wy, wz = w
-    dx, dy, dz = wd
-    ax, ay, az = a
-    xx, yy, zz, xy, xz, yz = wx * wx, wy * wy, wz * wz, wx * wy, wx * wz, wy * wz
-    O = jnp.zeros_like(wx)
-    f_cols = [V3(ax, ay, az), V3(-(yy + zz), xy + dz, xz - dy), V3(xy - dz, -(xx + zz), yz + dx),
-              V3(xz + dy, yz - dx, -(xx + yy))]
-    n_cols = [V3(O, -az, ay), V3(az, O, -ax), V3(-ay, ax, O),
-              V3(dx, xz, -xy), V3(dy - xz, dx + yz, xx - yy), V3(dz + xy, zz - xx, dx - yz),
-              V3(-yz, dy, xy), V3(yy - zz, dz - xy, dy + xz), V3(yz, -xz, dz)]
-    return f_cols, n_cols
-
-
 def regressor(arm: DHArm, q, qd, qdd, g0=None) -> Array:
     """Full regressor (n, 10 n) of the DH chain, parameters about the DH frames (the old ``dynamics.regressor``)."""
     dtype, n = q.dtype, arm.n
 
     def forward(carry, x):
         carry, z, p, f, motion = _link_step(carry, x)
-        f_cols, n_cols = _link_columns(*motion)
+        f_cols, n_cols = link_columns(*motion)
         F = [to_base(f, c) for c in f_cols]
         N = [to_base(f, c) for c in n_cols]
         N0 = [cross3(f.p, F[0])] + [N[k] + cross3(f.p, F[k + 1]) for k in range(3)] + N[3:]
@@ -347,6 +310,10 @@ class DHConstants(NamedTuple):
     @property
     def n(self) -> int:
         return len(self.a)
+
+    @property
+    def revolute(self) -> tuple[bool, ...]:
+        return (True,) * len(self.a)
 
 
 def _snap(x: float) -> float:
@@ -454,41 +421,10 @@ def clik_rollout(arm: DHArm, q0, goal, cfg):
 
 
 def lane_clik_step(dh: DHConstants, q, goal, task, secondary, g, eps, tiny):
-    """One lane-wise CLIK step on the DH chain (the old ``ik.batched.lane_step``)."""
-    from jaxclutter.ik.batched import TASK_SIZE, joint_limit_grad_lanes, lane_manipulability, lane_task_error
+    """One lane-wise CLIK step on the DH chain: the library's step with the DH chain plugged in."""
+    from jaxclutter.ik.batched import lane_step
 
-    n, m = dh.n, TASK_SIZE[task]
-    end, zs, ps = lanes_chain(dh, q)
-    Jfull = ln.jacobian(zs, ps, end.p)
-    J = Jfull[:m]
-    L, w_m = lane_manipulability(J, eps)
-    Ke, pos_err, ori_err = lane_task_error(end, goal, task, g)
-    if secondary == "manipulability":
-        n_ = len(zs)
-        Jv = [tuple(Jfull[r][i] for r in range(3)) for i in range(n_)]
-        H = [[[0.0] * n_ for _ in range(n_)] for _ in range(m)]
-        for i in range(n_):
-            for j in range(n_):
-                hv = ln.cross(zs[min(i, j)], Jv[max(i, j)])
-                hw = ln.cross(zs[j], zs[i]) if j < i else (0.0, 0.0, 0.0)
-                for r in range(m):
-                    H[r][i][j] = hv[r] if r < 3 else hw[r - 3]
-        Mcols = [solve_unrolled(L, [J[r][i] for r in range(m)]) for i in range(n)]
-        qd_a = [g.k0 * w_m * ln.total([ln.mul(Mcols[i][r], H[r][i][j]) for r in range(m) for i in range(n)])
-                for j in range(n)]
-    elif secondary == "joint_limits":
-        qd_a = [ln.mul(g.k0, x) for x in joint_limit_grad_lanes(dh, q, tiny)]
-    else:
-        qd_a = [0.0] * n
-    A = [[ln.add(ln.dot(J[r], J[s]), g.damping ** 2 if r == s else 0.0) for s in range(m)] for r in range(m)]
-    rhs = [ln.sub(Ke[r], ln.dot(J[r], qd_a)) for r in range(m)]
-    y = spd_solve_unrolled(A, rhs)
-    dq = [ln.mul(ln.add(qd_a[i], ln.dot([J[r][i] for r in range(m)], y)), g.dt) for i in range(n)]
-    peak = jnp.abs(dq[0])
-    for i in range(1, n):
-        peak = jnp.maximum(peak, jnp.abs(dq[i]))
-    scale = jnp.minimum(1.0, g.max_joint_step / jnp.maximum(peak, tiny))
-    return [ln.add(q[i], ln.mul(dq[i], scale)) for i in range(n)], (pos_err, ori_err, w_m)
+    return lane_step(dh, q, goal, task, secondary, g, eps, tiny, chain=lanes_chain)
 
 
 def clik_rollout_lanes(dh: DHConstants, q0, goal, cfg):
