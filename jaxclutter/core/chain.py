@@ -265,26 +265,40 @@ def chain_form(robot: Robot) -> ChainForm:
 
 
 def step_inputs(form: ChainForm, q: Array) -> tuple:
-    """Per-joint scan inputs (ct, st, tx, ty, tz, rotation...) of the recursion at q, each (n,) or (n, 3, 3)."""
+    """Per-joint scan inputs (ct, st, tx, ty, tz, rotation...) of the recursion at q, each (n,) or (n, 3, 3).
+
+    A translation component that is zero at every joint of a concrete chain is None (left out of the
+    arithmetic: a DH table with all ``a_i = 0``, such as the Jaco2's, does no ``t_x`` products)."""
     dtype = q.dtype
     rev = np.asarray(form.revolute)
     off = jnp.asarray(form.offset, dtype)
     theta = q + off if form.all_revolute else jnp.where(rev, q, 0.0) + off
     st, ct = sincos(theta)
+    keep = [bool(np.any(form.t[:, k] != 0)) for k in range(3)] if isinstance(form.t, np.ndarray) else [True] * 3
     t = jnp.asarray(form.t, dtype)
-    tz = t[:, 2] if form.all_revolute else t[:, 2] + jnp.where(rev, 0.0, q)
+    tx, ty, tz = (t[:, k] if keep[k] else None for k in range(3))
+    if not form.all_revolute:
+        tz = t[:, 2] + jnp.where(rev, 0.0, q)
     rot = ((jnp.asarray(form.ca, dtype), jnp.asarray(form.sa, dtype)) if form.R is None
            else (jnp.asarray(form.R, dtype),))
-    return (ct, st, t[:, 0], t[:, 1], tz) + rot
+    return (ct, st, tx, ty, tz) + rot
+
+
+def _shift(p, terms):
+    """``p + sum(t * v)`` over the terms whose coefficient t is not None."""
+    for t, v in terms:
+        if t is not None:
+            p = p + t * v
+    return p
 
 
 def step_scalars(f: tuple, ct, st, tx, ty, tz, *rot) -> tuple:
     """One step on a frame flattened to 12 scalars (x, y, z columns, then p); ``rot`` is (ca, sa)
-    of ``Rx(alpha)`` or one (3, 3) rotation."""
+    of ``Rx(alpha)`` or one (3, 3) rotation; a None translation component is zero."""
     x, y, z, p = f[0:3], f[3:6], f[6:9], f[9:12]
     x1 = tuple(ct * x[k] + st * y[k] for k in range(3))
     y1 = tuple(ct * y[k] - st * x[k] for k in range(3))
-    pn = tuple(p[k] + tx * x1[k] + ty * y1[k] + tz * z[k] for k in range(3))
+    pn = tuple(_shift(p[k], ((tx, x1[k]), (ty, y1[k]), (tz, z[k]))) for k in range(3))
     if len(rot) == 2:
         ca, sa = rot
         y2 = tuple(ca * y1[k] + sa * z[k] for k in range(3))
@@ -358,7 +372,7 @@ def step_vectors(f: Frame, ct, st, tx, ty, tz, *rot) -> Frame:
     configuration and for the dynamics' (n, 3) link arrays)."""
     x1 = ct * f.x + st * f.y
     y1 = ct * f.y - st * f.x
-    p = f.p + tx * x1 + ty * y1 + tz * f.z
+    p = _shift(f.p, ((tx, x1), (ty, y1), (tz, f.z)))
     if len(rot) == 2:
         ca, sa = rot
         return Frame(x1, ca * y1 + sa * f.z, ca * f.z - sa * y1, p)
