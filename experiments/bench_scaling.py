@@ -1,4 +1,4 @@
-"""Scaling of workspace labelling and of one training epoch over 1, 2, 4, 8 devices (issue 6).
+"""Scaling of workspace labelling and of one training epoch over 1, 2, 4, 8 devices.
 
 Runs the same pure functions sharded with :mod:`jaxclutter.parallel` over the first k devices of
 the host and reports throughput and scaling efficiency ``throughput_k / (k * throughput_1)``.
@@ -18,9 +18,10 @@ import jax
 import numpy as np
 
 from jaxclutter.parallel import make_mesh
-from jaxclutter.utils.bench import median_time, result_path, throughput, write_result
+from jaxclutter.utils.bench import median_time, result_path, throughput
+from jaxclutter.utils.report import markdown_table, write_metrics
 from jaxclutter.workspace import label_pairs
-from jaxclutter.workspace.model import TrainConfig, train
+from jaxclutter.workspace.evaluation import Candidate, train_classifier
 
 
 def main() -> None:
@@ -47,8 +48,8 @@ def main() -> None:
         # label_pairs returns host arrays, so a call is finished when it returns (no sync needed)
         t_label = median_time(lambda: label_pairs(q0, goal, mesh=mesh), args.repeats, min_sample_s=0.0)
         # Epoch 1 includes compilation; the steady-state epoch time is the median of the later ones.
-        cfg = TrainConfig(batch_size=args.batch, epochs=1 + args.repeats, hidden=(256, 256, 256))
-        hist = train(cfg, X, y, X[:0], y[:0], mesh=mesh).history
+        cfg = Candidate("scaling", "kinematic", (256, 256, 256), batch_size=args.batch, epochs=1 + args.repeats)
+        hist = train_classifier(cfg, X, y, mesh=mesh).history
         t_epoch = float(np.median(np.diff([h.seconds for h in hist])))
         rows.append({"devices": k, "label_s": t_label, "rollouts_per_s": throughput(3 * args.pairs, t_label),
                      "epoch_s": t_epoch, "train_samples_per_s": throughput(len(X), t_epoch)})
@@ -58,14 +59,13 @@ def main() -> None:
     for r in rows:
         r["label_efficiency"] = r["rollouts_per_s"] / (r["devices"] * base["rollouts_per_s"])
         r["train_efficiency"] = r["train_samples_per_s"] / (r["devices"] * base["train_samples_per_s"])
-    path = write_result(result_path(args.out, "bench_scaling"), {"command": " ".join(sys.argv), "rows": rows},
-                        vars(args))
+    path = write_metrics(result_path(args.out, "bench_scaling"), {"command": " ".join(sys.argv), "rows": rows},
+                         config=vars(args))
     print(f"wrote {path}")
-    print("| devices | label s | rollouts/s | eff. | epoch s | samples/s | eff. |")
-    print("|---|---|---|---|---|---|---|")
-    for r in rows:
-        print(f"| {r['devices']} | {r['label_s']:.3f} | {r['rollouts_per_s']:.3g} | {r['label_efficiency']:.2f} "
-              f"| {r['epoch_s']:.3f} | {r['train_samples_per_s']:.3g} | {r['train_efficiency']:.2f} |")
+    keys = ["devices", "label_s", "rollouts_per_s", "label_efficiency", "epoch_s", "train_samples_per_s",
+            "train_efficiency"]
+    print(markdown_table(["devices", "label s", "rollouts/s", "eff.", "epoch s", "samples/s", "eff."],
+                         [[r[k] for k in keys] for r in rows], fmt=[None, ".3f", ".3g", ".2f", ".3f", ".3g", ".2f"]))
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""GPU run for issue 2: batched FK + Jacobian and CLIK, Pallas kernels against ``vmap``, one process.
+"""GPU run of the kinematics benchmark: batched FK + Jacobian and CLIK, Pallas kernels against ``vmap``, one process.
 
     PYTHONUNBUFFERED=1 python3 experiments/gpu_kinematics.py --out $OUT/gpu_kinematics.json   # one GPU
     # pytorch-kinematics on the GPU: carry its wheels (.whl_kin: pytorch-kinematics 0.10.0,
@@ -6,7 +6,7 @@
     .venv/bin/python experiments/gpu_kinematics.py --smoke --out runs/gpu_kin_smoke          # CPU dry run
 
 Rows (all on the same float32 inputs, uniform in [-pi, pi] for FK + J; CLIK inputs as in
-``bench_kinematics._clik_inputs``):
+``jaxclutter.kinematics.benchmark.clik_inputs``):
 
 * FK + J: ``jax.jit(jax.vmap(position_and_jacobian))`` (the path of the main benchmark) against
   ``position_and_jacobian_batch(backend="pallas")`` in both layouts and a few launch shapes; every
@@ -28,14 +28,15 @@ import sys
 import jax
 import jax.numpy as jnp
 import numpy as np
-from bench_kinematics import _clik_inputs  # experiments/ is on sys.path: Python puts the script's folder there
 
 from jaxclutter import robots
 from jaxclutter.ik import CLIKConfig, clik_rollout
 from jaxclutter.ik.batched import clik_rollout_batch
 from jaxclutter.kinematics import position_and_jacobian
 from jaxclutter.kinematics.batched import position_and_jacobian_batch
-from jaxclutter.utils.bench import compile_time, jax_time, machine, median_time, result_path, timed, write_result
+from jaxclutter.kinematics.benchmark import clik_inputs
+from jaxclutter.utils.bench import compile_time, jax_time, machine, median_time, result_path, timed
+from jaxclutter.utils.report import write_metrics
 
 
 def _time(compiled, args, repeats):
@@ -77,10 +78,10 @@ def fk_rows(robot, sizes, kernels, repeats, interpret, log):
 
 def competitor_rows(robot, sizes, repeats, interpret, log):
     """pytorch-kinematics (compiled and plain, on CUDA when available) and NumPy on the host, beside
-    jaxclutter's vmap and batch-last kernel, same inputs, with ratios (the issue's GPU benchmark row)."""
+    jaxclutter's vmap and batch-last kernel, same inputs, with ratios (the GPU row of the kinematics benchmark)."""
     import torch
     import pytorch_kinematics as pk
-    from bench_kinematics import _dh_numpy, numpy_position_and_jacobian
+    from jaxclutter.kinematics import numpy_fk
 
     from jaxclutter.urdf import to_urdf
 
@@ -116,9 +117,9 @@ def competitor_rows(robot, sizes, repeats, interpret, log):
             except Exception as err:  # e.g. out of memory at the largest batch
                 row[f"{name}_error"] = f"{type(err).__name__}: {str(err)[:300]}"
         nb = min(B, 100_000)
-        dh = _dh_numpy(robot, np.float32)
+        dh = numpy_fk.dh_table(robot)
         row["numpy_host_batch"] = nb
-        row["numpy_host"] = nb / median_time(lambda: numpy_position_and_jacobian(dh, q_np[:nb]), 3, 0.05)
+        row["numpy_host"] = nb / median_time(lambda: numpy_fk.dh_position_and_jacobian(dh, q_np[:nb], dtype=None), 3, 0.05)
         for k in ("pk_compiled", "pk_plain", "numpy_host"):
             if k in row:
                 row[f"pallas_soa_over_{k}"] = row["pallas_soa"] / row[k]
@@ -133,7 +134,7 @@ def clik_rows(cases, B, horizon, kernels, repeats, interpret, log):
     for rname, task, secondary in cases:
         robot = getattr(robots, rname)(jnp.float32)
         cfg = CLIKConfig(horizon=horizon, task=task, secondary=secondary)
-        q0, goal = (jnp.asarray(a) for a in _clik_inputs(robot, task, B, 0))
+        q0, goal = (jnp.asarray(a) for a in clik_inputs(robot, task, B, 0))
         variants = {"vmap": jax.vmap(lambda a, b: clik_rollout(robot, a, b, cfg))}
         for block, warps in kernels:
             variants[f"pallas-b{block}-w{warps}"] = (
@@ -198,14 +199,14 @@ def main(argv=None) -> int:
     path = result_path(args.out, "gpu_kinematics")
     if "fk" in args.parts:
         res["fk_jacobian"] = fk_rows(robots.jaco2(jnp.float32), sizes, fk_k, reps, args.smoke, log)
-        write_result(path, res)
+        write_metrics(path, res)
     if "pk" in args.parts:
         res["competitors"] = competitor_rows(robots.jaco2(jnp.float32), (1_000, 2_000) if args.smoke else
                                              (100_000, 1_000_000, 4_194_304), reps, args.smoke, log)
-        write_result(path, res)
+        write_metrics(path, res)
     if "clik" in args.parts:
         res["clik"] = clik_rows(cases, cb, ch, clik_k, max(3, reps // 2), args.smoke, log)
-        write_result(path, res)
+        write_metrics(path, res)
     log(f"wrote {path}")
     return 0
 

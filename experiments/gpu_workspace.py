@@ -1,4 +1,4 @@
-"""One GPU run for chapter 5 (second edition, issue 16), a single call on one H100 (about 5 minutes):
+"""One GPU run for chapter 5 at full size, a single call on one H100 (about 5 minutes):
 
 * ``bench``: planar3 ``label_pairs`` throughput on 1 M pairs against the NumPy loop (bench_workspace);
 * ``planar``: the full-size held-out evaluation (5.8 M training pairs, validation, clean enriched test,
@@ -7,11 +7,12 @@
   volume fractions; ``margins``: the margin network against the 8-class one; ``gains``: the k0 / K
   sweeps of Table 5.2 (all three through ``ExtrasConfig``).
 
-    python experiments/gpu_workspace.py --out $OUT/ws16            # the GPU run
-    python experiments/gpu_workspace.py --smoke --out /tmp/ws16    # tiny sizes: a CPU check (compilation-bound)
-    python experiments/gpu_workspace.py --cpu-extras --parts jaco2,margins,gains --out results/ws16_cpu
+    python experiments/gpu_workspace.py --out $OUT/workspace        # the GPU run
+    python experiments/gpu_workspace.py --smoke --out /tmp/ws_smoke  # tiny sizes: a CPU check (compilation-bound)
+    python experiments/gpu_workspace.py --cpu-extras --parts jaco2,margins,gains --out runs/ws_extras_cpu
+        # (its gpu_workspace.json is results/workspace/jaco2_margins_gains_cpu.json)
 
-Writes ``<out>/gpu_workspace.json`` (``jaxclutter.utils.bench.write_result``; rewritten after each
+Writes ``<out>/gpu_workspace.json`` (``jaxclutter.utils.report.write_metrics``; rewritten after each
 part, so a run cut short keeps what finished) and the figures beside it.
 """
 
@@ -26,7 +27,7 @@ from pathlib import Path
 
 from bench_workspace import bench
 
-from jaxclutter.utils.bench import write_result
+from jaxclutter.utils.report import write_metrics
 from jaxclutter.workspace.dataset import DatasetConfig
 from jaxclutter.workspace.evaluation import Candidate, EvalConfig
 from jaxclutter.workspace.experiment import FULL_CANDIDATES, ExperimentConfig, run
@@ -35,7 +36,7 @@ from jaxclutter.workspace.extras import ExtrasConfig
 PARTS = ("bench", "planar", "jaco2", "margins", "gains")
 FIGURES = ("maps_q0_pos.png", "maps_q0_neg.png", "confusion_uniform.png", "confusion_test.png", "areas.md",
            "jaco2_maps_q0_pos.png", "jaco2_maps_q0_neg.png", "margins_calibration.png",
-           "gains_k0_manipulability.png", "gains_k0_joint_limits.png", "gains_gain.png")
+           "gains_k0_manipulability.png", "gains_k0_joint_limits.png", "gains_gain.png", "report.md", "report.html")
 
 
 def gpu_config(epochs: int) -> ExperimentConfig:
@@ -64,7 +65,7 @@ def main(argv=None) -> int:
     ap.add_argument("--cpu-extras", action="store_true",
                     help="the jaco2/margins/gains parts at ExtrasConfig.cpu() sizes (2-core CPU, minutes)")
     ap.add_argument("--epochs", type=int, default=40, help="epochs of each full-size candidate")
-    ap.add_argument("--work", default="/tmp/ws16_work", help="scratch folder (data sets, checkpoints)")
+    ap.add_argument("--work", default="/tmp/gpu_workspace_work", help="scratch folder (data sets, checkpoints)")
     args = ap.parse_args(argv)
     parts = [p for p in args.parts.split(",") if p]
     bad = sorted(set(parts) - set(PARTS))
@@ -83,14 +84,14 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     payload: dict = {"parts": parts, "smoke": args.smoke}
 
-    def say(stage, done, total):
+    def say(stage, done=0, total=0):
         if stage.startswith("train") and done % 10 and done != total:
             return
         print(f"[{time.perf_counter() - t0:.0f}s] {stage}: {done}/{total}", flush=True)
 
     def save():
         payload["wall_s"] = time.perf_counter() - t0
-        write_result(out / "gpu_workspace.json", payload, cfg.to_json())
+        write_metrics(out / "gpu_workspace.json", payload, config=cfg.to_json())
 
     if "bench" in parts:
         payload["bench"] = bench(2_000 if args.smoke else 1_000_000, np_pairs=5 if args.smoke else 30, repeats=3)

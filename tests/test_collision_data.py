@@ -3,9 +3,12 @@ trimesh's own collision manager."""
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -16,10 +19,11 @@ from jaxclutter.collision import (
     UNSEEN_FAMILIES,
     TRAIN_FAMILIES,
     Camera,
+    DataConfig,
     GenerationConfig,
     MeshRaycaster,
     SampleConfig,
-    Scene,
+    BinScene,
     SceneContext,
     backproject,
     compose_depth,
@@ -27,11 +31,11 @@ from jaxclutter.collision import (
     depth_to_points,
     generate,
     generate_shard,
-    load_dataset,
+    load_collision_dataset,
     metres_to_raw,
     make_gripper,
     make_sample,
-    make_scene,
+    make_bin_scene,
     pixel_rays,
     read_shard,
     sample_pose,
@@ -57,12 +61,12 @@ def gripper():
 @pytest.fixture(scope="module")
 def ctx(cam, gripper):
     rng = np.random.default_rng(123)
-    return SceneContext(make_scene(rng, TRAIN_FAMILIES, n_objects=10, duration=1.0), cam, gripper)
+    return SceneContext(make_bin_scene(rng, TRAIN_FAMILIES, n_objects=10, duration=1.0), cam, gripper)
 
 
 def _box_scene(center, extents):
     box = trimesh.creation.box(extents, trimesh.transformations.translation_matrix(center))
-    return Scene(objects=(box,), families=("box",), poses=np.eye(4)[None], static=make_bin())
+    return BinScene(objects=(box,), families=("box",), poses=np.eye(4)[None], static=make_bin())
 
 
 def _top_down(p):
@@ -232,7 +236,7 @@ def test_manifest_resume_and_corrupt_shards(tmp_path):
     man = generate(cfg, out)
     assert man["complete"] and man["counts"]["samples"] == 6 and man["shards_done"] == 2
     assert man["camera"]["fx"] == 390.0
-    data = load_dataset(out)
+    data = load_collision_dataset(out)
     assert man["counts"]["free"] == int((data["collision"] == 0).sum())
     assert man["shards"][0]["sha256"] == hashlib.sha256((out / "shard_00000.npz").read_bytes()).hexdigest()
     assert data["I_c"].shape == (6, 156, 156) and data["pc"].shape == (6, 256, 4)
@@ -269,8 +273,45 @@ def test_cli_generate(tmp_path, capsys):
     assert rc == 0
     man = json.loads((tmp_path / "q" / "manifest.json").read_text())
     assert man["counts"]["samples"] == 3 and man["split"] == "test_unseen"
+    # --quick is the quick chapter's DataConfig (the same seed and sharding as reproduce --quick)
+    want = DataConfig.quick().generation("test_unseen", samples=3)
+    assert man["config"] == dataclasses.asdict(want) and man["seed"] == DataConfig().unseen_seed
+    assert (tmp_path / "q" / "report.html").is_file()
     assert main(["collision", "generate", "--samples", "0", "--out", str(tmp_path / "z")]) == 2
     assert "samples" in capsys.readouterr().err
+
+
+def test_data_config_full_size_is_the_generators_default_and_quick_is_small():
+    full = DataConfig()
+    assert full.generation("train") == GenerationConfig()  # the datasets of `collision generate` at defaults
+    assert full.generation("test_unseen") == GenerationConfig(samples=10_000, split="test_unseen", seed=1)
+    q = DataConfig.quick().generation("train", seed=7)
+    assert q.seed == 7 and q.samples < 5_000 and q.samples % q.samples_per_scene == 0
+    assert DataConfig.quick(samples_per_scene=5_000).generation("train").samples_per_scene == q.samples
+    with pytest.raises(ValueError, match="train_samples must be a positive integer"):
+        DataConfig(train_samples=0)
+    with pytest.raises(ValueError, match="split must be 'train' or 'test_unseen'"):
+        full.generation("val")
+
+
+def test_package_face_is_complete_and_light():
+    """A fresh interpreter: ``import jaxclutter.collision`` loads neither Flax, Open3D, torch nor
+    matplotlib; every name of ``__all__`` resolves, the Flax-dependent ones on first access."""
+    code = """if True:
+        import sys, jaxclutter.collision as c
+        heavy = [m for m in ("flax", "open3d", "torch", "matplotlib") if m in sys.modules]
+        assert not heavy, heavy
+        assert callable(c.load_checker) and "flax" in sys.modules
+        assert set(c.THESIS_MODELS) < set(c.MODELS) and c.models.MODELS is c.MODELS
+        missing = [n for n in c.__all__ if not hasattr(c, n)]
+        assert not missing, missing
+    """
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
+    assert out.returncode == 0, out.stderr
+    import jaxclutter.collision as c
+
+    with pytest.raises(AttributeError, match="no attribute 'Scene'"):
+        c.Scene  # noqa: B018
 
 
 def test_bad_inputs_raise_clear_errors(ctx, cam, gripper):
@@ -281,7 +322,7 @@ def test_bad_inputs_raise_clear_errors(ctx, cam, gripper):
     with pytest.raises(ValueError, match="depth_scale"):
         Camera(depth_scale=float("nan"))
     with pytest.raises(ValueError, match="scene is empty"):
-        SceneContext(Scene(objects=(), families=(), poses=np.zeros((0, 4, 4)), static=()), cam, gripper)
+        SceneContext(BinScene(objects=(), families=(), poses=np.zeros((0, 4, 4)), static=()), cam, gripper)
     bad = np.eye(4)
     bad[0, 3] = np.nan
     with pytest.raises(ValueError, match="T_w_g.*NaN"):
@@ -289,7 +330,7 @@ def test_bad_inputs_raise_clear_errors(ctx, cam, gripper):
     with pytest.raises(ValueError, match="T_c_g"):
         crop_window(cam, np.eye(4)[:3], gripper)
     with pytest.raises(ValueError, match="families"):
-        make_scene(np.random.default_rng(0), ("teapot",))
+        make_bin_scene(np.random.default_rng(0), ("teapot",))
     with pytest.raises(ValueError, match="split"):
         GenerationConfig(split="val")
 
@@ -297,7 +338,7 @@ def test_bad_inputs_raise_clear_errors(ctx, cam, gripper):
 def test_settled_objects_rest_inside_the_bin():
     from jaxclutter.collision.scene import BIN_HEIGHT, BIN_INNER, FAMILIES
 
-    scene = make_scene(np.random.default_rng(7), FAMILIES, n_objects=12, duration=1.5)
+    scene = make_bin_scene(np.random.default_rng(7), FAMILIES, n_objects=12, duration=1.5)
     assert len(scene.objects) >= 10  # at most a couple may leave the bin over a wall
     for m in scene.objects:
         lo, hi = m.bounds
@@ -322,7 +363,7 @@ def test_depth_noise_model_and_quantisation():
 
 
 def _planted(cam, gripper, obj, family="box"):
-    return SceneContext(Scene(objects=(obj,), families=(family,), poses=np.eye(4)[None], static=make_bin()),
+    return SceneContext(BinScene(objects=(obj,), families=(family,), poses=np.eye(4)[None], static=make_bin()),
                         cam, gripper)
 
 

@@ -1,8 +1,8 @@
 """Chapter 5 on the 7-DoF Jaco2 (jaxclutter.workspace.jaco2 and label_pairs(robot=...)).
 
-Reference: ``numpy_reference.label_pairs_dh_np``, a NumPy implementation with 4x4 DH matrices,
-cross-product Jacobians and a finite-difference manipulability gradient in float64, sharing no
-code with the lane-wise JAX rollouts.
+Reference: ``jaxclutter.testing.numpy_reference.label_pairs_dh_np``, a NumPy implementation on the
+package's NumPy DH chain (``jaxclutter.kinematics.numpy_fk``) with a finite-difference manipulability
+gradient in float64, sharing no code with the lane-wise JAX rollouts.
 """
 
 import numpy as np
@@ -10,9 +10,9 @@ import pytest
 
 from jaxclutter import robots
 from jaxclutter.workspace import label_pairs
-from jaxclutter.workspace.jaco2 import (Q0_MAPS, REACH, SHOULDER, W_MIN, jaco2_label_config, sample_uniform,
+from jaxclutter.workspace.jaco2 import (Q0_MAPS, REACH, SHOULDER, W_MIN, jaco2_label_config, sample_jaco2_pairs,
                                         sampling_box, slice_goals, volume_fractions)
-from jaxclutter.workspace.numpy_reference import dh_position_and_jacobian, label_pairs_dh_np
+from jaxclutter.testing.numpy_reference import dh_position_and_jacobian, label_pairs_dh_np
 
 N_REF = 300
 """Pairs checked against the NumPy reference (about 10 s of NumPy, 25 s of compilation)."""
@@ -27,7 +27,7 @@ def test_jaco2_labels_match_numpy_reference():
     j = robots.jaco2()
     cfg = jaco2_label_config()
     rng = np.random.default_rng(5)
-    q0, goal = sample_uniform(rng, N_REF, j)
+    q0, goal = sample_jaco2_pairs(rng, N_REF, j)
     lo, hi = sampling_box(j)
     # Half of the goals reachable (FK of another configuration), so successes occur as well.
     goal[: N_REF // 2] = dh_position_and_jacobian(_dh(j), rng.uniform(lo, hi, (N_REF // 2, 7)))[0]
@@ -71,7 +71,7 @@ def test_planar_goal_of_width_3_is_rejected():
 
 def test_sampling_slices_and_threshold_documented_values():
     j = robots.jaco2()
-    q0, goal = sample_uniform(np.random.default_rng(0), 1000, j)
+    q0, goal = sample_jaco2_pairs(np.random.default_rng(0), 1000, j)
     lo, hi = sampling_box(j)
     assert np.all((q0 >= lo - 1e-6) & (q0 <= hi + 1e-6)) and np.all(np.abs(goal - SHOULDER) <= REACH)
     g = slice_goals(4, "xz_y0")
