@@ -189,6 +189,31 @@ def _bad(tmp_path, name, content):
     return str(path)
 
 
+URDF_TIAGO = "tests/fixtures/tiago_dual/tiago_dual.urdf"
+
+
+def test_kinematics_fk_of_one_arm_of_a_urdf_matches_pinocchio(tmp_path, capsys):
+    """``--robot FILE --base-link --tip-link``: the right arm of the two-armed TIAGo++, against Pinocchio."""
+    import numpy as np
+
+    import _kin_refs as R
+    from jaxclutter import robots
+
+    robot = robots.from_urdf(URDF_TIAGO, "torso_lift_link", "arm_right_tool_link")
+    q = R.random_q(robot, np.random.default_rng(4), 3)
+    np.save(tmp_path / "q.npy", q)
+    assert cli.main(["kinematics", "fk", "--robot", URDF_TIAGO, "--base-link", "torso_lift_link",
+                     "--tip-link", "arm_right_tool_link", "--q", str(tmp_path / "q.npy"), "--out", str(tmp_path)]) == 0
+    with np.load(tmp_path / "fk.npz") as z:
+        T, J = z["T"], z["J"]
+    ref = R.PinocchioChainRef(open(URDF_TIAGO).read(), robot)
+    for k in range(len(q)):
+        T_p, J_p = ref.fk_jac(q[k])
+        np.testing.assert_allclose(T[k], T_p, atol=R.TOL_PIN)
+        np.testing.assert_allclose(J[k], J_p, atol=R.TOL_PIN)
+    assert "written to" in capsys.readouterr().out
+
+
 @pytest.mark.parametrize("make_argv, expected", [
     (lambda t: ["fk", "--robot", "planar3", "--q", str(t / "missing.npy")], "missing.npy: no such file"),
     (lambda t: ["fk", "--robot", "planar3", "--q", _bad(t, "q.txt", "0,0,0\n")], "unknown file kind '.txt'"),
@@ -199,12 +224,17 @@ def _bad(tmp_path, name, content):
     (lambda t: ["fk", "--robot", "planar3", "--q", _bad(t, "q.npz", b"not a zip file")], "cannot read it"),
     (lambda t: ["fk", "--robot", "planar3", "--q", _bad(t, "q.csv", "# nothing\n")], "no rows"),
     (lambda t: ["fk", "--robot", "ur5", "--q", _bad(t, "q.csv", "0,0,0\n")], "robot must be one of jaco2, planar3"),
-    (lambda t: ["fk", "--robot", "arm.urdf", "--q", _bad(t, "q.csv", "0,0,0\n")], "not supported yet"),
+    (lambda t: ["fk", "--robot", "arm.urdf", "--q", _bad(t, "q.csv", "0,0,0\n")], "robot file 'arm.urdf' does not exist"),
+    (lambda t: ["fk", "--robot", "planar3", "--tip-link", "x", "--q", _bad(t, "q.csv", "0,0,0\n")],
+     "base_link / tip_link pick a chain of a robot file"),
+    (lambda t: ["fk", "--robot", URDF_TIAGO, "--tip-link", "nope", "--q", _bad(t, "q.csv", "0,0,0\n")],
+     "tip_link 'nope' is not a link of the file"),
     (lambda t: ["ik", "--robot", "planar3", "--goals", _bad(t, "g.csv", "1,1,1,1\n")],
      "rows have 4 columns, expected 2 or 3 or 7"),
     (lambda t: ["ik", "--robot", "planar3", "--goals", _bad(t, "g.csv", "1,1\n2,1\n1,0\n"),
                 "--q0", _bad(t, "q0.csv", "0,0.5,0.5\n0,0.5,0.5\n")], "2 rows, expected 1"),
-], ids=["missing", "suffix", "columns", "nan", "text", "corrupt-npz", "empty", "robot", "urdf", "goal-columns",
+], ids=["missing", "suffix", "columns", "nan", "text", "corrupt-npz", "empty", "robot", "urdf", "tip-on-bundled",
+        "tip-not-a-link", "goal-columns",
         "q0-rows"])
 def test_kinematics_bad_inputs_are_one_line(tmp_path, capsys, make_argv, expected):
     assert cli.main(["kinematics", *make_argv(tmp_path), "--out", str(tmp_path / "out")]) == 2

@@ -1,6 +1,6 @@
 """``jaxclutter kinematics fk|ik|bench|run ...``: argument parsing; the work is in the library.
 
-* ``fk --robot R --q FILE --out DIR``: end-effector pose T (4, 4) and geometric Jacobian J (6, n) of
+* ``fk --robot R [--base-link L --tip-link L] --q FILE --out DIR``: end-effector pose T (4, 4) and geometric Jacobian J (6, n) of
   every configuration (row) of FILE, written to ``DIR/fk.npz`` (or ``fk.csv``).
 * ``ik --robot R --goals FILE [--q0 FILE] --out DIR``: batched CLIK (:func:`jaxclutter.clik_rollout_batch`)
   to every goal of FILE; writes the final q, ``reached`` and the final errors to ``DIR/ik.npz`` (or ``.csv``).
@@ -16,7 +16,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 
-ROBOT_HELP = "robot: jaco2 or planar3 (bundled models)"
+ROBOT_HELP = "robot: jaco2 or planar3 (bundled models), or a URDF / MJCF file (.urdf, .xml)"
 GOAL_HELP = ("goals, one per row: 2 columns (x, y) [m], 3 (x, y, z) [m] or 7 (x, y, z, qw, qx, qy, qz) "
              "[m, unit quaternion]; the column count picks the task unless --task is given")
 
@@ -29,7 +29,7 @@ def _cmd_fk(args: argparse.Namespace) -> int:
     from jaxclutter.kinematics.forward import fk_and_jacobian
 
     with jax.enable_x64(True):
-        robot = load_robot(args.robot, jnp.float64)
+        robot = load_robot(args.robot, jnp.float64, args.base_link, args.tip_link)
         q = read_batch(args.q, robot.n, "--q", key="q")
         T, J = jax.jit(jax.vmap(lambda x: fk_and_jacobian(robot, x)))(jnp.asarray(q))
     path = write_batch(args.out, "fk", {"q": q, "T": T, "J": J}, args.format)
@@ -47,7 +47,7 @@ def _cmd_ik(args: argparse.Namespace) -> int:
     from jaxclutter.kinematics.files import load_robot, read_batch, write_batch
 
     with jax.enable_x64(True):
-        robot = load_robot(args.robot, jnp.float64)
+        robot = load_robot(args.robot, jnp.float64, args.base_link, args.tip_link)
         sizes = tuple(GOAL_SIZE.values()) if args.task is None else GOAL_SIZE[args.task]
         goal = read_batch(args.goals, sizes, "--goals", key="goals")
         task = args.task or {m: t for t, m in GOAL_SIZE.items()}[goal.shape[1]]
@@ -126,6 +126,9 @@ def register(subparsers) -> None:
     i.add_argument("--horizon", type=int, default=300, help="CLIK steps (default 300, dt 0.01 s)")
     i.add_argument("--seed", type=int, default=0, help="seed of the random starts (default 0)")
     for s in (f, i):
+        s.add_argument("--base-link", default=None, help="a robot file's first link of the chain (default its root)")
+        s.add_argument("--tip-link", default=None, help="a robot file's last link of the chain (default the end of its "
+                                                        "one moving branch)")
         s.add_argument("--out", required=True, help="output folder")
         s.add_argument("--format", default="npz", choices=FORMATS, help="output file kind (default npz)")
     b = sub.add_parser("bench", help="FK + Jacobian and CLIK throughput against pytorch-kinematics, Pinocchio, NumPy")

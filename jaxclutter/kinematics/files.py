@@ -2,8 +2,8 @@
 
 The inputs and outputs of ``jaxclutter kinematics fk|ik`` (and the robot of ``jaxclutter dynamics``):
 
-* :func:`load_robot`: a bundled robot by name (:data:`BUNDLED_ROBOTS`). The argument is a string so
-  that a URDF / MJCF path can be accepted later; today a path gets a clear error.
+* :func:`load_robot`: a bundled robot by name (:data:`BUNDLED_ROBOTS`) or the chain of a URDF / MJCF
+  file (``--base-link`` / ``--tip-link`` pick a sub-chain).
 * :func:`read_batch`: a (B, m) float64 array from a ``.npy``, ``.npz`` or ``.csv`` file, checked
   (columns, finite values) with one :class:`ValueError` naming the file.
 * :func:`write_batch`: named arrays to ``<stem>.npz`` or ``<stem>.csv`` (one row per batch element,
@@ -32,26 +32,45 @@ BATCH_SUFFIXES = (".npy", ".npz", ".csv")
 FORMATS = ("npz", "csv")
 """File kinds :func:`write_batch` writes."""
 
-__all__ = ["BUNDLED_ROBOTS", "BATCH_SUFFIXES", "FORMATS", "load_robot", "read_batch", "write_batch"]
+__all__ = ["BUNDLED_ROBOTS", "ROBOT_FILE_SUFFIXES", "BATCH_SUFFIXES", "FORMATS", "load_robot", "read_batch", "write_batch"]
 
 
-def load_robot(spec: str, dtype: Any = None) -> Robot:
-    """The robot named by ``spec``: one of :data:`BUNDLED_ROBOTS`.
+ROBOT_FILE_SUFFIXES = (".urdf", ".xml", ".mjcf")
+"""File kinds :func:`load_robot` reads: a URDF (root ``<robot>``) or an MJCF (root ``<mujoco>``)."""
+
+
+def load_robot(spec: str, dtype: Any = None, base_link: str | None = None, tip_link: str | None = None) -> Robot:
+    """The robot named by ``spec``: one of :data:`BUNDLED_ROBOTS`, or the serial chain of a robot file.
 
     Args:
-      spec: a bundled robot name. dtype: array dtype (default as ``jaxclutter.robots``).
+      spec: a bundled robot name, or a path to a URDF or MJCF file (:data:`ROBOT_FILE_SUFFIXES`; the
+        root element tells which): :func:`jaxclutter.robots.from_urdf` / :func:`~jaxclutter.robots.from_mjcf`.
+      dtype: array dtype (default as ``jaxclutter.robots``).
+      base_link, tip_link: the chain's first and last link (MJCF: body) of a file; default the root and
+        the one moving branch's end. Only for a file.
 
     Raises:
-      ValueError: for any other name, and for a file path (robot files are not read yet).
+      ValueError: for an unknown name, a missing or bad file (one line naming it), or base/tip links
+        given with a bundled robot.
     """
     from jaxclutter import robots
 
-    if spec in BUNDLED_ROBOTS:
+    path = Path(spec)
+    is_file = path.suffix.lower() in ROBOT_FILE_SUFFIXES or os.sep in spec
+    if not is_file:
+        if spec not in BUNDLED_ROBOTS:
+            raise ValueError(f"robot must be one of {', '.join(BUNDLED_ROBOTS)} or a URDF/MJCF file "
+                             f"({', '.join(ROBOT_FILE_SUFFIXES)}), got {spec!r}")
+        if base_link is not None or tip_link is not None:
+            raise ValueError(f"robot {spec!r}: base_link / tip_link pick a chain of a robot file, not of a bundled robot")
         return getattr(robots, spec)(dtype)
-    if Path(spec).suffix.lower() in (".urdf", ".xml", ".mjcf") or os.sep in spec:
-        raise ValueError(f"robot {spec!r}: loading a robot from a file is not supported yet; "
-                         f"use a bundled robot: {', '.join(BUNDLED_ROBOTS)}")
-    raise ValueError(f"robot must be one of {', '.join(BUNDLED_ROBOTS)}, got {spec!r}")
+    if not path.is_file():
+        raise ValueError(f"robot file {spec!r} does not exist")
+    with open(path, "rb") as f:
+        head = f.read(4096).decode("utf-8", "replace")
+    if "<mujoco" in head:
+        return robots.from_mjcf(path, base_link, tip_link, dtype=dtype)
+    return robots.from_urdf(path, base_link, tip_link, dtype=dtype)
 
 
 def _load_csv(path: Path) -> np.ndarray:
