@@ -340,15 +340,42 @@ def test_config_rejects_bad_arm_fields():
 PANDA_URDF = "tests/fixtures/panda/panda.urdf"
 
 
-def _has_urdf_importer() -> bool:
-    from jaxclutter import robots
+def _readme_example() -> tuple[str, list[str]]:
+    """The README's "Your own robot" example: (its Python lines, the argv of its ``jaxclutter`` line)."""
+    import re
+    import shlex
+    from pathlib import Path
 
-    return hasattr(robots, "from_urdf")
+    text = (Path(__file__).parents[1] / "README.md").read_text()
+    section = text.split("## Your own robot", 1)[1].split("\n## ", 1)[0]
+    code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    line = re.search(r"```bash\n(.*?)```", section, re.S).group(1).split("#")[0]
+    argv = shlex.split(line)
+    assert argv[0] == "jaxclutter"
+    return code, argv[1:]
 
 
-@pytest.mark.skipif(not _has_urdf_importer(), reason="this build has no jaxclutter.robots.from_urdf")
+def test_readme_your_own_robot_lines_run():
+    """The README's Python lines, on the fixture's Panda, give Pinocchio's FK and Jacobian."""
+    import _kin_refs as R
+    import jaxclutter as jc
+
+    code, _ = _readme_example()
+    qs = jnp.asarray(np.random.default_rng(2).uniform(-1.0, 1.0, (4, 7)))
+    scope = {"jc": jc, "jax": jax, "qs": qs}
+    exec(code.replace('"panda.urdf"', repr(PANDA_URDF)), scope)
+    robot, T, J = scope["robot"], np.asarray(scope["T"]), np.asarray(scope["J"])
+    assert T.shape == (4, 4, 4) and J.shape == (4, 6, 7)
+    ref = R.PinocchioChainRef(open(PANDA_URDF).read(), robot)
+    for k in range(len(qs)):
+        T_p, J_p = ref.fk_jac(np.asarray(qs[k]))
+        np.testing.assert_allclose(T[k], T_p, atol=R.TOL_PIN)
+        np.testing.assert_allclose(J[k], J_p, atol=R.TOL_PIN)
+
+
 def test_cli_identify_urdf_on_mujoco_recordings(tmp_path, capsys):
-    """``jaxclutter identify --urdf`` end to end on recordings MuJoCo made of a perturbed Panda."""
+    """``jaxclutter identify --urdf`` end to end on recordings MuJoCo made of a perturbed Panda: the
+    README's command line, on the fixture's URDF and the simulated recording, at quick sizes."""
     from pathlib import Path
 
     from jaxclutter import robots
@@ -362,9 +389,11 @@ def test_cli_identify_urdf_on_mujoco_recordings(tmp_path, capsys):
     header = sim["recordings"][0].read_text().splitlines()[0]
     assert "q_panda_joint1" in header  # joints named after the URDF
     out = tmp_path / "out"
-    rc_ = main(["identify", "--urdf", str(urdf), "--tip-link", "panda_link7", "--data", str(sim["recordings"][0]),
-                "--val-data", str(sim["recordings"][1]), "--truth", str(sim["truth"]), "--method", "CAD,ULS,CLS-3",
-                "--cutoff-hz", "10", "--quick", "--out", str(out)])
+    given = {"panda.urdf": str(urdf), "rec.csv": str(sim["recordings"][0]), "runs/panda": str(out)}
+    argv = [given.get(a, a) for a in _readme_example()[1]]
+    assert argv[:2] == ["identify", "--urdf"] and set(given.values()) <= set(argv)
+    rc_ = main(argv + ["--val-data", str(sim["recordings"][1]), "--truth", str(sim["truth"]),
+                       "--method", "CAD,ULS,CLS-3", "--cutoff-hz", "10", "--quick"])
     assert rc_ == 0
     m = json.loads((out / "metrics.json").read_text())
     cad, cls3 = m["methods"]["CAD"], m["methods"]["CLS-3"]

@@ -218,8 +218,6 @@ def urdf_setup(path: str | Path, base_link: str | None = None, tip_link: str | N
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"URDF {path} does not exist")
-    if not hasattr(robots, "from_urdf"):
-        raise ValueError("this jaxclutter build has no URDF importer (jaxclutter.robots.from_urdf)")
     with jax.enable_x64(True):
         robot = robots.from_urdf(str(path), base_link=base_link, tip_link=tip_link, dtype=jnp.float64)
     return arm_setup(robot, joint, path.read_text(), frame="URDF child-link frames")
