@@ -71,8 +71,10 @@ N_BASE = 60  # states for the base-parameter check (W has 420 rows for 70 column
 
 @functools.lru_cache(maxsize=None)
 def _dh_case(name):
-    """(robot, states, general-model outputs of both forms, frozen DH outputs) at N_BASE states
-    (computed once: the equality and base-parameter tests share the compilations)."""
+    """(robot, states, general-model outputs {form: outputs}, frozen DH outputs) at N_BASE states
+    (computed once: the equality and base-parameter tests share the compilations). The traced form
+    only for the Jaco2 (its compilation is shared with the 7-joint URDF arms); planar3 in the concrete
+    form, the one its users run."""
     robot = robots.jaco2(jnp.float64) if name == "jaco2" else robots.planar3(jnp.float64)
     from jaxclutter.dynamics.base_params import random_states
 
@@ -80,16 +82,17 @@ def _dh_case(name):
     pi = jnp.asarray(robot.inertial).reshape(-1)
     g0 = jnp.asarray([0.0, 0.0, -9.81])
     ref = _OUT_DH(D.dh_arm(robot), q, qd, qdd, pi, g0)
-    traced = _OUT_TRACED(robot, q[:N_Q], qd[:N_Q], qdd[:N_Q], pi, g0)
-    concrete = _concrete(robot)(q, qd, qdd, pi, g0)
-    return robot, (q, qd, qdd), traced, concrete, ref
+    forms = {"concrete": _concrete(robot)(q, qd, qdd, pi, g0)}
+    if name == "jaco2":
+        forms["traced"] = _OUT_TRACED(robot, q[:N_Q], qd[:N_Q], qdd[:N_Q], pi, g0)
+    return robot, (q, qd, qdd), forms, ref
 
 
 @pytest.mark.parametrize("name", ["jaco2", "planar3"])
 def test_dh_tables_give_what_the_dh_recursion_gave(name):
-    _, _, traced, concrete, ref = _dh_case(name)
+    _, _, forms, ref = _dh_case(name)
     labels = ("T", "J", "link_poses", "rnea", "M", "regressor")
-    for form, got in (("traced", traced), ("concrete", concrete)):
+    for form, got in forms.items():
         for lab, a, b in zip(labels, got, ref):
             np.testing.assert_allclose(np.asarray(a), np.asarray(b)[:len(a)], atol=TOL_SAME_MODEL, rtol=0,
                                        err_msg=f"{name} {form} {lab}")
@@ -100,8 +103,8 @@ def test_jaco2_base_parameters_are_those_of_the_dh_regressor():
     general model's give the same base parameters (and base_parameters' own sampling gives them too)."""
     from jaxclutter.dynamics.base_params import base_parameters
 
-    robot, _, _, concrete, ref = _dh_case("jaco2")
-    W_dh, W_new = (np.asarray(x[5]).reshape(-1, 70) for x in (ref, concrete))
+    robot, _, forms, ref = _dh_case("jaco2")
+    W_dh, W_new = (np.asarray(x[5]).reshape(-1, 70) for x in (ref, forms["concrete"]))
     frozen = base_parameters(robot, None, W=W_dh)
     new = base_parameters(robot, None, W=W_new)
     assert frozen.n_b == new.n_b == 43
@@ -245,16 +248,16 @@ def test_gradients_with_respect_to_the_robot_match_finite_differences():
         np.testing.assert_allclose(float(g_a[idx]), float(fd), atol=1e-6)
 
 
-@pytest.mark.parametrize("name", ["jaco2", "tiago_left"])
-def test_rnea_forms_agree_and_differentiate(name):
+def test_rnea_forms_agree_and_differentiate():
     """rnea runs its cumulative-sum form on one configuration and its scan form under vmap and in
-    derivatives: the two agree, and grad matches central differences (a prismatic joint and link
-    frames away from the step frames on the TIAGo++)."""
-    robot = robots.jaco2(jnp.float64) if name == "jaco2" else _arms.arm(name)
+    derivatives: the two agree, and grad matches central differences (on the TIAGo++'s torso and left
+    arm: a prismatic joint, link frames away from the step frames)."""
+    robot = _arms.arm("tiago_left")
     pi = jnp.asarray(robot.inertial).reshape(-1)
     q, qd, qdd = _states(robot, 7)
     one = jax.jit(dyn.rnea)
-    batched = jax.jit(jax.vmap(dyn.rnea, in_axes=(None, None, 0, 0, 0)))(robot, pi, q, qd, qdd)
+    g0 = jnp.asarray([0.0, 0.0, -9.81])  # rnea's default
+    batched = _OUT_TRACED(robot, q, qd, qdd, pi, g0)[3]  # vmap: the scan form (compiled for the Pinocchio test)
     for k in range(N_Q):
         np.testing.assert_allclose(np.asarray(one(robot, pi, q[k], qd[k], qdd[k])), np.asarray(batched[k]),
                                    atol=TOL_SAME_MODEL * 100)  # torques up to ~2e3 N (the torso lift)
@@ -280,11 +283,10 @@ def test_base_parameters_of_a_urdf_arm_with_a_prismatic_joint():
     assert bp.r_diag[bp.n_b] / bp.r_diag[0] < 1e-10 < bp.r_diag[bp.n_b - 1] / bp.r_diag[0]  # a clear rank gap
     # the prismatic first joint: its link's inertia and first moment act on no joint (it only translates)
     assert all(bp.groups[k] == 0 for k in range(1, 10))
-    q, qd, qdd = random_states(jax.random.PRNGKey(2), n, 5)
-    Y = np.asarray(_REGRESSOR_BATCH(robot, q, qd, qdd)).reshape(-1, 10 * n)
+    q, qd, qdd = random_states(jax.random.PRNGKey(2), n, N_Q)
     pi = np.asarray(robot.inertial).reshape(-1)
+    Y = np.asarray(_arms.OUTPUTS_TRACED(robot, q, qd, qdd, jnp.asarray(pi), jnp.asarray([0.0, 0.0, -9.81]))[5])
+    Y = Y.reshape(-1, 10 * n)
     np.testing.assert_allclose(bp.base_regressor(Y) @ bp.K, Y, atol=1e-8)
     np.testing.assert_allclose(bp.base_regressor(Y) @ bp.pi_b(pi), Y @ pi, atol=1e-8)
 
-
-_REGRESSOR_BATCH = jax.jit(jax.vmap(dyn.regressor, in_axes=(None, 0, 0, 0)))

@@ -105,11 +105,10 @@ def test_labeller_runs_on_a_urdf_arm_with_the_3d_position_task():
     assert task_of(panda) == "position"
     cfg = jaco2_label_config(horizon=60, gain=20.0)  # short: the error shrinks by 0.8 per step
     rng = np.random.default_rng(8)
-    q0, _ = sample_uniform(rng, 48, panda)
     lo, hi = sampling_box(panda)
+    q0 = rng.uniform(lo, hi, (48, 7))
     goal = np.stack([np.asarray(fk(panda, q))[:3, 3] for q in rng.uniform(lo, hi, (48, 7))])
     goal[::3] += rng.uniform(-0.3, 0.3, goal[::3].shape)  # some goals moved off the sampled poses
-    q0, goal = q0.astype(np.float64), goal.astype(np.float64)
     with jax.enable_x64(True):
         ours = label_pairs(q0, goal, cfg, robot=panda)
         ref = np.asarray(jitted_vmap_labeller(cfg)(panda, q0, goal))

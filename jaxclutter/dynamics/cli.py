@@ -29,7 +29,7 @@ def _cmd_base_params(args: argparse.Namespace) -> int:
     text, _ = base_params_report(robot, cfg.samples, cfg.seed, cfg.rtol)
     print(text)
     if args.out is not None:
-        path = atomic_write_text(f"{args.out}/base_parameters_{cfg.robot}.md", text + "\n")
+        path = atomic_write_text(f"{args.out}/base_parameters_{robot.name}.md", text + "\n")
         print(f"\nwritten to {path}")
     return 0
 
@@ -52,7 +52,7 @@ def register(subparsers) -> None:
     b = sub.add_parser("base-params", help="base parameters by numerical QR (thesis Tables 2.2-2.3)")
     r = sub.add_parser("run", help="the dynamics chapter (base parameters, regressor check) into --out")
     for s in (b, r):
-        s.add_argument("--robot", default=None, help="robot: jaco2 (default) or planar3")
+        s.add_argument("--robot", default=None, help="robot: jaco2 (default), planar3, or a URDF / MJCF file (its one moving chain)")
         s.add_argument("--samples", type=int, default=None,
                        help="random (q, qd, qdd) samples of the QR (default 2000, quick 500)")
         s.add_argument("--seed", type=int, default=None, help="seed of the samples (default 0)")

@@ -148,7 +148,7 @@ def _run(cfg: DynamicsConfig, outdir: Path, progress: Progress) -> tuple[dict, s
     }
     md = _markdown(text, check)
     write_metrics(outdir / "metrics.json", metrics, config=cfg)
-    atomic_write_text(outdir / f"base_parameters_{cfg.robot}.md", text + "\n")
+    atomic_write_text(outdir / f"base_parameters_{robot.name}.md", text + "\n")  # a file's robot: its name
     write_report(outdir, TITLE, md)
     return metrics, md
 

@@ -290,8 +290,9 @@ _JIT_CACHE: dict = {}
 
 def jitted(f):
     """``jax.jit(f)`` for ``f(robot, *args)``, compiled once per shape: the static labels (name,
-    joint and link names, DH record) are replaced by fixed ones so robots of equal n and joint types
-    share one compilation (the robot is then traced: the general form of :mod:`jaxclutter.core.chain`). For loops in tests; the
+    joint and link names, DH record) are replaced by fixed ones and the ratings and joint-side terms
+    (``qd_max``, ``tau_max``, ``armature``, ``damping``, ``friction``, which no kinematics or rigid-body
+    dynamics reads) dropped, so robots of equal n and joint types share one compilation (the robot is then traced: the general form of :mod:`jaxclutter.core.chain`). For loops in tests; the
     eager path is tested separately against it."""
     import dataclasses
 
@@ -303,6 +304,7 @@ def jitted(f):
 
     def call(robot, *args):
         return g(dataclasses.replace(robot, name="jitted", joint_names=(), link_names=(), tool_name="t", dh=None,
-                                     dropped_joints=(), notes=()), *args)
+                                     dropped_joints=(), notes=(), qd_max=None, tau_max=None, armature=None,
+                                     damping=None, friction=None), *args)
 
     return call
