@@ -256,7 +256,7 @@ def rollout_margins_lanes(robot: Robot, q0: Array, goal: Array, cfgs: tuple[CLIK
     is >= 0 exactly when that clause holds (NaN anywhere makes the margin NaN, a failure), and the
     sign of the margin is the label of :func:`rollout_ok`.
 
-    Every scalar of the k rollouts is a (B,) array and the robot's DH constants and limits are
+    Every scalar of the k rollouts is a (B,) array and the robot's chain constants and limits are
     compiled in (:func:`jaxclutter.ik.batched.lane_step`: no tiny batched matmuls); same formulas as
     :func:`rollout_ok`.
 
@@ -270,9 +270,9 @@ def rollout_margins_lanes(robot: Robot, q0: Array, goal: Array, cfgs: tuple[CLIK
     horizon = cfgs[0].horizon
     if any(c.horizon != horizon for c in cfgs):
         raise ValueError("rollout_margins_lanes: all CLIK configs must share one horizon")
-    dh, fi, gains = ln.dh_constants(robot), jnp.finfo(q0.dtype), [concrete_gains(c) for c in cfgs]
+    cc, fi, gains = ln.chain_constants(robot, snap=False), jnp.finfo(q0.dtype), [concrete_gains(c) for c in cfgs]
     gl, like = [goal[:, i] for i in range(goal.shape[1])], q0[:, 0]
-    lim = [(j, lo, hi) for j, (lo, hi) in enumerate(zip(dh.lower, dh.upper)) if math.isfinite(lo) and math.isfinite(hi)]
+    lim = [(j, lo, hi) for j, (lo, hi) in enumerate(zip(cc.lower, cc.upper)) if math.isfinite(lo) and math.isfinite(hi)]
     w_scale = w_min if w_min > 0 else 1.0
 
     def term(q, w_m):
@@ -286,7 +286,7 @@ def rollout_margins_lanes(robot: Robot, q0: Array, goal: Array, cfgs: tuple[CLIK
         new_q, new_m, errs = [], [], []
         for i, cfg in enumerate(cfgs):
             q = list(qs[i])
-            q_next, info = lane_step(dh, q, gl, cfg.task, cfg.secondary, gains[i], float(fi.eps), float(fi.tiny))
+            q_next, info = lane_step(cc, q, gl, cfg.task, cfg.secondary, gains[i], float(fi.eps), float(fi.tiny))
             new_q.append(tuple(ln.full(x, like) for x in q_next))
             new_m.append(jnp.minimum(mins[i], term(q, info.w_m)))
             errs.append(ln.full(info.pos_err, like))
@@ -316,16 +316,14 @@ def rollout_ok_lanes(robot: Robot, q0: Array, goal: Array, cfgs: tuple[CLIKConfi
 
 def jitted_lanes_labeller(config: LabelConfig, dtype: Any, robot: Robot | None = None) -> Callable[[Array, Array], Array]:
     """Host edge: jitted lane-wise labeller for one configuration, dtype and robot (default ``planar3``):
-    ((B, n), (B, m)) -> (B,) classes. Cached by the robot's DH constants and limits."""
-    robot = robots.planar3(dtype) if robot is None else robot
-    return _jitted_lanes_labeller(config, np.dtype(dtype), ln.dh_constants(robot), robot.name)
+    ((B, n), (B, m)) -> (B,) classes. Cached by the robot's fingerprint (:meth:`Robot.cache_key`)."""
+    robot = robots.planar3(dtype) if robot is None else robot.astype(dtype)
+    return _jitted_lanes_labeller(config, np.dtype(dtype), robot.cache_key())
 
 
 @functools.lru_cache(maxsize=16)
-def _jitted_lanes_labeller(config: LabelConfig, dtype: Any, dh: ln.DHConstants, name: str):
-    # Rebuilt from its (hashable) constants so the cache never holds a stale chain.
-    robot = Robot.from_dh(dh.a, np.arctan2(dh.sa, dh.ca), dh.d, dh.offset, dh.lower, dh.upper, name=name,
-                          dtype=dtype)
+def _jitted_lanes_labeller(config: LabelConfig, dtype: Any, key):
+    robot = key.robot  # equal keys have equal fingerprints: the cache never holds a stale chain
     cfgs = config.clik_configs(task_of(robot))
     return jax.jit(lambda q, g: classes_from_zeta(rollout_ok_lanes(robot, q, g, cfgs, config.w_min)))
 
@@ -336,8 +334,8 @@ def make_jitted_labeller(config: LabelConfig, dtype: Any, robot: Robot | None = 
     planar3 (``robot`` None): the "labeller" rule of :data:`jaxclutter.backends.RULES` picks it:
     ``"lanes"`` (on the CPU) gives :func:`jitted_lanes_labeller`, ``"vmap"`` (elsewhere)
     :func:`jitted_vmap_labeller`; both give the same classes (tests/test_workspace.py). Any other chain
-    (the 7-joint Jaco2): the lane-wise scan on every backend (``experiments/bench_workspace.py`` times
-    both).
+    (the 7-joint Jaco2, an arm loaded from a URDF): the lane-wise scan on every backend
+    (``experiments/bench_workspace.py`` times both).
     """
     if (robot is not None and robot.name != "planar3") or bk.auto_backend("labeller") == "lanes":
         return jitted_lanes_labeller(config, np.dtype(dtype), robot)
