@@ -14,7 +14,7 @@ import functools
 import mujoco
 import numpy as np
 
-from jaxclutter.planning.mjcf import CARRIED, CARRIED_AWAY, PAYLOAD, build_mjcf, mocap_positions
+from jaxclutter.planning.mjcf import AWAY, CARRIED, CARRIED_AWAY, PAYLOAD, build_mjcf, mocap_positions
 from jaxclutter.planning.scene import Scene
 from jaxclutter.robot import Robot
 
@@ -24,6 +24,10 @@ COLLISION_TOL = 1e-4
 float32, so grazing contacts (|dist| ~ 1e-6) must not decide an answer; the STPIK check keeps a
 clearance well above this against bottles and itself."""
 
+
+LEAVE_RADIUS = 0.16
+"""[m] TCP distance from where the hand let an object go within which a retreat ignores that object
+(more than half a bottle height: a side grasp rising off a placed bottle has its fingers beside it)."""
 
 MIN_BATCH = 256
 """Smallest padded MJX batch: small calls (tests, single queries) share one compilation."""
@@ -200,6 +204,19 @@ class MotionChecker:
                     if stop_early:
                         break
         return hit, what
+
+    def retreat_collisions(self, q: np.ndarray, positions: np.ndarray, released: int) -> tuple[np.ndarray, list[str]]:
+        """:meth:`collisions` of a retreat that starts with the hand around the just ``released`` object:
+        that object is left out while the TCP is within LEAVE_RADIUS of its first position (the open
+        fingers stand beside it by design), and checked from then on."""
+        tcp = self.hand_pose(q)[:, :3, 3]
+        near = np.linalg.norm(tcp - tcp[0], axis=1) < LEAVE_RADIUS
+        k = len(q) if near.all() else int(np.argmin(near))
+        p = positions.copy()
+        p[released] = AWAY
+        hit0, what0 = self.collisions(q[:k], p, stop_early=True)
+        hit1, what1 = self.collisions(q[k:], positions, stop_early=True)
+        return np.concatenate([hit0, hit1]), what0 + what1
 
     def inverse(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, payload_mass: float = 0.0,
                 payload_com: np.ndarray | None = None) -> np.ndarray:

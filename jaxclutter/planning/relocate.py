@@ -16,7 +16,9 @@ shelf, the ones already placed) and times every motion:
    first), keeping the grasp's pitch so the bottle stays upright;
 5. *place*: lower the object onto the surface; the gripper opens during a ``hold``;
 6. *retreat*: back off the object and return to the staging configuration, where the next approach
-   starts.
+   starts. While the hand is within ``LEAVE_RADIUS`` of where it let go, the released object is left
+   out of its collision checks (the open fingers stand beside it by design, as the approach leaves
+   out the object it grasps).
 
 Each Cartesian leg is tracked by the STPIK (joint limits > self-collision > obstacle avoidance > pose)
 from where the last one ended, timed within the speed and torque limits (:mod:`~.trajectory`, the
@@ -52,8 +54,9 @@ PLACE_GAP = 0.005
 """[m] height above the surface at which a placed object is let go (more than the STPIK's final pose
 tolerance, so the object never reaches into the surface)."""
 
-SWING_CLEAR = 0.10
-"""[m] a joint-space swing to a side table ends this far above the place, then goes straight down."""
+SWING_CLEAR = 0.15
+"""[m] a joint-space swing to a side table starts this far above the shelf's exit and ends this far
+above the place (straight up before, straight down after)."""
 
 CARRY_SEGMENTS = ("lift", "extraction", "transport", "place")
 """Segments during which the object is in the hand (its mass on the last link, its geometry checked)."""
@@ -297,25 +300,37 @@ class StepPlanner:
             back = np.array([tcp[0], tcp[1], tcp[2]]) - mo.PREGRASP * np.array([np.cos(yaw), np.sin(yaw), 0.0])
             retreat = [tcp, back, np.array([back[0], y0, back[2]]), np.array([x0, y0, back[2]]), np.array([x0, y0, z0])]
         else:
+            # around the base: an arc at the exit's distance from the base axis (the base joint turns the
+            # arm), then straight out over the spot and down
             high = max(pE[2], above[2]) + 0.05
-            legs = [[pE, np.array([pE[0], pE[1], high]), np.array([above[0], above[1], high]), above], [above, tcp]]
-            if g.kind == "side":
-                back = tcp - mo.PREGRASP * np.array([np.cos(yaw), np.sin(yaw), 0.0])
-                retreat = [tcp, back, back + [0.0, 0.0, 0.08]]
-            else:
-                retreat = [tcp, tcp + [0.0, 0.0, mo.TOP_DEPTH + mo.TOP_CLEAR]]
+            r0, th0 = float(np.hypot(pE[0], pE[1])), float(np.arctan2(pE[1], pE[0]))
+            th1 = float(np.arctan2(above[1], above[0]))
+            arc = [np.array([r0 * np.cos(t), r0 * np.sin(t), high]) for t in np.linspace(th0, th1, 7)]
+            legs = [[pE] + arc + [np.array([above[0], above[1], high]), above], [above, tcp]]
+            turn = [RE] * 2 + [grasp_rotation(t + yaw - th1 if g.kind == "side" else g.yaw, g.pitch)
+                               for t in np.linspace(th0, th1, 7)[1:]] + [R_place] * 2  # radial along the arc
+            # straight up off the placed bottle, the open fingers beside it (backing off towards the robot
+            # would bring the wrist to the shoulder: the table stands beside the base)
+            rise = centre[2] + 0.5 * s.bottle_height - tcp[2] + mo.TOP_CLEAR + (mo.TOP_DEPTH if g.kind == "top" else 0.0)
+            retreat = [tcp, tcp + [0.0, 0.0, rise]]
         paths = []
         q = q_exit
+        q_high = None  # the top of a joint-space swing to a side table, if one was used
         for k, (pts, R0, R1) in enumerate(((legs[0], RE, R_place), (legs[1], R_place, R_place))):
-            p, R = self._line(pts, R0, R1)
+            if k == 0 and pl.kind == "side_table":
+                p, R = self._densify(np.array(pts), np.stack(turn))
+            else:
+                p, R = self._line(pts, R0, R1)
             qq = self._track(q, p, R, geo, present)
-            if qq is None and k == 0 and pl.kind == "side_table":  # a joint-space swing over the table instead
+            if qq is None and k == 0 and pl.kind == "side_table":  # up, a joint-space swing, down, instead
+                p, R = self._line([pE, pE + [0.0, 0.0, SWING_CLEAR]], RE, RE)
+                rise = self._track(q, p, R, geo, present)
                 high = pts[-1] + [0.0, 0.0, SWING_CLEAR]
-                q_high = self._ik(q, high, R_place, geo, present)
+                q_high = None if rise is None else self._ik(rise[-1], high, R_place, geo, present)
                 if q_high is not None:
                     p, R = self._line([high, pts[-1]], R_place, R_place)
                     down = self._track(q_high, p, R, geo, present)
-                    qq = None if down is None else np.vstack([joint_path(q, q_high), down[1:]])
+                    qq = None if down is None else np.vstack([rise, joint_path(rise[-1], q_high)[1:], down[1:]])
             if qq is None:
                 return [], None, ("transport" if k == 0 else "place") + ": the STPIK cannot follow the path to the spot"
             paths.append(qq)
@@ -324,28 +339,52 @@ class StepPlanner:
         world2 = world.copy()
         world2.pos[obj] = placed
         geo2, present2 = self._geometry(world2, obj, "place")
+        if pl.kind == "side_table":  # first: up by `lift` to where the transport ended, the transport reversed
+            p, R = self._line([tcp, above], R_place, R_place)
+            up = self._track(q, p, R, geo2, present2)
+            if up is not None:
+                way = np.vstack([up, joint_path(up[-1], paths[0][-1])[1:], paths[0][::-1][1:],
+                                 joint_path(q_exit, self.P.q_home)[1:]])
+                if not self.checker.retreat_collisions(way, world2.positions(), obj)[0].any():
+                    paths.append(way)
+                    return paths, placed, None
         R_end = grasp_rotation(self.P.start[2], 0.0) if g.kind == "side" and pl.kind == "bottom_board" else R_place
         p, R = self._line(retreat, R_place, R_end)
         qq = self._track(q, p, R, geo2, present2)
         if qq is None:
             return [], None, "retreat: the STPIK cannot back off to the staging pose"
-        tail = self._way_home(qq[-1], q_exit, g, world2.positions())
+        tail = None
+        if pl.kind == "side_table":  # first try back in Cartesian space, over to the staging pose
+            up = qq[-1]
+            T = dh_frames(self.robot, up)[-1]
+            R_stage = grasp_rotation(self.P.start[2], g.pitch if g.kind == "top" else 0.0)
+            p, R = self._line([T[:3, 3], np.array([x0, y0, T[2, 3]]), np.array([x0, y0, max(z0, T[2, 3])])],
+                              T[:3, :3], R_stage)
+            back = self._track(up, p, R, geo2, present2)
+            if back is not None:
+                rest = self._way_home(back[-1], q_exit, g, world2.positions())
+                tail = None if rest is None else np.vstack([back, rest[1:]])
+        if tail is None:
+            tail = self._way_home(qq[-1], q_exit, g, world2.positions(), swing=q_high)
         if tail is None:
             return [], None, "retreat: every joint-space return to the staging configuration touches something"
         paths.append(np.vstack([qq, tail[1:]]))
         return paths, placed, None
 
-    def _way_home(self, q: np.ndarray, q_exit: np.ndarray, g: mo.Grasp, positions: np.ndarray) -> np.ndarray | None:
-        """The first collision-free joint-space return from q to the staging configuration: straight,
-        through the configuration where the extraction ended (``q_exit``), or, after a top grasp,
-        through :meth:`~.oracle.Planner.top_home`."""
+    def _way_home(self, q: np.ndarray, q_exit: np.ndarray, g: mo.Grasp, positions: np.ndarray,
+                  swing: np.ndarray | None = None) -> np.ndarray | None:
+        """The first collision-free joint-space return from q to the staging configuration: back
+        through the top of the swing that brought the object (``swing``, then ``q_exit``) if there was
+        one, straight, through the configuration where the extraction ended (``q_exit``), or, after a
+        top grasp, through :meth:`~.oracle.Planner.top_home`."""
         home = self.P.q_home
-        vias = [[], [q_exit]] + ([[self.P.top_home()], [q_exit, self.P.top_home()]] if g.kind == "top" else [])
+        vias = ([[swing, q_exit]] if swing is not None else []) + [[], [q_exit]]
+        vias += [[self.P.top_home()], [q_exit, self.P.top_home()]] if g.kind == "top" else []
         for via in vias:
             pts = [q] + via + [home]
             path = np.vstack([joint_path(a, b)[(1 if i else 0):] for i, (a, b) in enumerate(zip(pts[:-1], pts[1:]))])
             if not self.checker.collisions(path, positions, stop_early=True)[0].any():
-                return path
+                return path  # (starts away from the released object: its retreat leg came first)
         return None
 
     def _ik(self, q_start: np.ndarray, p: np.ndarray, R: np.ndarray, geo: Geometry, present: np.ndarray,
@@ -439,7 +478,7 @@ class StepPlanner:
             if carry:
                 hit, what = self.checker.collisions(traj.q, world.positions((obj,)), T_hand_obj, stop_early=True)
             elif name == "retreat":
-                hit, what = self.checker.collisions(traj.q, after.positions(), stop_early=True)
+                hit, what = self.checker.retreat_collisions(traj.q, after.positions(), obj)
             else:
                 hit, what = self.checker.collisions(traj.q, world.positions((obj,)), stop_early=True)
             if hit.any():

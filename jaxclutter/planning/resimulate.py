@@ -7,7 +7,8 @@ link mesh's bounding ellipsoid (``data/planning/jaco2_ellipsoids.json``, not the
 The carried object's pose in the hand comes from MuJoCo's own kinematics at the end of the grasp;
 torques come from MuJoCo's ``mj_inverse`` on the arm's model (the link inertials, the carried
 object's mass at its centre), not from our RNEA. It checks at every sample: no contact deeper than
-``COLLISION_TOL``, joint angles inside their limits, ``|qd| <= Robot.qd_max``,
+``COLLISION_TOL`` (the grasped object is left out of the approach and grasp, the released one of the
+retreat while the hand is within ``LEAVE_RADIUS`` of where it let go, as in the planner), joint angles inside their limits, ``|qd| <= Robot.qd_max``,
 ``|tau| <= Robot.tau_max``, and that every placed object ends on the place area's surface.
 """
 
@@ -83,9 +84,11 @@ def resimulate(scene_dict: dict, plan: dict, *, dt: float = 0.01) -> dict:
                 T_obj[:3, 3] = pos[obj]
                 T_ho = np.linalg.inv(chk.hand_pose(qf[:1])[0]) @ T_obj
             p = pos.copy()
-            if name != "retreat":
+            if name == "retreat":
+                hit, what = chk.retreat_collisions(qf, p, obj)
+            else:
                 p[obj] = AWAY
-            hit, what = chk.collisions(qf, p, T_ho if carry else None, stop_early=True)
+                hit, what = chk.collisions(qf, p, T_ho if carry else None, stop_early=True)
             where = f"step {st.get('name', obj)}, {name}"
             if hit.any():
                 return fail(f"{where}: collision {what[0]} at t = {tf[int(np.argmax(hit))]:.2f} s")
