@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 import jaxclutter as jc
-from jaxclutter.planning import SolveConfig, load_scenario, solve
+from jaxclutter.planning import TASK_PLANNERS, SolveConfig, load_scenario, solve
 from jaxclutter.planning import trajectory as tj
+from jaxclutter.planning.planners import AUTO
 from jaxclutter.planning.relocate import SEGMENTS, MotionConfig, StepFailure, StepPlanner
 
 TORQUE_TOL = 1e-3
@@ -20,7 +21,7 @@ SPEED_SLACK = 1.02
 """Finite differences of the 0.04 s samples may exceed the spline's own speed by a little."""
 
 
-def test_solve_cli_writes_a_plan_that_stays_within_the_limits(tmp_path):
+def test_solve_cli_writes_a_plan_that_stays_within_the_limits(tmp_path, capsys):
     """thesis_5 end to end: plan.json in the documented shape, plan.md, one picture per step, the GIF
     (matplotlib path), and the written trajectory within the Jaco2's joint ranges and speed limits
     (checked here by finite differences), with the re-simulation's verdict."""
@@ -31,7 +32,10 @@ def test_solve_cli_writes_a_plan_that_stays_within_the_limits(tmp_path):
     out = tmp_path / "plan"
     assert main(["plan", "solve", "--scenario", "thesis_5", "--quick", "--out", str(out),
                  "--animation", "matplotlib", "--frames", "6"]) == 0
+    said = capsys.readouterr().out
+    assert f"task planner auto (= {AUTO})" in said and f"task planner {AUTO})" in said
     plan = json.loads((out / "plan.json").read_text())
+    assert plan["planner"] == AUTO
     sc = load_scenario("thesis_5")
     robot = jc.robots.jaco2()
     assert plan["feasible"] and plan["reasons"] == []
@@ -201,3 +205,14 @@ def test_bad_solve_input(tmp_path, capsys):
         MotionConfig(lift=-0.01)
     with pytest.raises(ValueError, match="max_spots"):
         MotionConfig(max_spots=0)
+
+
+def test_solve_help_says_what_auto_is(capsys):
+    """``plan solve --help`` names the planner that "auto" runs and every registered planner."""
+    from jaxclutter.cli import main
+
+    with pytest.raises(SystemExit):
+        main(["plan", "solve", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert TASK_PLANNERS["auto"] is TASK_PLANNERS[AUTO] and f"auto (default) = {AUTO}," in text
+    assert all(name in text for name in TASK_PLANNERS)

@@ -72,9 +72,10 @@ def _cmd_solve(args) -> int:
 
     if plan.feasible:
         print("feasible: " + " -> ".join(object_name(scene, o) for o in plan.sequence)
-              + f" ({len(plan.steps)} steps, {sum(st.motion.traj.duration for st in plan.steps):.0f} s of motion)")
+              + f" ({len(plan.steps)} steps, {sum(st.motion.traj.duration for st in plan.steps):.0f} s of motion; "
+              f"task planner {plan.planner})")
     else:
-        print("no plan:")
+        print(f"no plan (task planner {plan.planner}):")
         for r in plan.reasons:
             print(f"  - {r}")
     print("times [s]: " + ", ".join(f"{k} {v:.1f}" for k, v in plan.times.items()))
@@ -107,8 +108,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                                      "pictures, reasons when there is none)")
     s.add_argument("--scenario", required=True, help="a data/scenarios name (thesis_5) or a scenario JSON file")
     s.add_argument("--out", default="runs/plan_solve", help="output folder (default runs/plan_solve)")
-    s.add_argument("--planner", default="auto", help="a registered task planner (auto, exact, qtree, qtree_thesis, "
-                                                     "greedy, rnd_b)")
+    s.add_argument("--planner", default="auto",
+                   help="a task planner of planning.TASK_PLANNERS: auto (default) = bounded, the lazy A* over "
+                        "relocated sets with the oracle's geometric bounds (proves the optimum with the fewest "
+                        "motion-planner queries measured); or bounded_batch, exact, greedy, qtree, qtree_thesis, "
+                        "rnd_b. The command prints which one it used")
     s.add_argument("--objective", default="count", choices=["count", "weight"])
     s.add_argument("--quick", action="store_true", help="the chapter's quick config (fewer side-grasp variants)")
     s.add_argument("--animation", default="auto", choices=["auto", "matplotlib", "none"],

@@ -1,10 +1,13 @@
 """``solve``: a complete relocation plan a robot could execute (host-side).
 
-1. *Task sequence*: a registered task planner (:data:`~.planners.TASK_PLANNERS`, "auto" = the exact
-   lazy search) on the scene's feasibility oracle, which asks the approach question only (can object
-   i be grasped once the set S is relocated; side grasps at several yaws, heights and pitches, and
-   top grasps where the shelf is tall enough). If the reachable set R* (:func:`~.diagnose.reachable_set`)
-   does not free the target, no search is run: no order can.
+1. *Task sequence*: a registered task planner (:data:`~.planners.TASK_PLANNERS`) on the scene's
+   feasibility oracle. "auto" is ``TASK_PLANNERS["auto"]``, the planner that :data:`~.planners.AUTO`
+   names ("bounded": the lazy A* over relocated sets with the oracle's geometric bounds and monotone
+   inference, :func:`~.search.astar`, which proves the same optimum as the exact lazy search with
+   fewer motion-planner queries); :attr:`Plan.planner` and the CLI say which one ran. The oracle asks
+   the approach question only (can object i be grasped once the set S is relocated; side grasps at
+   several yaws, heights and pitches, and top grasps where the shelf is tall enough). If the reachable
+   set R* (:func:`~.diagnose.reachable_set`) does not free the target, no search is run: no order can.
 2. *Motions*: for the chosen sequence, every step's grasp, lift, extraction, transport to a free spot
    of the place area, place and retreat (:mod:`~.relocate`), timed within the Jaco²'s speed and
    torque limits and checked by CPU MuJoCo with the carried object attached.
