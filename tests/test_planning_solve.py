@@ -216,3 +216,28 @@ def test_solve_help_says_what_auto_is(capsys):
     text = " ".join(capsys.readouterr().out.split())
     assert TASK_PLANNERS["auto"] is TASK_PLANNERS[AUTO] and f"auto (default) = {AUTO}," in text
     assert all(name in text for name in TASK_PLANNERS)
+
+
+def test_diagnosis_of_a_hand_made_oracle():
+    """diagnose on an oracle written by hand over thesis_5's six objects (O1-O5, T): O1 and O2 each
+    need the other gone (a deadlock), T needs O1 gone, O3-O5 are free; O5 was never asked about."""
+    from types import SimpleNamespace
+
+    from jaxclutter.planning.diagnose import diagnose
+
+    sc = load_scenario("thesis_5")
+    n, t = sc.n_objects, sc.n_obstacles
+    assert n == 6
+    needs = {0: {1}, 1: {0}, t: {0}}
+
+    def oracle(relocated, obj):
+        return needs.get(obj, set()) <= set(relocated)
+
+    d = diagnose(oracle, SimpleNamespace(scene=sc), asked={0, 1, 2, 3, t})
+    assert d.reachable == (2, 3, 4) and d.deadlocks == ((0, 1),) and d.never_tried == (4,)
+    blocked = {b.obj: b for b in d.blocked}
+    assert set(blocked) == {0, 1, t} and blocked[t].cause == "objects" and blocked[t].blockers == (0,)
+    assert "the target cannot be grasped: T: blocked by O1" in d.reasons
+    assert "deadlock: O1 cannot be grasped while O2 stands, and O2 not while O1 stands" in d.reasons
+    assert "never tried: O5" in d.reasons
+    assert not any(r.startswith("never graspable: O1") for r in d.reasons)  # said once, as the deadlock
