@@ -21,30 +21,23 @@ SPEED_SLACK = 1.02
 """Finite differences of the 0.04 s samples may exceed the spline's own speed by a little."""
 
 
-def test_solve_cli_writes_a_plan_that_stays_within_the_limits(tmp_path, capsys):
-    """thesis_5 end to end: plan.json in the documented shape, plan.md, one picture per step, the GIF
-    (matplotlib path), and the written trajectory within the Jaco2's joint ranges and speed limits
-    (checked here by finite differences), with the re-simulation's verdict."""
-    from PIL import Image
-
-    from jaxclutter.cli import main
-
-    out = tmp_path / "plan"
-    assert main(["plan", "solve", "--scenario", "thesis_5", "--quick", "--out", str(out),
-                 "--animation", "matplotlib", "--frames", "6"]) == 0
-    said = capsys.readouterr().out
-    assert f"task planner auto (= {AUTO})" in said and f"task planner {AUTO})" in said
+def _read_plan_file(out, sc) -> dict:
+    """DIR/plan.json in the documented shape; for a feasible plan every step's written trajectory is
+    checked within the Jaco2's joint ranges and speed limits (finite differences here) and the
+    re-simulation's verdict is clean; without a plan, no steps and the reasons in words."""
     plan = json.loads((out / "plan.json").read_text())
-    assert plan["planner"] == AUTO
-    sc = load_scenario("thesis_5")
-    robot = jc.robots.jaco2()
-    assert plan["feasible"] and plan["reasons"] == []
-    assert plan["sequence"][-1] == sc.n_obstacles and len(plan["steps"]) == len(plan["sequence"])
     assert {"feasible", "sequence", "steps", "reasons", "times"} <= set(plan)
+    assert {"plan.md", "report.html", "metrics.json"} <= {p.name for p in out.iterdir()}
+    if not plan["feasible"]:
+        assert plan["sequence"] == [] and plan["steps"] == [] and plan["reasons"] and "diagnosis" in plan
+        return plan
+    robot = jc.robots.jaco2()
+    assert plan["reasons"] == []
+    assert plan["sequence"][-1] == sc.n_obstacles and len(plan["steps"]) == len(plan["sequence"])
     lo, hi = np.asarray(robot.lower, float), np.asarray(robot.upper, float)
     fin = np.isfinite(lo)
     t_prev = -np.inf
-    for st, obj in zip(plan["steps"], plan["sequence"]):
+    for k, (st, obj) in enumerate(zip(plan["steps"], plan["sequence"])):
         assert st["object"] == obj and st["kind"] == ("target" if obj == sc.n_obstacles else "relocate")
         assert set(st["place"]) == {"x", "y", "z"} and st["place"]["z"] == pytest.approx(sc.place_area.z)
         t = np.asarray(st["trajectory"]["t"])
@@ -58,16 +51,34 @@ def test_solve_cli_writes_a_plan_that_stays_within_the_limits(tmp_path, capsys):
         assert np.all(q[:, fin] >= lo[fin]) and np.all(q[:, fin] <= hi[fin])
         speed = np.abs(np.diff(q, axis=0)) / np.diff(t)[:, None]
         assert np.all(speed <= SPEED_SLACK * np.asarray(robot.qd_max, float))
-    assert plan["checks"]["resim"]["ok"], plan["checks"]["resim"]["problem"]
+        assert (out / f"step_{k + 1}.png").stat().st_size > 10_000
+    rs = plan["checks"]["resim"]
+    assert rs["ok"], rs["problem"]
+    assert rs["speed_ratio"] <= 1.0 and rs["torque_ratio"] <= 1.0 and rs["joint_margin"] >= 0
+    return plan
+
+
+def test_solve_cli_writes_a_plan_that_stays_within_the_limits(tmp_path, capsys):
+    """thesis_5 end to end: plan.json in the documented shape, plan.md, one picture per step, the GIF
+    (matplotlib path), and the written trajectory within the Jaco2's joint ranges and speed limits
+    (checked here by finite differences), with the re-simulation's verdict."""
+    from PIL import Image
+
+    from jaxclutter.cli import main
+
+    out = tmp_path / "plan"
+    assert main(["plan", "solve", "--scenario", "thesis_5", "--quick", "--out", str(out),
+                 "--animation", "matplotlib", "--frames", "6"]) == 0
+    said = capsys.readouterr().out
+    assert f"task planner auto (= {AUTO})" in said and f"task planner {AUTO})" in said
+    plan = _read_plan_file(out, load_scenario("thesis_5"))
+    assert plan["feasible"] and plan["planner"] == AUTO
     assert plan["checks"]["resim"]["dt"] < plan["checks"]["planner"]["dt"]
-    assert plan["checks"]["resim"]["torque_ratio"] <= 1.0 and plan["checks"]["resim"]["speed_ratio"] <= 1.0
     md = (out / "plan.md").read_text()
     assert "| # | object |" in md and "Feasible: **yes**" in md
     page = (out / "report.html").read_text()
     assert page.count("data:image/png;base64") == len(plan["steps"]) and "data:image/gif;base64" in page
     assert "machine" in json.loads((out / "metrics.json").read_text())
-    for k in range(len(plan["steps"])):
-        assert (out / f"step_{k + 1}.png").stat().st_size > 10_000
     gif = Image.open(out / "plan.gif")
     assert gif.n_frames >= 5
 
@@ -81,11 +92,8 @@ def test_bundled_scenarios_plan_and_resimulate(name, tmp_path):
     sc = load_scenario(name)
     plan, files = solve_and_write(sc, tmp_path, config=SolveConfig.quick(), animation="none")
     assert plan.feasible, plan.reasons
-    assert plan.sequence[-1] == sc.n_obstacles and len(plan.steps) == len(plan.sequence)
-    rs = plan.checks["resim"]
-    assert rs["ok"] and rs["speed_ratio"] <= 1 and rs["torque_ratio"] <= 1 and rs["joint_margin"] >= 0
     assert {"plan.json", "plan.md", "report.html", "metrics.json"} <= set(files)
-    assert all((tmp_path / f"step_{k + 1}.png").exists() for k in range(len(plan.steps)))
+    assert _read_plan_file(tmp_path, sc)["feasible"]
 
 
 def test_deadlock_is_reported_in_words_and_in_plan_json(tmp_path):
@@ -98,31 +106,38 @@ def test_deadlock_is_reported_in_words_and_in_plan_json(tmp_path):
     assert plan.diagnosis.deadlocks == ((0, sc.n_obstacles),)
     assert any("deadlock" in r and "O1" in r and "T" in r for r in plan.reasons)
     write_plan(plan, tmp_path, animation="none")
-    saved = json.loads((tmp_path / "plan.json").read_text())
+    saved = _read_plan_file(tmp_path, sc)
     assert saved["feasible"] is False and saved["reasons"] == list(plan.reasons)
     assert saved["diagnosis"]["deadlocks"] == [[0, sc.n_obstacles]]
     assert (tmp_path / "scene.png").stat().st_size > 10_000
 
 
-def test_unreachable_objects_get_their_causes():
-    """unreachable_4: the target is beyond the arm's reach at the back of a deep shelf; O3 stands
-    against the right wall, where every side grasp puts a finger into the wall."""
+def test_unreachable_objects_get_their_causes(tmp_path):
+    """unreachable_4 (no feasible plan): the target is beyond the arm's reach at the back of a deep
+    shelf; O3 stands against the right wall, where every side grasp puts a finger into the wall."""
+    from jaxclutter.planning.outputs import write_plan
+
     sc = load_scenario("unreachable_4")
     plan = solve(sc, config=SolveConfig.quick())
     assert not plan.feasible
     causes = {b.obj: b.cause for b in plan.diagnosis.blocked}
     assert causes[sc.n_obstacles] == "reach" and causes[2] == "shelf"
     assert any("reach" in r for r in plan.reasons) and any("wall" in r for r in plan.reasons)
+    write_plan(plan, tmp_path, animation="none")
+    saved = _read_plan_file(tmp_path, sc)
+    assert saved["reasons"] == list(plan.reasons) and (tmp_path / "scene.png").exists()
 
 
-def test_top_grasp_scene_needs_and_gets_a_top_grasp():
+def test_top_grasp_scene_needs_and_gets_a_top_grasp(tmp_path):
     """top_grasp_10: no side grasp fits between bottles 5 mm apart; a top grasp does, and its plan
-    (to a side table) re-simulates cleanly. Without top grasps there is no plan."""
+    (to a side table) is written and re-simulates cleanly. Without top grasps there is no plan."""
+    from jaxclutter.planning import solve_and_write
+
     sc = load_scenario("top_grasp_10")
-    plan = solve(sc, config=SolveConfig.quick())
+    plan, _ = solve_and_write(sc, tmp_path, config=SolveConfig.quick(), animation="none")
     assert plan.feasible, plan.reasons
     assert any(st.motion.grasp.kind == "top" for st in plan.steps)
-    assert plan.checks["resim"]["ok"], plan.checks["resim"]["problem"]
+    assert _read_plan_file(tmp_path, sc)["feasible"]
     side_only = SolveConfig.quick()
     side_only = dataclasses.replace(side_only, grasps=dataclasses.replace(side_only.grasps, top_yaws=()))
     assert not solve(sc, config=side_only).feasible
