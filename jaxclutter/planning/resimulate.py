@@ -8,8 +8,9 @@ The carried object's pose in the hand comes from MuJoCo's own kinematics at the 
 torques come from MuJoCo's ``mj_inverse`` on the arm's model (the link inertials, the carried
 object's mass at its centre), not from our RNEA. It checks at every sample: no contact deeper than
 ``COLLISION_TOL`` (the grasped object is left out of the approach and grasp, the released one of the
-retreat while the hand is within ``LEAVE_RADIUS`` of where it let go, as in the planner), joint angles inside their limits, ``|qd| <= Robot.qd_max``,
-``|tau| <= Robot.tau_max``, and that every placed object ends on the place area's surface.
+retreat while the hand is within ``LEAVE_RADIUS`` of where it let go, as in the planner), joint
+angles inside their limits, ``|qd| <= Robot.qd_max``, ``|tau| <= Robot.tau_max``, and that every
+placed object ends on the place area's surface.
 """
 
 from __future__ import annotations
