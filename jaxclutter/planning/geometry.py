@@ -73,29 +73,30 @@ def capsule_segments(caps: RobotCapsules, T: np.ndarray) -> tuple[np.ndarray, np
 
 
 def segment_segment(p1: np.ndarray, q1: np.ndarray, p2: np.ndarray, q2: np.ndarray,
-                    eps: float = 1e-12) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                    eps: float = 1e-12, xp=np) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Closest points of segment pairs [p1, q1] and [p2, q2] (broadcasting; Ericson, RTCD 5.1.9).
 
     Args:
-      p1, q1, p2, q2: (..., 3) end points [m].
+      p1, q1, p2, q2: (..., 3) end points [m]. xp: the array namespace (NumPy, or ``jax.numpy``
+        when traced).
 
     Returns:
       (distance (...,), closest point on segment 1 (..., 3), on segment 2 (..., 3)).
     """
     d1, d2, r = q1 - p1, q2 - p2, p1 - p2
-    a = np.sum(d1 * d1, -1)
-    e = np.sum(d2 * d2, -1)
-    f = np.sum(d2 * r, -1)
-    c = np.sum(d1 * r, -1)
-    b = np.sum(d1 * d2, -1)
+    a = xp.sum(d1 * d1, -1)
+    e = xp.sum(d2 * d2, -1)
+    f = xp.sum(d2 * r, -1)
+    c = xp.sum(d1 * r, -1)
+    b = xp.sum(d1 * d2, -1)
     denom = a * e - b * b
-    s = np.where(denom > eps, np.clip((b * f - c * e) / np.maximum(denom, eps), 0.0, 1.0), 0.0)
-    t = (b * s + f) / np.maximum(e, eps)
-    s = np.where(t < 0, np.clip(-c / np.maximum(a, eps), 0.0, 1.0), np.where(t > 1, np.clip((b - c) / np.maximum(a, eps), 0.0, 1.0), s))
-    t = np.clip(t, 0.0, 1.0)
+    s = xp.where(denom > eps, xp.clip((b * f - c * e) / xp.maximum(denom, eps), 0.0, 1.0), 0.0)
+    t = (b * s + f) / xp.maximum(e, eps)
+    s = xp.where(t < 0, xp.clip(-c / xp.maximum(a, eps), 0.0, 1.0), xp.where(t > 1, xp.clip((b - c) / xp.maximum(a, eps), 0.0, 1.0), s))
+    t = xp.clip(t, 0.0, 1.0)
     c1 = p1 + s[..., None] * d1
     c2 = p2 + t[..., None] * d2
-    return np.linalg.norm(c1 - c2, axis=-1), c1, c2
+    return xp.linalg.norm(c1 - c2, axis=-1), c1, c2
 
 
 def point_segment_2d(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
