@@ -1,21 +1,27 @@
-"""CPU time of one motion-planner query, before and after the oracle's relocation-independent routes and
-its first-attempt-alone round, on the same queries; the answers compared.
+"""CPU time of one motion-planner query with the NumPy STPIK tracker and with the compiled JAX one, on
+the same queries; the answers compared.
 
 The queries are those the bounded A* (and, up to 15 obstacles, the exact search) asks with both
-objectives. Each oracle is fresh (``monotone=False``) and every query is timed with
-``time.process_time`` (this process's CPU time on one core, so the other jobs of a shared machine do
-not count). "before" is ``planning/oracle.py`` of an earlier commit (``--before-commit``, read with
-``git show`` into a temporary module), "after" the current one.
+objectives (recorded once with the NumPy oracle, cached under ``--queries``). For each tracker a fresh
+oracle (``monotone=False``) answers every query in order, each timed with ``time.process_time`` (this
+process's CPU time, so other jobs of a shared machine count only through the caches they share);
+the STPIK's own share is timed the same way. The JAX tracker compiles once per waypoint bucket and
+scene size: that is done before the timed queries and reported as ``compile_s`` (a persistent
+compilation cache under ``--jax-cache`` makes later runs load it instead). Run it on one core, with
+XLA on one thread::
 
-    python experiments/planning_query_speed.py --out results/planning/query_speed_cpu.json \\
+    XLA_FLAGS="--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1" taskset -c 0 \\
+        python experiments/planning_query_speed.py --out results/planning/query_speed.json \\
         --scenes thesis_5 thesis_10 thesis_15 runs/planning_scale_scenes/packed_20_0.json
+
+(``runs/planning_scale_scenes/packed_20_0.json`` is written by ``experiments/planning_scale.py``, or by
+``--generate packed_20_0``.)
 """
 
 import argparse
-import importlib.util
+import json
+import os
 import subprocess
-import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -24,64 +30,122 @@ import numpy as np
 from jaxclutter.planning import feasibility_oracle, load_scenario
 from jaxclutter.planning.baselines import exact
 from jaxclutter.planning.search import astar
+from jaxclutter.planning.stpik_jax import W_BUCKET
 from jaxclutter.utils.report import write_metrics
 
 
-def old_oracle_module(commit: str):
-    src = subprocess.run(["git", "show", f"{commit}:jaxclutter/planning/oracle.py"], capture_output=True, text=True,
-                         check=True).stdout
-    path = Path(tempfile.mkdtemp()) / "oracle_before.py"
-    path.write_text(src)
-    spec = importlib.util.spec_from_file_location("oracle_before", path)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules["oracle_before"] = mod
-    spec.loader.exec_module(mod)
-    return mod
+def uptime() -> str:
+    return subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
+
+
+def recorded_queries(sc, cache: Path) -> list[tuple[frozenset, int]]:
+    """The unique queries of the bounded A* (and the exact search up to 15 obstacles), both objectives."""
+    path = cache / f"{sc.name}.json"
+    if path.exists():
+        return [(frozenset(r), o) for r, o in json.loads(path.read_text())]
+    asked = []
+    orc = feasibility_oracle(sc)
+
+    def record(rel, obj):
+        asked.append((frozenset(rel), obj))
+        return orc(rel, obj)
+
+    for w in (None, sc.weights):
+        astar(record, sc.n_obstacles, weights=w)
+        if sc.n_obstacles <= 15:
+            exact(record, sc.n_obstacles, weights=w)
+    queries = list(dict.fromkeys(asked))
+    cache.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps([[sorted(r), o] for r, o in queries]))
+    return queries
+
+
+def summary(ts: np.ndarray) -> dict:
+    """Mean and distribution of per-query times [ms]."""
+    if not len(ts):
+        return {"n": 0}
+    ms = ts * 1e3
+    return {"n": int(len(ms)), "mean_ms": float(ms.mean()), "median_ms": float(np.median(ms)),
+            "p90_ms": float(np.percentile(ms, 90)), "p99_ms": float(np.percentile(ms, 99)), "max_ms": float(ms.max()),
+            "total_s": float(ts.sum())}
+
+
+def run_tracker(sc, queries, tracker: str) -> dict:
+    t0 = time.process_time()
+    o = feasibility_oracle(sc, monotone=False, tracker=tracker)
+    setup = time.process_time() - t0
+    pl = o.planner
+    compile_s = 0.0
+    if tracker == "jax":  # compile every waypoint bucket the queries can need before timing them
+        t0 = time.process_time()
+        none = np.zeros((1, sc.n_objects), bool)
+        for w in (W_BUCKET,):
+            p = np.broadcast_to(np.r_[0.0, 0.5, pl.z], (1, w, 3))
+            pl.track(pl.robot, pl.geo, none, pl.q_home[None], p, np.broadcast_to(np.eye(3), (1, w, 3, 3)), pl.stpik_cfg)
+        compile_s = time.process_time() - t0
+    inner = pl.track
+    spent = [0.0]
+
+    def timed(*a, **k):
+        t = time.process_time()
+        r = inner(*a, **k)
+        spent[0] += time.process_time() - t
+        return r
+
+    pl.track = timed
+    ans, ts, st = [], [], []
+    for k in queries:
+        spent[0] = 0.0
+        t = time.process_time()
+        ans.append(bool(o(*k)))
+        ts.append(time.process_time() - t)
+        st.append(spent[0])
+    ts, st, a = np.array(ts), np.array(st), np.array(ans)
+    out = {"answers": ans, "queries": len(queries), "feasible": int(a.sum()), "setup_s": setup, "compile_s": compile_s,
+           "feasible_time": summary(ts[a]), "rejected_time": summary(ts[~a]), "all_time": summary(ts),
+           "feasible_stpik_mean_ms": float(st[a].mean() * 1e3) if a.any() else float("nan"),
+           "rejected_stpik_mean_ms": float(st[~a].mean() * 1e3) if (~a).any() else float("nan")}
+    if tracker == "jax":
+        out["compiled_shapes"] = sorted(inner.shapes)
+    return out
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", required=True)
     ap.add_argument("--scenes", nargs="+", default=["thesis_5", "thesis_10", "thesis_15"])
-    ap.add_argument("--before-commit", default="cb84859")
+    ap.add_argument("--queries", default="runs/planning_query_speed", help="cache of the recorded queries")
+    ap.add_argument("--jax-cache", default="runs/jax_compilation_cache", help="persistent XLA cache ('' = none)")
+    ap.add_argument("--generate", nargs="*", default=[], help="packed_<N>_<seed> scenes to write under "
+                    "runs/planning_scale_scenes first")
     args = ap.parse_args()
-    before = old_oracle_module(args.before_commit)
+    if args.jax_cache:
+        import jax
+
+        jax.config.update("jax_compilation_cache_dir", args.jax_cache)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    for name in args.generate:
+        from jaxclutter.planning.generator import generate_scene
+
+        n, seed = (int(x) for x in name.split("_")[1:])
+        path = Path("runs/planning_scale_scenes") / f"{name}.json"
+        if not path.exists():
+            path.parent.mkdir(parents=True, exist_ok=True)
+            generate_scene(n, seed).save(path)
+    env = {"uptime_start": uptime(), "XLA_FLAGS": os.environ.get("XLA_FLAGS", ""),
+           "cpu_affinity": sorted(os.sched_getaffinity(0))}
     out = {}
     for name in args.scenes:
         sc = load_scenario(name)
-        asked = []
-        orc = feasibility_oracle(sc)
-
-        def record(rel, obj):
-            asked.append((frozenset(rel), obj))
-            return orc(rel, obj)
-
-        for w in (None, sc.weights):
-            astar(record, sc.n_obstacles, weights=w)
-            if sc.n_obstacles <= 15:
-                exact(record, sc.n_obstacles, weights=w)
-        queries = list(dict.fromkeys(asked))
-        res = {}
-        for label, make in (("before", lambda: before.feasibility_oracle(sc, monotone=False)),
-                            ("after", lambda: feasibility_oracle(sc, monotone=False))):
-            o = make()
-            ans, ts = [], []
-            for k in queries:
-                t = time.process_time()
-                ans.append(bool(o(*k)))
-                ts.append(time.process_time() - t)
-            ts, a = np.array(ts), np.array(ans)
-            res[label] = {"answers": ans, "queries": len(queries), "feasible": int(a.sum()),
-                          "feasible_mean_ms": float(ts[a].mean() * 1e3), "feasible_median_ms": float(np.median(ts[a]) * 1e3),
-                          "infeasible_mean_ms": float(ts[~a].mean() * 1e3) if (~a).any() else float("nan"),
-                          "all_mean_ms": float(ts.mean() * 1e3)}
-            print(name, label, {k: v for k, v in res[label].items() if k != "answers"}, flush=True)
-        a, b = np.array(res["before"]["answers"]), np.array(res["after"]["answers"])
+        queries = recorded_queries(sc, Path(args.queries))
+        res = {label: run_tracker(sc, queries, label) for label in ("numpy", "jax")}
+        for label, r in res.items():
+            print(sc.name, label, {k: v for k, v in r.items() if k != "answers"}, flush=True)
+        a, b = np.array(res["numpy"]["answers"]), np.array(res["jax"]["answers"])
         res["answers_differ"] = int((a != b).sum())
-        res["after_true_before_false"] = int((b & ~a).sum())
+        res["feasible_mean_speedup"] = res["numpy"]["feasible_time"]["mean_ms"] / res["jax"]["feasible_time"]["mean_ms"]
         out[sc.name] = res
-        write_metrics(args.out, {"uptime": subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip(),
-                                 "scenes": out}, config=vars(args))
+        write_metrics(args.out, {**env, "uptime_end": uptime(), "scenes": out}, config=vars(args))
 
 
 if __name__ == "__main__":

@@ -44,6 +44,12 @@ from jaxclutter.planning.geometry import dh_frames, jaco2_capsules, segment_segm
 from jaxclutter.planning.mjcf import mocap_positions
 from jaxclutter.planning.scene import Scene
 from jaxclutter.planning.stpik import Geometry, STPIKConfig, grasp_rotation, side_grasp_rotation, stpik_track
+from jaxclutter.planning.stpik_jax import CompiledTracker
+
+TRACKERS = ("numpy", "jax")
+"""STPIK trackers of the planner (``tracker=``): :func:`~jaxclutter.planning.stpik.stpik_track` (NumPy,
+no compilation) or :class:`~jaxclutter.planning.stpik_jax.CompiledTracker` (JAX, float64, compiled
+once per waypoint bucket and scene size in a process; the same verdicts)."""
 
 G_U, G_O, G_T = "g_U", "g_O", "g_T"
 """Feasibility labels of Eq. (3.3): unfeasible, feasible obstacle relocation, feasible target relocation."""
@@ -109,13 +115,16 @@ class Planner:
 
     def __init__(self, scene: Scene, *, checker: str = "mujoco", seed: int = 0, budget: int = 6,
                  cfg: mo.PlannerConfig = mo.PlannerConfig(), stpik: STPIKConfig = STPIKConfig(),
-                 fixed_routes: bool = True):
+                 fixed_routes: bool = True, tracker: str = "numpy"):
+        if tracker not in TRACKERS:
+            raise ValueError(f"tracker must be one of {TRACKERS}, got {tracker!r}")
         if checker not in checker_names():
             raise ValueError(f"checker must be one of {checker_names()}, got {checker!r}")
         if isinstance(budget, bool) or not isinstance(budget, int) or budget < 1:
             raise ValueError(f"budget must be a positive int (attempts per query), got {budget!r}")
         self.scene, self.seed, self.budget, self.cfg, self.stpik_cfg = scene, int(seed), budget, cfg, stpik
         self.fixed_routes = bool(fixed_routes)
+        self.track = stpik_track if tracker == "numpy" else CompiledTracker()
         self._fixed: dict[int, list] = {}  # obj -> [(grasp index, route, conflict mask, plan or None / unchecked)]
         self.robot = robots.jaco2()
         self.caps = jaco2_capsules()
@@ -142,13 +151,13 @@ class Planner:
         goal_p, goal_R = np.array([self.start[0], self.start[1], self.z]), side_grasp_rotation(self.start[2])
         p = np.broadcast_to(goal_p, (1, W, 3))
         R = np.broadcast_to(goal_R, (1, W, 3, 3))
-        tr = stpik_track(self.robot, self.geo, none, HOME_SEED[None], p, R, self.stpik_cfg)
+        tr = self.track(self.robot, self.geo, none, HOME_SEED[None], p, R, self.stpik_cfg)
         if not (tr.pos_err[0, -1] < 1e-3 and tr.joint_ok[0] and tr.min_self[0] > 0):
             T0 = dh_frames(self.robot, HOME_SEED)[-1]
             t = np.linspace(0.0, 1.0, W)
             p = (T0[:3, 3] + t[:, None] * (goal_p - T0[:3, 3]))[None]
             R = slerp_rotations(T0[:3, :3], goal_R, t)[None]
-            tr = stpik_track(self.robot, self.geo, none, HOME_SEED[None], p, R, self.stpik_cfg)
+            tr = self.track(self.robot, self.geo, none, HOME_SEED[None], p, R, self.stpik_cfg)
         if not (tr.pos_err[0, -1] < 1e-3 and tr.joint_ok[0] and tr.min_self[0] > 0):
             raise ValueError("the staging pose in front of this shelf is not reachable from the robot "
                              f"(IK error {tr.pos_err[0, -1]:.3f} m); move the shelf (shelf.front_y)")
@@ -245,7 +254,7 @@ class Planner:
             Rs = np.stack([slerp_rotations(T[:3, :3], goal_R, t) for T in T0])
             none = np.zeros((TOP_SEEDS, self.scene.n_objects), bool)
             cfg = dataclasses.replace(self.stpik_cfg, tol_track=np.inf)
-            tr = stpik_track(self.robot, self.geo, none, seeds, ps, Rs, cfg)
+            tr = self.track(self.robot, self.geo, none, seeds, ps, Rs, cfg)
             ok = tr.ok & (tr.min_self > 0.01)
             self._top_home = None
             for k in np.argsort(np.abs(tr.q[:, -1] - self.q_home).max(1)):
@@ -393,7 +402,7 @@ class Planner:
         if present is None:
             present = np.stack([self.present(r, o) for r, o in relocated_obj])
         q0 = np.stack([self.q_home if r.q_prefix is None else r.q_prefix[-1] for r in paths])
-        tr = stpik_track(self.robot, self.geo, present, q0, pos, R, self.stpik_cfg)
+        tr = self.track(self.robot, self.geo, present, q0, pos, R, self.stpik_cfg)
         return tr, [len(r.p) for r in paths]
 
     def nominal_route(self, g: mo.Grasp) -> Route | None:
@@ -626,7 +635,7 @@ class FeasibilityOracle:
 def feasibility_oracle(scene: Scene, *, checker: str = "mujoco", seed: int = 0, budget: int = 6,
                        cfg: mo.PlannerConfig = mo.PlannerConfig(),
                        stpik: STPIKConfig = STPIKConfig(), monotone: bool = True,
-                       fixed_routes: bool = True) -> FeasibilityOracle:
+                       fixed_routes: bool = True, tracker: str = "numpy") -> FeasibilityOracle:
     """The motion planner of ``scene`` as a cached feasibility oracle (see the module docstring).
 
     Args:
@@ -638,9 +647,10 @@ def feasibility_oracle(scene: Scene, *, checker: str = "mujoco", seed: int = 0, 
       fixed_routes: first try the routes that do not depend on what was relocated, checked
         conservatively and cached per object (see the module docstring; False: the RRT attempts and
         top grasps only).
+      tracker: the STPIK implementation, one of ``TRACKERS`` ("numpy" default, "jax" compiled).
     """
     return FeasibilityOracle(Planner(scene, checker=checker, seed=seed, budget=budget, cfg=cfg, stpik=stpik,
-                                     fixed_routes=fixed_routes), monotone=monotone)
+                                     fixed_routes=fixed_routes, tracker=tracker), monotone=monotone)
 
 
 def solvable(oracle, scene: Scene) -> bool:

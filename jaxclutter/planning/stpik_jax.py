@@ -1,18 +1,19 @@
-"""The STPIK tracker of :mod:`.stpik` compiled with JAX: every step of a batch of paths in one call.
+"""The STPIK tracker of :mod:`.stpik` compiled with JAX: every step of a path in one call.
 
 :func:`track` is :func:`~jaxclutter.planning.stpik.stpik_track` written as one traced function: a
 ``lax.while_loop`` over the waypoints (stopping when every path has failed, as the NumPy loop does),
 a ``fori_loop`` over each waypoint's substeps, a ``while_loop`` over the activation passes of each
 step (stopping when no task joins, batch-wide as in NumPy), and the final settling steps. The task
-geometry, the activation test and the level solve are the NumPy functions of :mod:`.stpik` run with
-``jax.numpy`` (one implementation, two array namespaces), in float64, so the two trackers agree to
-rounding.
+geometry, the activation test and the step limit are the NumPy functions of :mod:`.stpik` run with
+``jax.numpy`` (one implementation, two array namespaces); the level solve (:func:`_solve_levels`) is
+the same recursion written for one loop body. Everything runs in float64, so the two trackers agree
+to rounding.
 
-A NumPy step over one path costs about a millisecond of Python and NumPy dispatch; compiled, the
-whole path is one call. :class:`CompiledTracker` (host side) pads a batch to bucketed shapes (paths
-to a power of two, waypoints to a multiple of ``W_BUCKET``, bottles to a power of two: padded
-bottles are absent, padded paths repeat the first one, padded waypoints are never visited), so a
-planner compiles a few shapes once per process and reuses them for every query.
+A NumPy step costs about a millisecond of Python and NumPy dispatch whatever the batch; compiled,
+a whole path is one call. :class:`CompiledTracker` (host side) sends one path per call, its waypoints
+padded to a multiple of ``W_BUCKET`` (never visited) and the bottles to a power of two (the padded
+ones absent), so a planner compiles one shape per scene size once per process and reuses it for
+every query (a persistent compilation cache, set by the caller, keeps it across processes).
 """
 
 from __future__ import annotations
@@ -25,8 +26,9 @@ import numpy as np
 from jaxclutter.planning.stpik import Geometry, STPIKConfig, Track, _activate, _limited_step, _tasks
 from jaxclutter.robot import Robot
 
-W_BUCKET = 32
-"""Waypoint counts are padded up to a multiple of this (compiled shapes are reused)."""
+W_BUCKET = 128
+"""Waypoint counts are padded up to a multiple of this: one compiled shape serves every path a planner
+tracks (the loop visits only the real waypoints, so the padding costs a little memory, no steps)."""
 
 
 def _spd_solve(A, b):
