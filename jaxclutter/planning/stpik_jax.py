@@ -40,39 +40,74 @@ def _spd_solve(A, b):
 
 
 def _solve_levels(J_ee, e_ee, levels, active, cfg: STPIKConfig):
-    """Traced :func:`~jaxclutter.planning.stpik._solve_active`: the same recursion (Eq. 3.2), with every
-    level (then the EE task) padded to the same number of rows so that one ``fori_loop`` body serves
-    them all, ``pinv(A) r`` computed as ``(A^T A + lambda^2 I)^-1 (A^T r)`` and the null-space
-    projector ``I - (M + lambda^2 I)^-1 M`` as ``lambda^2 (M + lambda^2 I)^-1`` (equal in exact
-    arithmetic; zero rows add exact zeros)."""
+    """Traced :func:`~jaxclutter.planning.stpik._solve_active`: the same recursion (Eq. 3.2), with the
+    set-based levels padded to the same number of rows so that one ``fori_loop`` body serves them
+    all (a level with no active task is skipped, as in NumPy; its rows would add exact zeros),
+    ``pinv(A) r`` computed as ``(A^T A + lambda^2 I)^-1 (A^T r)`` and the null-space projector
+    ``I - (M + lambda^2 I)^-1 M`` as ``lambda^2 (M + lambda^2 I)^-1`` (equal in exact arithmetic)."""
     import jax.numpy as jnp
     from jax import lax
 
     B, _, n = J_ee.shape
-    K = max([J.shape[1] for J, _, _ in levels] + [J_ee.shape[1]])
+    K = max(J.shape[1] for J, _, _ in levels)
     lam2 = cfg.damping**2
     eye = jnp.eye(n)
 
-    def pad(x, axis=1):
-        return jnp.pad(x, [(0, 0)] * axis + [(0, K - x.shape[axis])] + [(0, 0)] * (x.ndim - axis - 1))
+    def pad(x):
+        return jnp.pad(x, [(0, 0), (0, K - x.shape[1])] + [(0, 0)] * (x.ndim - 2))
 
-    Js = jnp.stack([pad(J * act[..., None]) for (J, _, _), act in zip(levels, active)] + [pad(J_ee)])
-    rs = jnp.stack([pad(jnp.where(act, cfg.gain_set * (d_act - sig), 0.0)) for (_, sig, d_act), act in zip(levels, active)]
-                   + [pad(e_ee)])
+    Js = jnp.stack([pad(J * act[..., None]) for (J, _, _), act in zip(levels, active)])
+    rs = jnp.stack([pad(jnp.where(act, cfg.gain_set * (d_act - sig), 0.0)) for (_, sig, d_act), act in zip(levels, active)])
+    any_act = jnp.stack([jnp.any(act) for act in active])
 
-    def body(k, c):
-        dq, Macc, N = c
-        Jm = Js[k]
-        resid = rs[k] - jnp.einsum("bkn,bn->bk", Jm, dq)
+    def add_task(Jm, r, dq, N):
+        """dq + pinv(Jm N) (r - Jm dq)."""
         A = Jm @ N
         At = jnp.swapaxes(A, 1, 2)
-        dq = dq + _spd_solve(At @ A + lam2 * eye, jnp.einsum("bnk,bk->bn", At, resid)[..., None])[..., 0]
-        Macc = Macc + jnp.swapaxes(Jm, 1, 2) @ Jm
-        N = lam2 * _spd_solve(Macc + lam2 * eye, jnp.broadcast_to(eye, (B, n, n)))
-        return dq, Macc, N
+        resid = r - jnp.einsum("bkn,bn->bk", Jm, dq)
+        return dq + _spd_solve(At @ A + lam2 * eye, jnp.einsum("bnk,bk->bn", At, resid)[..., None])[..., 0]
+
+    def level(k, c):
+        def do(c):
+            dq, Macc, N = c
+            Jm = Js[k]
+            dq = add_task(Jm, rs[k], dq, N)
+            Macc = Macc + jnp.swapaxes(Jm, 1, 2) @ Jm
+            return dq, Macc, lam2 * _spd_solve(Macc + lam2 * eye, jnp.broadcast_to(eye, (B, n, n)))
+
+        return lax.cond(any_act[k], do, lambda c: c, c)
 
     c0 = (jnp.zeros((B, n)), jnp.zeros((B, n, n)), jnp.broadcast_to(eye, (B, n, n)))
-    return lax.fori_loop(0, len(levels) + 1, body, c0)[0]
+    dq, _, N = lax.fori_loop(0, len(levels), level, c0)
+    return add_task(J_ee, e_ee, dq, N)
+
+
+def _frames(robot: Robot, q, keep):
+    """DH frames (B, n+1, 4, 4) at q (B, n): the column recursion of :func:`jaxclutter.link_poses` with
+    every joint's sin/cos computed once up front and each frame materialised (``keep``) before the next
+    reads it (fused, XLA:CPU re-evaluates the chain and the sines once per element of each frame)."""
+    import jax.numpy as jnp
+
+    B, n = q.shape
+    th = q + jnp.asarray(robot.offset, q.dtype)
+    ct, st = keep(jnp.cos(th), jnp.sin(th))
+    ca, sa = jnp.cos(jnp.asarray(robot.alpha, q.dtype)), jnp.sin(jnp.asarray(robot.alpha, q.dtype))
+    a, d = jnp.asarray(robot.a, q.dtype), jnp.asarray(robot.d, q.dtype)
+    e = jnp.broadcast_to(jnp.eye(3, dtype=q.dtype), (B, 3, 3))
+    x, y, z, p = e[:, 0], e[:, 1], e[:, 2], jnp.zeros((B, 3), q.dtype)
+    cols = [(x, y, z, p)]
+    for i in range(n):
+        c, s = ct[:, i:i + 1], st[:, i:i + 1]
+        x1, y1 = c * x + s * y, c * y - s * x
+        p = p + d[i] * z + a[i] * x1
+        x, y, z = x1, ca[i] * y1 + sa[i] * z, ca[i] * z - sa[i] * y1
+        x, y, z, p = keep(x, y, z, p)
+        cols.append((x, y, z, p))
+    R = jnp.stack([jnp.stack(f[:3], -1) for f in cols], 1)  # (B, n+1, 3, 3)
+    P = jnp.stack([f[3] for f in cols], 1)
+    top = jnp.concatenate([R, P[..., None]], -1)
+    bottom = jnp.broadcast_to(jnp.array([0.0, 0.0, 0.0, 1.0], q.dtype), (B, n + 1, 1, 4))
+    return keep(jnp.concatenate([top, bottom], -2))
 
 
 def _pow2(k: int, lo: int = 1) -> int:
@@ -97,7 +132,6 @@ def track(robot: Robot, geo: Geometry, present, q0, path_p, path_R, n_way, cfg: 
     import jax.numpy as jnp
     from jax import lax
 
-    from jaxclutter.kinematics.forward import link_poses
 
     B, W = path_p.shape[:2]
     n = q0.shape[1]
@@ -105,7 +139,7 @@ def track(robot: Robot, geo: Geometry, present, q0, path_p, path_R, n_way, cfg: 
         return lax.optimization_barrier(x[0] if len(x) == 1 else x)
 
     def tasks(q, p_d, R_d):
-        T = keep(jax.vmap(lambda q: link_poses(robot, q))(q))
+        T = _frames(robot, q, keep)
         return _tasks(robot, geo, present, q, p_d, R_d, cfg, T=T, xp=jnp, keep=keep)
 
     def step(q, p_d, R_d):
