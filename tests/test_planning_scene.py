@@ -186,3 +186,31 @@ def test_package_face_lists_the_planner_modules():
     for name in planning.__all__:
         assert hasattr(planning, name), name
     assert all(isinstance(getattr(planning, m), types.ModuleType) for m in ("qtree", "baselines", "benchmark"))
+
+
+def test_bottles_hit_is_the_per_bottle_free_test():
+    """HandChecker.bottles_hit against HandChecker.free asked with each bottle alone, on seeded states
+    inside a bundled shelf (the walls kept out of it: free also tests them)."""
+    from jaxclutter.planning.motion import HandChecker, state_bounds
+
+    sc = load_scenario("thesis_10")
+    hand = HandChecker(sc, jaco2_capsules(), 0.16)
+    lo, hi = state_bounds(sc)
+    rng = np.random.default_rng(0)
+    none = np.zeros(sc.n_objects, bool)
+    seen = 0
+    for _ in range(40):
+        states = lo + (hi - lo) * rng.random((int(rng.integers(1, 6)), 3))
+        states = states[hand.free(states, none)]
+        if not len(states):
+            continue
+        present = rng.random(sc.n_objects) < 0.7
+        ref = np.array([present[b] and not hand.free(states, np.eye(sc.n_objects, dtype=bool)[b]).all()
+                        for b in range(sc.n_objects)])
+        np.testing.assert_array_equal(hand.bottles_hit(states, present), ref)
+        seen += ref.any()
+    assert seen > 5  # the test meets bottles
+    with pytest.raises(ValueError, match="present"):
+        hand.bottles_hit(states, present[:-1])
+    with pytest.raises(ValueError, match="states"):
+        hand.bottles_hit(states[:, :2], present)

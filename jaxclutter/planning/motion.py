@@ -143,6 +143,21 @@ class HandChecker:
         hit |= pts[..., 1] > self.back - r
         return ok & ~hit.any(axis=(1, 2))
 
+    def bottles_hit(self, states: np.ndarray, present: np.ndarray) -> np.ndarray:
+        """(N_o+1,) bool: the present bottles (N_o+1,) that the hand meets at some state (K, 3): the
+        bottle test of :meth:`free` for each bottle alone, in one call (walls not included)."""
+        present, states = np.asarray(present), np.asarray(states, float)
+        if present.shape != (len(self.xy),) or present.dtype != bool or states.ndim != 2 or states.shape[1] != 3:
+            raise ValueError(f"bottles_hit needs states (K, 3) and present ({len(self.xy)},) bool, got "
+                             f"{states.shape} and {present.shape} {present.dtype}")
+        out = np.zeros(len(present), bool)
+        idx = np.flatnonzero(present)
+        if len(idx):
+            p0, p1 = self.segments(states)
+            d = point_segment_2d(self.xy[idx][None, None], p0[:, :, None], p1[:, :, None])
+            out[idx] = np.any(d <= self.rad[None, :, None] + self.r_b + MARGIN, axis=(0, 1))
+        return out
+
     def reachable_cells(self, present: np.ndarray, grid: float) -> tuple[np.ndarray, tuple]:
         """Cells a disc of the palm's radius can reach from in front of the shelf (8-connected).
 

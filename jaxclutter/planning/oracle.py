@@ -351,12 +351,8 @@ class Planner:
                     states = mo.densify(route.ee, self.cfg.resolution)
                     if not self.hand.free(states, none).all():
                         continue
-                    conflict = 0
-                    for b in np.flatnonzero(self.present(frozenset(), obj)):
-                        one = none.copy()
-                        one[b] = True
-                        if not self.hand.free(states, one).all():
-                            conflict |= 1 << int(b)
+                    hit = self.hand.bottles_hit(states, self.present(frozenset(), obj))  # the walls are clear
+                    conflict = sum(1 << int(b) for b in np.flatnonzero(hit))
                     rows.append([k, route, conflict, False, None])  # [grasp, route, conflict, checked, q]
             self._fixed[obj] = rows
         return self._fixed[obj]
