@@ -1,5 +1,6 @@
-"""CPU time of one motion-planner query with the NumPy STPIK tracker and with the compiled JAX one, on
-the same queries; the answers compared.
+"""CPU time of one motion-planner query: the oracle of an earlier commit ("before", NumPy STPIK), this
+one with the NumPy STPIK tracker ("numpy") and with the compiled JAX one ("jax"), on the same
+queries; the answers compared.
 
 The queries are those the bounded A* (and, up to 15 obstacles, the exact search) asks with both
 objectives (recorded once with the NumPy oracle, cached under ``--queries``). For each tracker a fresh
@@ -14,14 +15,18 @@ XLA on one thread::
         python experiments/planning_query_speed.py --out results/planning/query_speed.json \\
         --scenes thesis_5 thesis_10 thesis_15 runs/planning_scale_scenes/packed_20_0.json
 
-(``runs/planning_scale_scenes/packed_20_0.json`` is written by ``experiments/planning_scale.py``, or by
+"before" is ``planning/oracle.py`` of ``--before-commit`` (read with ``git show`` into a temporary
+module; the other modules are this checkout's). (``runs/planning_scale_scenes/packed_20_0.json`` is written by ``experiments/planning_scale.py``, or by
 ``--generate packed_20_0``.)
 """
 
 import argparse
+import importlib.util
 import json
 import os
 import subprocess
+import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -36,6 +41,19 @@ from jaxclutter.utils.report import write_metrics
 
 def uptime() -> str:
     return subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
+
+
+def old_oracle_module(commit: str):
+    """``jaxclutter/planning/oracle.py`` of ``commit`` as a module."""
+    src = subprocess.run(["git", "show", f"{commit}:jaxclutter/planning/oracle.py"], capture_output=True, text=True,
+                         check=True).stdout
+    path = Path(tempfile.mkdtemp()) / "oracle_before.py"
+    path.write_text(src)
+    spec = importlib.util.spec_from_file_location("oracle_before", path)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules["oracle_before"] = mod
+    spec.loader.exec_module(mod)
+    return mod
 
 
 def recorded_queries(sc, cache: Path) -> list[tuple[frozenset, int]]:
@@ -70,9 +88,9 @@ def summary(ts: np.ndarray) -> dict:
             "total_s": float(ts.sum())}
 
 
-def run_tracker(sc, queries, tracker: str) -> dict:
+def run_tracker(sc, queries, tracker: str, before=None) -> dict:
     t0 = time.process_time()
-    o = feasibility_oracle(sc, monotone=False, tracker=tracker)
+    o = before.feasibility_oracle(sc, monotone=False) if before else feasibility_oracle(sc, monotone=False, tracker=tracker)
     setup = time.process_time() - t0
     pl = o.planner
     compile_s = 0.0
@@ -83,16 +101,21 @@ def run_tracker(sc, queries, tracker: str) -> dict:
             p = np.broadcast_to(np.r_[0.0, 0.5, pl.z], (1, w, 3))
             pl.track(pl.robot, pl.geo, none, pl.q_home[None], p, np.broadcast_to(np.eye(3), (1, w, 3, 3)), pl.stpik_cfg)
         compile_s = time.process_time() - t0
-    inner = pl.track
     spent = [0.0]
 
-    def timed(*a, **k):
-        t = time.process_time()
-        r = inner(*a, **k)
-        spent[0] += time.process_time() - t
-        return r
+    def timer(inner):
+        def timed(*a, **k):
+            t = time.process_time()
+            r = inner(*a, **k)
+            spent[0] += time.process_time() - t
+            return r
+        return timed
 
-    pl.track = timed
+    if before:  # the old planner calls the module's stpik_track
+        before.stpik_track = timer(before.stpik_track)
+    else:
+        inner = pl.track
+        pl.track = timer(inner)
     ans, ts, st = [], [], []
     for k in queries:
         spent[0] = 0.0
@@ -116,6 +139,7 @@ def main():
     ap.add_argument("--scenes", nargs="+", default=["thesis_5", "thesis_10", "thesis_15"])
     ap.add_argument("--queries", default="runs/planning_query_speed", help="cache of the recorded queries")
     ap.add_argument("--jax-cache", default="runs/jax_compilation_cache", help="persistent XLA cache ('' = none)")
+    ap.add_argument("--before-commit", default="main", help="commit whose oracle.py is the baseline")
     ap.add_argument("--generate", nargs="*", default=[], help="packed_<N>_<seed> scenes to write under "
                     "runs/planning_scale_scenes first")
     args = ap.parse_args()
@@ -132,18 +156,25 @@ def main():
         if not path.exists():
             path.parent.mkdir(parents=True, exist_ok=True)
             generate_scene(n, seed).save(path)
-    env = {"uptime_start": uptime(), "XLA_FLAGS": os.environ.get("XLA_FLAGS", ""),
+    env = {"uptime_start": uptime(), "before_commit_hash": subprocess.run(
+               ["git", "rev-parse", args.before_commit], capture_output=True, text=True, check=True).stdout.strip(), "XLA_FLAGS": os.environ.get("XLA_FLAGS", ""),
            "cpu_affinity": sorted(os.sched_getaffinity(0))}
     out = {}
     for name in args.scenes:
         sc = load_scenario(name)
         queries = recorded_queries(sc, Path(args.queries))
         res = {label: run_tracker(sc, queries, label) for label in ("numpy", "jax")}
-        for label, r in res.items():
+        before = old_oracle_module(args.before_commit)
+        res["before"] = run_tracker(sc, queries, "numpy", before)
+        for label in ("before", "numpy", "jax"):
+            r = res[label]
             print(sc.name, label, {k: v for k, v in r.items() if k != "answers"}, flush=True)
-        a, b = np.array(res["numpy"]["answers"]), np.array(res["jax"]["answers"])
+        a, b, c = (np.array(res[k]["answers"]) for k in ("numpy", "jax", "before"))
         res["answers_differ"] = int((a != b).sum())
-        res["feasible_mean_speedup"] = res["numpy"]["feasible_time"]["mean_ms"] / res["jax"]["feasible_time"]["mean_ms"]
+        res["answers_differ_numpy_vs_before"] = int((a != c).sum())
+        res["answers_differ_jax_vs_before"] = int((b != c).sum())
+        for k in ("numpy", "before"):
+            res[f"feasible_mean_speedup_vs_{k}"] = res[k]["feasible_time"]["mean_ms"] / res["jax"]["feasible_time"]["mean_ms"]
         out[sc.name] = res
         write_metrics(args.out, {**env, "uptime_end": uptime(), "scenes": out}, config=vars(args))
 
