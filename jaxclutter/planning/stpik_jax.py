@@ -4,7 +4,7 @@
 ``lax.while_loop`` over the waypoints (stopping when every path has failed, as the NumPy loop does),
 a ``fori_loop`` over each waypoint's substeps, a ``while_loop`` over the activation passes of each
 step (stopping when no task joins, batch-wide as in NumPy), and the final settling steps. The task
-geometry, the activation test and the step limit are the NumPy functions of :mod:`.stpik` run with
+geometry, the activation test and the step limit are the functions of :mod:`._stpik_core` that the NumPy tracker runs, here with
 ``jax.numpy`` (one implementation, two array namespaces); the level solve (:func:`_solve_levels`) is
 the same recursion written for one loop body. Everything runs in float64, so the two trackers agree
 to rounding.
@@ -21,9 +21,13 @@ from __future__ import annotations
 import dataclasses
 import functools
 
+import jax
+import jax.numpy as jnp
 import numpy as np
+from jax import lax
 
-from jaxclutter.planning.stpik import Geometry, STPIKConfig, Track, _activate, _limited_step, _tasks
+from jaxclutter.planning._stpik_core import activate, limited_step, tasks
+from jaxclutter.planning.stpik import Geometry, STPIKConfig, Track
 from jaxclutter.robot import Robot
 
 W_BUCKET = 128
@@ -33,21 +37,15 @@ tracks (the loop visits only the real waypoints, so the padding costs a little m
 
 def _spd_solve(A, b):
     """A x = b for a batch of SPD (B, n, n) matrices and right-hand sides (B, n, k) (Cholesky)."""
-    import jax
-    import jax.numpy as jnp
-
     return jax.scipy.linalg.cho_solve((jnp.linalg.cholesky(A), True), b)
 
 
 def _solve_levels(J_ee, e_ee, levels, active, cfg: STPIKConfig):
-    """Traced :func:`~jaxclutter.planning.stpik._solve_active`: the same recursion (Eq. 3.2), with the
-    set-based levels padded to the same number of rows so that one ``fori_loop`` body serves them
+    """The level solve of :func:`~jaxclutter.planning.stpik.stpik_step`, traced: the same recursion
+    (Eq. 3.2), with the set-based levels padded to the same number of rows so that one ``fori_loop`` body serves them
     all (a level with no active task is skipped, as in NumPy; its rows would add exact zeros),
     ``pinv(A) r`` computed as ``(A^T A + lambda^2 I)^-1 (A^T r)`` and the null-space projector
     ``I - (M + lambda^2 I)^-1 M`` as ``lambda^2 (M + lambda^2 I)^-1`` (equal in exact arithmetic)."""
-    import jax.numpy as jnp
-    from jax import lax
-
     B, _, n = J_ee.shape
     K = max(J.shape[1] for J, _, _ in levels)
     lam2 = cfg.damping**2
@@ -86,8 +84,6 @@ def _frames(robot: Robot, q, keep):
     """DH frames (B, n+1, 4, 4) at q (B, n): the column recursion of :func:`jaxclutter.link_poses` with
     every joint's sin/cos computed once up front and each frame materialised (``keep``) before the next
     reads it (fused, XLA:CPU re-evaluates the chain and the sines once per element of each frame)."""
-    import jax.numpy as jnp
-
     B, n = q.shape
     th = q + jnp.asarray(robot.offset, q.dtype)
     ct, st = keep(jnp.cos(th), jnp.sin(th))
@@ -128,22 +124,18 @@ def track(robot: Robot, geo: Geometry, present, q0, path_p, path_R, n_way, cfg: 
       (q (B, W, n), pos_err (B, W), ori_err (B, W), min_obs (B,), min_self (B,), joint_ok (B,), ok (B,));
       entries at and beyond ``n_way`` are padding.
     """
-    import jax
-    import jax.numpy as jnp
-    from jax import lax
-
-
     B, W = path_p.shape[:2]
     n = q0.shape[1]
+
     def keep(*x):  # materialise results that many terms read (XLA would recompute them per element)
         return lax.optimization_barrier(x[0] if len(x) == 1 else x)
 
-    def tasks(q, p_d, R_d):
+    def terms(q, p_d, R_d):
         T = _frames(robot, q, keep)
-        return _tasks(robot, geo, present, q, p_d, R_d, cfg, T=T, xp=jnp, keep=keep)
+        return tasks(robot, geo, present, q, p_d, R_d, cfg, T=T, xp=jnp, keep=keep)
 
     def step(q, p_d, R_d):
-        J_ee, e_ee, levels, stats = tasks(q, p_d, R_d)
+        J_ee, e_ee, levels, stats = terms(q, p_d, R_d)
         Jt = jnp.swapaxes(J_ee, 1, 2)
         dq0 = _spd_solve(Jt @ J_ee + cfg.damping**2 * jnp.eye(n), jnp.einsum("bnk,bk->bn", Jt, e_ee)[..., None])[..., 0]
         active0 = tuple(jnp.zeros(sig.shape, bool) for _, sig, _ in levels)
@@ -154,12 +146,12 @@ def track(robot: Robot, geo: Geometry, present, q0, path_p, path_R, n_way, cfg: 
 
         def body(c):
             k, dq, active, _ = c
-            active, grew = _activate(levels, list(active), dq, jnp)
+            active, grew = activate(levels, list(active), dq, jnp)
             dq = lax.cond(grew, lambda: _solve_levels(J_ee, e_ee, levels, active, cfg), lambda: dq)
             return k + 1, dq, tuple(active), grew
 
         _, dq, _, _ = lax.while_loop(cond, body, (0, dq0, active0, jnp.array(True)))
-        return _limited_step(q, dq, cfg, jnp), stats
+        return limited_step(q, dq, cfg, jnp), stats
 
     inf = jnp.full((B,), jnp.inf)
     z = jnp.zeros((B, W))
@@ -203,7 +195,7 @@ def track(robot: Robot, geo: Geometry, present, q0, path_p, path_R, n_way, cfg: 
             return q, jnp.minimum(mo, do), jnp.minimum(ms, dsf), jok & jl
 
         qf, mof, msf, jokf = lax.fori_loop(0, cfg.final_steps, settle, (q, mo, ms, jok))
-        pe_f, oe_f = tasks(qf, p_d, R_d)[3][:2]
+        pe_f, oe_f = terms(qf, p_d, R_d)[3][:2]
         qs2, pe2, oe2 = qs.at[:, last].set(qf), pe.at[:, last].set(pe_f), oe.at[:, last].set(oe_f)
         pe_all = jnp.max(jnp.where(idx[None] < n_way, pe2, -jnp.inf), axis=1)
         ok = (jokf & (mof > cfg.min_obs) & (msf > cfg.min_self) & (pe_all <= cfg.tol_track)
@@ -216,8 +208,6 @@ def track(robot: Robot, geo: Geometry, present, q0, path_p, path_R, n_way, cfg: 
 @functools.lru_cache(maxsize=None)
 def _compiled(caps_key, cfg: STPIKConfig, floor_box: bool):
     """The jitted :func:`track` for one capsule model, configuration and floor kind (host-edge)."""
-    import jax
-
     caps = _CAPS[caps_key]
 
     def f(robot, bottle_xy, bottle_z, bottle_r, floor_z, front_y, floor_xy, present, q0, path_p, path_R, n_way):
@@ -249,14 +239,12 @@ class CompiledTracker:
     every tracker of the process with the same capsules, configuration and floor kind; ``shapes``
     holds the (waypoints, bottles) shapes this tracker has sent.
     """
-
     shapes: set = dataclasses.field(default_factory=set)
 
     def __call__(self, robot: Robot, geo: Geometry, present: np.ndarray, q0: np.ndarray, path_p: np.ndarray,
                  path_R: np.ndarray, cfg: STPIKConfig = STPIKConfig()) -> Track:
         """Same arguments and result as :func:`~jaxclutter.planning.stpik.stpik_track` (entries of a
         path after the waypoint where it failed may differ: they are no part of the verdict)."""
-        import jax
 
         present = np.asarray(present)
         q0, path_p, path_R = (np.asarray(x, float) for x in (q0, path_p, path_R))
