@@ -3,20 +3,21 @@ one with the NumPy STPIK tracker ("numpy") and with the compiled JAX one ("jax")
 queries; the answers compared.
 
 The queries are those the bounded A* (and, up to 15 obstacles, the exact search) asks with both
-objectives (recorded once with the NumPy oracle, cached under ``--queries``). For each tracker a fresh
-oracle (``monotone=False``) answers every query in order, each timed with ``time.process_time`` (this
-process's CPU time, so other jobs of a shared machine count only through the caches they share);
-the STPIK's own share is timed the same way. The JAX tracker compiles once per waypoint bucket and
-scene size: that is done before the timed queries and reported as ``compile_s`` (a persistent
-compilation cache under ``--jax-cache`` makes later runs load it instead). Run it on one core, with
-XLA on one thread::
+objectives (recorded once with the NumPy oracle, cached under ``--queries``). For each oracle, a
+throwaway copy first answers the first ``--warmup`` queries (the JAX tracker compiles there, once per
+scene size, and XLA:CPU finishes some kernels on their first run; ``warmup_s``, with the oracle's
+construction ``setup_s``, is reported apart); then a fresh oracle (``monotone=False``) answers every
+query in order, each timed with ``time.process_time`` (this process's CPU time, so other jobs of a
+shared machine count only through the caches they share); the STPIK's own share is timed the same
+way. A persistent compilation cache under ``--jax-cache`` lets later runs load the compiled tracker.
+"before" is ``planning/oracle.py`` of ``--before-commit`` (read with ``git show`` into a temporary
+module; the other modules are this checkout's). Run it on one core, with XLA on one thread::
 
     XLA_FLAGS="--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1" taskset -c 0 \\
         python experiments/planning_query_speed.py --out results/planning/query_speed.json \\
         --scenes thesis_5 thesis_10 thesis_15 runs/planning_scale_scenes/packed_20_0.json
 
-"before" is ``planning/oracle.py`` of ``--before-commit`` (read with ``git show`` into a temporary
-module; the other modules are this checkout's). (``runs/planning_scale_scenes/packed_20_0.json`` is written by ``experiments/planning_scale.py``, or by
+(``runs/planning_scale_scenes/packed_20_0.json`` is written by ``experiments/planning_scale.py``, or by
 ``--generate packed_20_0``.)
 """
 
@@ -88,19 +89,23 @@ def summary(ts: np.ndarray) -> dict:
             "total_s": float(ts.sum())}
 
 
-def run_tracker(sc, queries, tracker: str, before=None) -> dict:
+def run_tracker(sc, queries, tracker: str, before=None, warm: int = 100) -> dict:
+    def make():
+        if before:
+            return before.feasibility_oracle(sc, monotone=False)
+        return feasibility_oracle(sc, monotone=False, tracker=tracker)
+
+    # Warm-up on a throwaway oracle: the first ``warm`` queries, so that every compiled kernel (XLA:CPU
+    # finishes some on their first run) and the host caches are ready; reported, not timed per query.
     t0 = time.process_time()
-    o = before.feasibility_oracle(sc, monotone=False) if before else feasibility_oracle(sc, monotone=False, tracker=tracker)
+    w = make()
+    for k in queries[:warm]:
+        w(*k)
+    warmup_s = time.process_time() - t0
+    t0 = time.process_time()
+    o = make()
     setup = time.process_time() - t0
     pl = o.planner
-    compile_s = 0.0
-    if tracker == "jax":  # compile every waypoint bucket the queries can need before timing them
-        t0 = time.process_time()
-        none = np.zeros((1, sc.n_objects), bool)
-        for w in (W_BUCKET,):
-            p = np.broadcast_to(np.r_[0.0, 0.5, pl.z], (1, w, 3))
-            pl.track(pl.robot, pl.geo, none, pl.q_home[None], p, np.broadcast_to(np.eye(3), (1, w, 3, 3)), pl.stpik_cfg)
-        compile_s = time.process_time() - t0
     spent = [0.0]
 
     def timer(inner):
@@ -124,7 +129,7 @@ def run_tracker(sc, queries, tracker: str, before=None) -> dict:
         ts.append(time.process_time() - t)
         st.append(spent[0])
     ts, st, a = np.array(ts), np.array(st), np.array(ans)
-    out = {"answers": ans, "queries": len(queries), "feasible": int(a.sum()), "setup_s": setup, "compile_s": compile_s,
+    out = {"answers": ans, "queries": len(queries), "feasible": int(a.sum()), "setup_s": setup, "warmup_s": warmup_s,
            "feasible_time": summary(ts[a]), "rejected_time": summary(ts[~a]), "all_time": summary(ts),
            "feasible_stpik_mean_ms": float(st[a].mean() * 1e3) if a.any() else float("nan"),
            "rejected_stpik_mean_ms": float(st[~a].mean() * 1e3) if (~a).any() else float("nan")}
@@ -139,6 +144,7 @@ def main():
     ap.add_argument("--scenes", nargs="+", default=["thesis_5", "thesis_10", "thesis_15"])
     ap.add_argument("--queries", default="runs/planning_query_speed", help="cache of the recorded queries")
     ap.add_argument("--jax-cache", default="runs/jax_compilation_cache", help="persistent XLA cache ('' = none)")
+    ap.add_argument("--warmup", type=int, default=100, help="queries a throwaway oracle answers first")
     ap.add_argument("--before-commit", default="main", help="commit whose oracle.py is the baseline")
     ap.add_argument("--generate", nargs="*", default=[], help="packed_<N>_<seed> scenes to write under "
                     "runs/planning_scale_scenes first")
@@ -163,9 +169,9 @@ def main():
     for name in args.scenes:
         sc = load_scenario(name)
         queries = recorded_queries(sc, Path(args.queries))
-        res = {label: run_tracker(sc, queries, label) for label in ("numpy", "jax")}
-        before = old_oracle_module(args.before_commit)
-        res["before"] = run_tracker(sc, queries, "numpy", before)
+        res = {"before": run_tracker(sc, queries, "numpy", old_oracle_module(args.before_commit), warm=args.warmup)}
+        for label in ("numpy", "jax"):
+            res[label] = run_tracker(sc, queries, label, warm=args.warmup)
         for label in ("before", "numpy", "jax"):
             r = res[label]
             print(sc.name, label, {k: v for k, v in r.items() if k != "answers"}, flush=True)
