@@ -100,7 +100,14 @@ def segment_segment(p1: np.ndarray, q1: np.ndarray, p2: np.ndarray, q2: np.ndarr
 
 
 def point_segment_2d(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Distance from points to 2-D segments (broadcasting): p, a, b (..., 2) -> (...,) [m]."""
-    ab = b - a
-    t = np.clip(np.sum((p - a) * ab, -1) / np.maximum(np.sum(ab * ab, -1), 1e-12), 0.0, 1.0)
-    return np.linalg.norm(p - (a + t[..., None] * ab), axis=-1)
+    """Distance from points to 2-D segments (broadcasting): p, a, b (..., 2) -> (...,) [m].
+
+    Written per coordinate (the same operations, in the same order, as the vector form
+    ``|p - (a + t (b - a))|``, without the (..., 2) temporaries: the hand checker calls it in every
+    RRT extension)."""
+    abx, aby = b[..., 0] - a[..., 0], b[..., 1] - a[..., 1]
+    t = np.clip(((p[..., 0] - a[..., 0]) * abx + (p[..., 1] - a[..., 1]) * aby)
+                / np.maximum(abx * abx + aby * aby, 1e-12), 0.0, 1.0)
+    dx = p[..., 0] - (a[..., 0] + t * abx)
+    dy = p[..., 1] - (a[..., 1] + t * aby)
+    return np.sqrt(dx * dx + dy * dy)

@@ -49,6 +49,10 @@ TOP_HEADROOM = 0.45
 and the forearm's start (about 0.02 + 0.26 + 0.14 m from the capsule model) [m]."""
 
 
+_WALL_SAMPLES = np.linspace(0.0, 1.0, 5)[None, None, :, None]
+"""Fractions along each hand segment where :meth:`HandChecker.free` tests the walls."""
+
+
 @dataclasses.dataclass(frozen=True)
 class PlannerConfig:
     """Settings of the Cartesian planner.
@@ -117,6 +121,8 @@ class HandChecker:
         self.palm_center = 0.5 * (caps.p0[widest, 2] + caps.p1[widest, 2])
         self.palm_half = 0.5 * abs(caps.p1[widest, 2] - caps.p0[widest, 2])
         self.palm_r = caps.radius[widest]
+        self._r_bottle = self.rad[None, :, None] + self.r_b + MARGIN  # (1, S, 1) clearance to a bottle axis
+        self._r_wall = self.rad[None, :, None] + MARGIN
 
     def segments(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """2-D end points (K, S, 2) x 2 of the hand's capsules at states (K, 3)."""
@@ -133,11 +139,10 @@ class HandChecker:
         idx = np.flatnonzero(present)
         if len(idx):
             d = point_segment_2d(self.xy[idx][None, None], p0[:, :, None], p1[:, :, None])
-            ok &= np.all(d > self.rad[None, :, None] + self.r_b + MARGIN, axis=(1, 2))
+            ok &= np.all(d > self._r_bottle, axis=(1, 2))
         # walls: sample each segment; inside the cabinet's depth, stay off the side and back walls
-        t = np.linspace(0.0, 1.0, 5)[None, None, :, None]
-        pts = p0[:, :, None] + t * (p1 - p0)[:, :, None]
-        r = self.rad[None, :, None] + MARGIN
+        pts = p0[:, :, None] + _WALL_SAMPLES * (p1 - p0)[:, :, None]
+        r = self._r_wall
         inside = pts[..., 1] > self.front - r
         hit = inside & (np.abs(pts[..., 0]) > self.half_w - r)
         hit |= pts[..., 1] > self.back - r
@@ -155,7 +160,7 @@ class HandChecker:
         if len(idx):
             p0, p1 = self.segments(states)
             d = point_segment_2d(self.xy[idx][None, None], p0[:, :, None], p1[:, :, None])
-            out[idx] = np.any(d <= self.rad[None, :, None] + self.r_b + MARGIN, axis=(0, 1))
+            out[idx] = np.any(d <= self._r_bottle, axis=(0, 1))
         return out
 
     def reachable_cells(self, present: np.ndarray, grid: float) -> tuple[np.ndarray, tuple]:
