@@ -1,4 +1,4 @@
-"""CPU time of one motion-planner query: the oracle of an earlier commit ("before", NumPy STPIK), this
+"""CPU time of one motion-planner query: the planner of an earlier commit ("before", NumPy STPIK), this
 one with the NumPy STPIK tracker ("numpy") and with the compiled JAX one ("jax"), on the same
 queries; the answers compared.
 
@@ -10,8 +10,8 @@ construction ``setup_s``, is reported apart); then a fresh oracle (``monotone=Fa
 query in order, each timed with ``time.process_time`` (this process's CPU time, so other jobs of a
 shared machine count only through the caches they share); the STPIK's own share is timed the same
 way. A persistent compilation cache under ``--jax-cache`` lets later runs load the compiled tracker.
-"before" is ``planning/oracle.py`` of ``--before-commit`` (read with ``git show`` into a temporary
-module; the other modules are this checkout's). Run it on one core, with XLA on one thread::
+"before" is the planner (``planning/{geometry,stpik,motion,oracle}.py``) of ``--before-commit``,
+read with ``git show`` into temporary modules. Run it on one core, with XLA on one thread::
 
     XLA_FLAGS="--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1" taskset -c 0 \\
         python experiments/planning_query_speed.py --out results/planning/query_speed.json \\
@@ -45,15 +45,23 @@ def uptime() -> str:
 
 
 def old_oracle_module(commit: str):
-    """``jaxclutter/planning/oracle.py`` of ``commit`` as a module."""
-    src = subprocess.run(["git", "show", f"{commit}:jaxclutter/planning/oracle.py"], capture_output=True, text=True,
-                         check=True).stdout
-    path = Path(tempfile.mkdtemp()) / "oracle_before.py"
-    path.write_text(src)
-    spec = importlib.util.spec_from_file_location("oracle_before", path)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules["oracle_before"] = mod
-    spec.loader.exec_module(mod)
+    """The planner of ``commit`` as modules: its ``planning/{geometry,stpik,motion,oracle}.py`` read with
+    ``git show``, each importing the others of that commit (the rest of the package is this checkout's)."""
+    folder = Path(tempfile.mkdtemp())
+    rewrite = {"from jaxclutter.planning.geometry import": "from geometry_before import",
+               "from jaxclutter.planning.stpik import": "from stpik_before import",
+               "from jaxclutter.planning import motion as mo": "import motion_before as mo"}
+    for name in ("geometry", "stpik", "motion", "oracle"):
+        src = subprocess.run(["git", "show", f"{commit}:jaxclutter/planning/{name}.py"], capture_output=True,
+                             text=True, check=True).stdout
+        for old, new in rewrite.items():
+            src = src.replace(old, new)
+        path = folder / f"{name}_before.py"
+        path.write_text(src)
+        spec = importlib.util.spec_from_file_location(f"{name}_before", path)
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules[f"{name}_before"] = mod
+        spec.loader.exec_module(mod)
     return mod
 
 
