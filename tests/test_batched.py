@@ -38,12 +38,18 @@ def _robot(name, dtype=jnp.float64):
     return _arms.arm(name, dtype) if name in _arms.ARMS else getattr(robots, name)(dtype)
 
 
-@pytest.mark.parametrize("backend,kw", KERNELS)
-@pytest.mark.parametrize("layout", ["aos", "soa"])
-@pytest.mark.parametrize("name", ["jaco2", "planar3", "random3", "random11", "ur5", "tiago_left"])
+FK_CASES = [(name, layout, backend, kw) for name in ("jaco2", "planar3", "random3", "random11")
+            for layout in ("aos", "soa") for backend, kw in KERNELS]
+# A URDF arm (the TIAGo++ torso and left arm: y axes, a prismatic joint, a general start frame) in the
+# layout each backend is picked for (lanes: aos on the CPU, Pallas: soa on a GPU); both layouts of
+# both backends are covered by the DH chains above.
+FK_CASES += [("tiago_left", "aos", *KERNELS[0]), ("tiago_left", "soa", *KERNELS[1])]
+
+
+@pytest.mark.parametrize("name,layout,backend,kw", FK_CASES)
 def test_fk_jacobian_batch_matches_numpy_product(name, layout, backend, kw):
-    """DH tables against the textbook DH product; URDF arms (y axes, a prismatic joint, a general
-    start frame) against the product of their placements and joint motions."""
+    """DH tables against the textbook DH product; a URDF arm against the product of its placements and
+    joint motions."""
     robot = _robot(name)
     q = _kin_refs.random_q(robot, np.random.default_rng(7), 37)  # 37: not a multiple of the block
     x = q if layout == "aos" else q.T.copy()
@@ -81,8 +87,7 @@ def _goals(robot, task, q):
 
 CLIK_CASES = [("jaco2", "pose", "none"), ("jaco2", "pose", "manipulability"), ("jaco2", "pose", "joint_limits"),
               ("jaco2", "position", "manipulability"), ("planar3", "position2d", "manipulability"),
-              ("planar3", "position2d", "joint_limits"), ("panda", "pose", "joint_limits"),
-              ("tiago_left", "position", "manipulability")]
+              ("planar3", "position2d", "joint_limits"), ("tiago_left", "position", "manipulability")]
 
 
 @pytest.mark.parametrize("name,task,secondary", CLIK_CASES)

@@ -92,25 +92,42 @@ def test_volume_fractions_far_goals_and_bad_q0():
     assert max(v["no_optimization"], v["manipulability"], v["joint_limits"]) <= 1.0
 
 
+SPATIAL4_URDF = """<robot name="spatial4">
+  <link name="base"/><link name="l1"/><link name="l2"/><link name="l3"/><link name="l4"/><link name="tool"/>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><origin xyz="0 0 0.1"/>
+    <axis xyz="0 0 1"/><limit lower="-2.5" upper="2.5" effort="10" velocity="1"/></joint>
+  <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="0 0.05 0.2" rpy="0.2 0 0"/>
+    <axis xyz="0 1 0"/><limit lower="-2" upper="2" effort="10" velocity="1"/></joint>
+  <joint name="j3" type="continuous"><parent link="l2"/><child link="l3"/><origin xyz="0.3 0 0"/>
+    <axis xyz="0 1 0"/></joint>
+  <joint name="j4" type="revolute"><parent link="l3"/><child link="l4"/><origin xyz="0.25 0 0"/>
+    <axis xyz="0 0 1"/><limit lower="-1.5" upper="1.5" effort="10" velocity="1"/></joint>
+  <joint name="flange" type="fixed"><parent link="l4"/><child link="tool"/><origin xyz="0.2 0 0"/></joint>
+</robot>"""
+"""A small redundant spatial arm in URDF (y axes, an rpy placement, a continuous joint, a fixed tool
+joint): on the 3-D position task n = 4 leaves a null space, and keeps the lane-wise labeller's
+compilation small."""
+
+
 def test_labeller_runs_on_a_urdf_arm_with_the_3d_position_task():
-    """The chapter-5 labeller on the Franka Panda read from its URDF: the lane-wise labeller (concrete
-    chain constants) gives the classes of vmap(label_pair) (the single-instance CLIK step, robot traced)."""
+    """The chapter-5 labeller on an arm read from a URDF: the lane-wise labeller (concrete chain
+    constants) gives the classes of vmap(label_pair) (the single-instance CLIK step, robot traced)."""
     import jax
 
-    import _arms
     from jaxclutter.kinematics import fk
     from jaxclutter.workspace.labels import jitted_vmap_labeller, task_of
 
-    panda = _arms.arm("panda")
-    assert task_of(panda) == "position"
-    cfg = jaco2_label_config(horizon=60, gain=20.0)  # short: the error shrinks by 0.8 per step
+    arm = robots.from_urdf(SPATIAL4_URDF, dtype=np.float64)
+    assert task_of(arm) == "position" and arm.n == 4
+    cfg = jaco2_label_config(horizon=60, gain=20.0, w_min=0.005)  # short: the error shrinks by 0.8 per step; w_min below this arm's typical 0.03
     rng = np.random.default_rng(8)
-    lo, hi = sampling_box(panda)
-    q0 = rng.uniform(lo, hi, (48, 7))
-    goal = np.stack([np.asarray(fk(panda, q))[:3, 3] for q in rng.uniform(lo, hi, (48, 7))])
+    lo, hi = sampling_box(arm)
+    q0 = rng.uniform(lo, hi, (48, 4))
+    q_goal = np.clip(q0 + rng.normal(0.0, 0.6, q0.shape), lo, hi)  # moves of ~1 rad: some leave the limits
+    goal = np.stack([np.asarray(fk(arm, q))[:3, 3] for q in q_goal])
     goal[::3] += rng.uniform(-0.3, 0.3, goal[::3].shape)  # some goals moved off the sampled poses
     with jax.enable_x64(True):
-        ours = label_pairs(q0, goal, cfg, robot=panda)
-        ref = np.asarray(jitted_vmap_labeller(cfg)(panda, q0, goal))
+        ours = label_pairs(q0, goal, cfg, robot=arm)
+        ref = np.asarray(jitted_vmap_labeller(cfg)(arm, q0, goal))
     np.testing.assert_array_equal(ours, ref)
     assert len(np.unique(ours)) >= 3, np.bincount(ours)
