@@ -32,7 +32,28 @@ def _to_aos(out, layout):
     return tuple(np.moveaxis(np.asarray(o), -1, 0) for o in out)
 
 
+LIFT5_URDF = """<robot name="lift5">
+  <link name="base"/><link name="l1"/><link name="l2"/><link name="l3"/><link name="l4"/><link name="l5"/>
+  <joint name="lift" type="prismatic"><parent link="base"/><child link="l1"/><origin xyz="0.1 0 0.3"/>
+    <axis xyz="0 0 1"/><limit lower="0" upper="0.4" effort="100" velocity="0.1"/></joint>
+  <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="0 0.1 0.1" rpy="0 0 0.4"/>
+    <axis xyz="0 0 1"/><limit lower="-2.5" upper="2.5" effort="10" velocity="1"/></joint>
+  <joint name="j3" type="revolute"><parent link="l2"/><child link="l3"/><origin xyz="0.05 0 0.1" rpy="0.3 0 0"/>
+    <axis xyz="0 1 0"/><limit lower="-2" upper="2" effort="10" velocity="1"/></joint>
+  <joint name="j4" type="continuous"><parent link="l3"/><child link="l4"/><origin xyz="0.3 0 0"/>
+    <axis xyz="0 -1 0"/></joint>
+  <joint name="j5" type="revolute"><parent link="l4"/><child link="l5"/><origin xyz="0.25 0 0" rpy="0 0.2 0"/>
+    <axis xyz="1 0 0"/><limit lower="-2" upper="2" effort="10" velocity="1"/></joint>
+</robot>"""
+"""A small arm in URDF for the CLIK backends: a prismatic lift, then revolute joints about z, y, -y and x
+with rpy placements (not a DH chain), redundant on the 3-D position task; kept small (n = 5) so its
+three compilations stay short (the real URDF arms are checked by the FK test above and in
+tests/test_robot_io.py)."""
+
+
 def _robot(name, dtype=jnp.float64):
+    if name == "lift5":
+        return robots.from_urdf(LIFT5_URDF, dtype=dtype)
     if name.startswith("random"):
         return _kin_refs.random_dh_robot(int(name[6:])).astype(dtype)
     return _arms.arm(name, dtype) if name in _arms.ARMS else getattr(robots, name)(dtype)
@@ -87,7 +108,7 @@ def _goals(robot, task, q):
 
 CLIK_CASES = [("jaco2", "pose", "none"), ("jaco2", "pose", "manipulability"), ("jaco2", "pose", "joint_limits"),
               ("jaco2", "position", "manipulability"), ("planar3", "position2d", "manipulability"),
-              ("planar3", "position2d", "joint_limits"), ("tiago_left", "position", "manipulability")]
+              ("planar3", "position2d", "joint_limits"), ("lift5", "position", "manipulability")]
 
 
 @pytest.mark.parametrize("name,task,secondary", CLIK_CASES)
@@ -95,7 +116,7 @@ def test_clik_rollout_batch_matches_vmap(name, task, secondary):
     """Both lane-wise backends against the vmap reference (computed once per case), also on URDF arms."""
     robot = _robot(name)
     rng = np.random.default_rng(3)
-    q_goal = _kin_refs.random_q(robot, rng, 21) if name in _arms.ARMS else rng.uniform(-1.5, 1.5, (21, robot.n))
+    q_goal = _kin_refs.random_q(robot, rng, 21) if robot.dh is None else rng.uniform(-1.5, 1.5, (21, robot.n))
     q0 = q_goal + rng.normal(0, 0.15, q_goal.shape)
     goal = _goals(robot, task, q_goal)
     goal[-1, :2] = 5.0  # one unreachable goal
