@@ -14,17 +14,21 @@ turn, ``jaxclutter.utils.bench``: compile apart, warm-up, median of samples, ``b
   closed over (its constants known at trace time: the concrete form of ``jaxclutter.core.chain``)
   and as a ``jit`` argument (traced: the general form);
 * ``clik``: CLIK rollouts of the Jaco2 (pose task, no secondary objective and the manipulability
-  one), ``clik_rollout_batch`` on the CPU (the lane-wise scan) and ``vmap(clik_rollout)``, against the
-  same rollouts on the frozen DH chain; iterations/s = batch * horizon / time;
+  one, float32), ``clik_rollout_batch`` on the CPU (the lane-wise scan) and ``vmap(clik_rollout)``,
+  against the same rollouts on the frozen DH chain, at each batch of ``clik_batches``;
+  iterations/s = batch * horizon / time;
 * ``frax``: frax 0.1.0 (PyPI, MIT) and jaxclutter on the same file, frax's own Panda URDF, float64:
   FK + J (frax: ``joint_to_world_transforms`` then ``_ee_transform`` and ``_ee_jacobian``, as its own
   example does; ours: ``fk_and_jacobian`` with the same end-effector offset), M(q) (frax
   ``mass_matrix``; ours ``mass_matrix``) and RNEA (frax ``rnea`` with its gravity; ours ``rnea``), at
-  batch 1 (one jitted call, time per call) and under ``vmap`` at a large batch (configurations/s);
-  the largest difference between the two results is recorded;
+  batch 1 (one jitted call, time per call) and under ``vmap`` at a large batch (configurations/s).
+  Before any timing both are run on the same random states and must agree (``CHECK_TOL``; the
+  largest difference is recorded); the whole section runs ``frax_passes`` times (at the start and
+  again at the end of the run), so a change of machine load shows as a change between passes;
 * ``arms``: FK + J, M(q) and RNEA rates of every public arm of ``tests/fixtures`` (float64).
 
-The JSON (``utils.bench.write_result``) goes to ``--out`` with a Markdown table beside it.
+The JSON (``utils.report.write_metrics``, the 1/5/15-minute load average before and after every
+section) goes to ``--out`` with a Markdown table beside it (same name, ``.md``).
 """
 
 from __future__ import annotations
@@ -43,21 +47,26 @@ ROOT = Path(__file__).resolve().parents[1]
 class BenchConfig:
     """Sizes and repeats (defaults: the full CPU run; ``quick()``: a smoke run)."""
 
-    fkj_batches: tuple[int, ...] = (1, 10_000, 100_000)
+    fkj_batches: tuple[int, ...] = (1, 10_000)
     frax_batch: int = 10_000
     arm_batch: int = 10_000
-    clik_batch: int = 1_000
-    clik_horizon: int = 100
+    clik_batches: tuple[int, ...] = (1, 10_000)
+    clik_horizon: int = 20
     repeats: int = 7
     rounds: int = 3
     min_sample_s: float = 0.05
     frax: bool = True
+    frax_passes: int = 2
     seed: int = 0
 
     @staticmethod
     def quick() -> "BenchConfig":
-        return BenchConfig(fkj_batches=(1, 1_000), frax_batch=1_000, arm_batch=1_000, clik_batch=64, clik_horizon=10,
-                           repeats=3, rounds=1, min_sample_s=0.005)
+        return BenchConfig(fkj_batches=(1, 1_000), frax_batch=1_000, arm_batch=1_000, clik_batches=(1, 64),
+                           clik_horizon=10, repeats=3, rounds=1, min_sample_s=0.005, frax_passes=1)
+
+
+CHECK_TOL = 1e-9
+"""Largest difference allowed between frax and jaxclutter (FK, J, M, RNEA; float64) before timing."""
 
 
 def _timer(fn: Callable[[], Any], cfg: BenchConfig) -> Callable[[], float]:
@@ -131,33 +140,36 @@ def bench_clik(cfg: BenchConfig, log) -> list[dict]:
     arm = D.dh_arm(robot)
     dhc = D.dh_constants(arm)
     rng = np.random.default_rng(cfg.seed)
-    B, T = cfg.clik_batch, cfg.clik_horizon
-    q_goal = rng.uniform(-1.0, 1.0, (B, 7)).astype(np.float32)
-    q0 = jnp.asarray(q_goal + rng.normal(0.0, 0.3, (B, 7)).astype(np.float32))
+    T = cfg.clik_horizon
     goal_of = jax.jit(jax.vmap(lambda x: jnp.concatenate([fk(robot, x)[:3, 3], rotation_to_quat(fk(robot, x)[:3, :3])])))
-    goal = goal_of(jnp.asarray(q_goal))
-    for secondary in ("none", "manipulability"):
-        ccfg = CLIKConfig(horizon=T, task="pose", secondary=secondary)
-        impls = {
-            "dh_lanes": lambda a, b: D.clik_rollout_lanes(dhc, a, b, ccfg),
-            "general_lanes": lambda a, b: clik_rollout_batch(robot, a, b, ccfg, backend="lanes"),
-            "dh_vmap": jax.vmap(lambda a, b: D.clik_rollout(arm, a, b, ccfg)),
-            "general_vmap": jax.vmap(lambda a, b: clik_rollout(robot, a, b, ccfg)),
-        }
-        row: dict[str, Any] = dict(robot="jaco2", task="pose", secondary=secondary, batch=B, horizon=T)
-        timers, outs = {}, {}
-        for name, f in impls.items():
-            c, row[f"{name}_compile_s"] = compile_time(f, q0, goal)
-            outs[name] = np.asarray(c(q0, goal).q)
-            timers[name] = _timer((lambda c: lambda: c(q0, goal))(c), cfg)
-        ok = np.all(np.isfinite(outs["dh_vmap"]), axis=(1, 2))
-        row["maxdiff_q"] = max(float(np.max(np.abs(outs[k][ok] - outs["dh_vmap"][ok]))) for k in outs)
-        for name, secs in interleaved(timers, cfg.rounds).items():
-            row[f"{name}_it_s"] = throughput(B * T, secs)
-        row["lanes_general_over_dh"] = row["general_lanes_it_s"] / row["dh_lanes_it_s"]
-        row["vmap_general_over_dh"] = row["general_vmap_it_s"] / row["dh_vmap_it_s"]
-        rows.append(row)
-        log(f"  CLIK {secondary}: lanes x{row['lanes_general_over_dh']:.2f}, vmap x{row['vmap_general_over_dh']:.2f}")
+    for B in cfg.clik_batches:
+        q_goal = rng.uniform(-1.0, 1.0, (B, 7)).astype(np.float32)
+        q0 = jnp.asarray(q_goal + rng.normal(0.0, 0.3, (B, 7)).astype(np.float32))
+        goal = goal_of(jnp.asarray(q_goal))
+        for secondary in ("none", "manipulability"):
+            ccfg = CLIKConfig(horizon=T, task="pose", secondary=secondary)
+            impls = {
+                "dh_lanes": lambda a, b: D.clik_rollout_lanes(dhc, a, b, ccfg),
+                "general_lanes": lambda a, b: clik_rollout_batch(robot, a, b, ccfg, backend="lanes"),
+                "dh_vmap": jax.vmap(lambda a, b: D.clik_rollout(arm, a, b, ccfg)),
+                "general_vmap": jax.vmap(lambda a, b: clik_rollout(robot, a, b, ccfg)),
+            }
+            row: dict[str, Any] = dict(robot="jaco2", dtype="float32", task="pose", secondary=secondary, batch=B,
+                                       horizon=T)
+            timers, outs = {}, {}
+            for name, f in impls.items():
+                c, row[f"{name}_compile_s"] = compile_time(f, q0, goal)
+                outs[name] = np.asarray(c(q0, goal).q)
+                timers[name] = _timer((lambda c, q0, goal: lambda: c(q0, goal))(c, q0, goal), cfg)
+            ok = np.all(np.isfinite(outs["dh_vmap"]), axis=(1, 2))
+            row["maxdiff_q"] = max(float(np.max(np.abs(outs[k][ok] - outs["dh_vmap"][ok]), initial=0.0)) for k in outs)
+            for name, secs in interleaved(timers, cfg.rounds).items():
+                row[f"{name}_it_s"] = throughput(B * T, secs)
+            row["lanes_general_over_dh"] = row["general_lanes_it_s"] / row["dh_lanes_it_s"]
+            row["vmap_general_over_dh"] = row["general_vmap_it_s"] / row["dh_vmap_it_s"]
+            rows.append(row)
+            log(f"  CLIK B={B} {secondary}: lanes x{row['lanes_general_over_dh']:.2f}, "
+                f"vmap x{row['vmap_general_over_dh']:.2f}")
     return rows
 
 
@@ -199,12 +211,21 @@ def bench_frax(cfg: BenchConfig, log) -> list[dict]:
         "rnea": (lambda q, v, a: fr.rnea(q, v, a, g_accel, None), lambda q, v, a: dyn.rnea(ours, pi, q, v, a), 3),
     }
     rng = np.random.default_rng(cfg.seed)
+    check = {}
+    for op, (f_frax, f_ours, nargs) in ops.items():  # the same numbers first, on 64 random states
+        X = [jnp.asarray(rng.uniform(-2.0, 2.0, (64, 7))) for _ in range(nargs)]
+        a, b = jax.jit(jax.vmap(f_frax))(*X), jax.jit(jax.vmap(f_ours))(*X)
+        check[op] = _maxdiff(a if isinstance(a, tuple) else (a,), b if isinstance(b, tuple) else (b,))
+        if not check[op] <= CHECK_TOL:
+            raise RuntimeError(f"frax and jaxclutter disagree on {op}: max difference {check[op]:.3g} > {CHECK_TOL}")
+    log(f"  frax vs jaxclutter on 64 random states: " + ", ".join(f"{k} {v:.1e}" for k, v in check.items()))
     rows = []
     for op, (f_frax, f_ours, nargs) in ops.items():
         for B in (1, cfg.frax_batch):
             X = [jnp.asarray(rng.uniform(-1.5, 1.5, (B, 7))) for _ in range(nargs)]
             args = [x[0] for x in X] if B == 1 else X
-            row: dict[str, Any] = dict(robot="panda (frax's URDF)", op=op, batch=B, dtype="float64")
+            row: dict[str, Any] = dict(robot="panda (frax's URDF)", op=op, batch=B, dtype="float64",
+                                       check_maxdiff=check[op])
             timers, outs = {}, {}
             for name, f in (("frax", f_frax), ("jaxclutter", f_ours)):
                 g = f if B == 1 else jax.vmap(f)
@@ -263,29 +284,37 @@ def bench_arms(cfg: BenchConfig, log) -> list[dict]:
     return rows
 
 
-def _table(rows: list[dict], cols: list[str]) -> str:
-    def cell(v):
-        return "-" if v is None else (f"{v:.3g}" if isinstance(v, float) else str(v))
+def _loadavg() -> list[float]:
+    """The 1/5/15-minute load average (what ``uptime`` prints)."""
+    return [round(x, 2) for x in os.getloadavg()]
 
-    head = "| " + " | ".join(cols) + " |\n|" + "---|" * len(cols)
-    return head + "\n" + "\n".join("| " + " | ".join(cell(r.get(c)) for c in cols) + " |" for r in rows)
+
+def _table(rows: list[dict], cols: list[str]) -> str:
+    from jaxclutter.utils.report import markdown_table
+
+    return markdown_table(cols, [[r.get(c) for c in cols] for r in rows], fmt=lambda v: (
+        "-" if v is None else f"{v:.3g}" if isinstance(v, float) else str(v)))
 
 
 def render_markdown(result: dict) -> str:
-    parts = [f"# Robot-model benchmark\n\nCommand: `{result['command']}`; load average {result['loadavg_start']} "
-             f"-> {result['loadavg_end']}."]
+    load = "; ".join(f"{k}: {v['before']} -> {v['after']}" for k, v in result.get("loadavg", {}).items())
+    parts = [f"# Robot-model benchmark\n\nCommand: `{result['command']}`. Load average (1/5/15 min) per "
+             f"section: {load}."]
     parts.append("## FK + J of the Jaco2: general model vs the frozen DH code (configs/s)\n\n" + _table(
-        result["dh_baseline"], ["dtype", "batch", "dh", "general", "general_over_dh", "dh_traced", "general_traced",
-                                "general_traced_over_dh_traced", "maxdiff"]))
-    parts.append("## CLIK of the Jaco2 (iterations/s)\n\n" + _table(
-        result["clik"], ["secondary", "batch", "horizon", "dh_lanes_it_s", "general_lanes_it_s", "lanes_general_over_dh",
-                         "dh_vmap_it_s", "general_vmap_it_s", "vmap_general_over_dh", "maxdiff_q"]))
-    if result.get("frax"):
-        parts.append("## jaxclutter vs frax on frax's Panda URDF (float64)\n\n" + _table(
-            result["frax"], ["op", "batch", "jaxclutter_s", "frax_s", "jaxclutter_per_s", "frax_per_s",
-                             "jaxclutter_over_frax", "maxdiff"]))
-    parts.append("## Public arms, float64 (configs/s)\n\n" + _table(
-        result["arms"], ["robot", "n", "joints", "batch", "fk_jacobian", "mass_matrix", "rnea"]))
+        result.get("dh_baseline", []), ["dtype", "batch", "dh", "general", "general_over_dh", "dh_traced",
+                                        "general_traced", "general_traced_over_dh_traced", "maxdiff"]))
+    parts.append("## CLIK of the Jaco2, float32 (iterations/s)\n\n" + _table(
+        result.get("clik", []), ["batch", "horizon", "secondary", "dh_lanes_it_s", "general_lanes_it_s",
+                                 "lanes_general_over_dh", "dh_vmap_it_s", "general_vmap_it_s", "vmap_general_over_dh",
+                                 "maxdiff_q"]))
+    for k in sorted(x for x in result if x.startswith("frax")):
+        parts.append(f"## jaxclutter vs frax 0.1.0 on frax's Panda URDF, float64 ({k.replace('_', ' ')})\n\n"
+                     "Batch 1: one jitted call [s]; otherwise vmap [configs/s]. `jaxclutter_over_frax` > 1: ours "
+                     "faster.\n\n" + _table(
+                         result[k], ["op", "batch", "jaxclutter_s", "frax_s", "jaxclutter_per_s", "frax_per_s",
+                                     "jaxclutter_over_frax", "maxdiff", "check_maxdiff"]))
+    parts.append("## Public arms, float64 (configs/s, vmap)\n\n" + _table(
+        result.get("arms", []), ["robot", "n", "joints", "batch", "fk_jacobian", "mass_matrix", "rnea"]))
     return "\n\n".join(parts) + "\n"
 
 
@@ -293,26 +322,30 @@ def run(cfg: BenchConfig, out: str | os.PathLike, log=print) -> dict:
     import jax
 
     jax.config.update("jax_enable_x64", True)
-    from jaxclutter.utils.bench import machine, result_path, write_result
+    from jaxclutter.utils.bench import machine, result_path
     from jaxclutter.utils.io import atomic_write_text
+    from jaxclutter.utils.report import write_metrics
 
     path = result_path(out, "bench_robots")
     info = machine()
-    log(f"device: {info['device_kind']} ({info['backend']}), jax {info['versions']['jax']}, load {info['loadavg']}")
-    result: dict[str, Any] = dict(command=" ".join(sys.argv), loadavg_start=info["loadavg"])
+    log(f"device: {info['device_kind']} ({info['backend']}), jax {info['versions']['jax']}, load {_loadavg()}")
+    result: dict[str, Any] = dict(command=" ".join(sys.argv), loadavg={})
 
     def save():
-        result["loadavg_end"] = machine()["loadavg"]
-        write_result(path, result, cfg)
-        atomic_write_text(path.with_suffix(".md"), render_markdown({**{k: [] for k in ("dh_baseline", "clik", "frax", "arms")},
-                                                                    **result}))
+        write_metrics(path, result, config=cfg)
+        atomic_write_text(path.with_suffix(".md"), render_markdown(result))
 
-    for key, fn in (("dh_baseline", bench_dh_baseline), ("clik", bench_clik),
-                    ("frax", bench_frax if cfg.frax else None), ("arms", bench_arms)):
-        if fn is None:
-            continue
+    sections = [("dh_baseline", bench_dh_baseline)]
+    if cfg.frax:
+        sections.append(("frax_pass1", bench_frax))
+    sections += [("clik", bench_clik), ("arms", bench_arms)]
+    if cfg.frax:
+        sections += [(f"frax_pass{k + 1}", bench_frax) for k in range(1, cfg.frax_passes)]
+    for key, fn in sections:
         log(f"{key}:")
+        before = _loadavg()
         result[key] = fn(cfg, log)
+        result["loadavg"][key] = dict(before=before, after=_loadavg())
         save()
     result["path"] = str(path)
     return result
