@@ -402,8 +402,9 @@ def link_frames(form: ChainForm, R: Array, p: Array) -> tuple[Array, Array]:
     R1, p1 = R[1:], p[1:]
     if form.links_at_steps:
         return R1, p1
-    G = jnp.asarray(form.G, R.dtype)
-    return R1 @ G[:, :3, :3], p1 + jnp.einsum("nij,nj->ni", R1, G[:, :3, 3])
+    G = jnp.asarray(form.G, R.dtype)  # element-wise products: fuse with their consumers (a matmul does not)
+    col = lambda c: R1[:, :, 0] * G[:, None, 0, c] + R1[:, :, 1] * G[:, None, 1, c] + R1[:, :, 2] * G[:, None, 2, c]  # noqa: E731
+    return jnp.stack([col(0), col(1), col(2)], axis=2), p1 + col(3)
 
 
 def jacobian_from_axes(z: Array, p: Array, pe: Array, revolute: tuple[bool, ...] | None = None) -> Array:

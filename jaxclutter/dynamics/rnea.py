@@ -23,6 +23,10 @@ linear in ``pi_i``. The backward pass sums ``F_i = f_i + F_{i+1}`` and the subtr
 world origin (reverse cumulative sums over the links: one scan fewer, which more than halved the
 time of one call); ``tau_i = z_i . (N_i - p_i x F_i)`` (revolute) or ``z_i . F_i`` (prismatic).
 
+On one configuration (no ``vmap``) the same quantities are computed in spatial form about the world
+origin instead (:func:`_rnea_links`), and ``M(q)`` by the composite-rigid-body algorithm in that
+form (:func:`mass_matrix`).
+
 Why a scan and link-vectorised arrays rather than a python-unrolled recursion: unrolled (python loop,
 or ``lax.scan(unroll=True)``), XLA fuses the whole chain into element-wise kernels that re-compute
 shared sub-expressions in every consumer, which for the 7-link arm compiled slowly and ran RNEA two
@@ -39,21 +43,12 @@ import jax.numpy as jnp
 import numpy as np
 from jax.custom_batching import custom_vmap
 
-from jaxclutter.core.chain import ChainForm, chain_form, link_frames, start_scalars, step_frames, step_inputs, step_scalars
+from jaxclutter.core.chain import (ChainForm, chain_form, is_concrete, link_frames, start_scalars, step_frames, step_inputs,
+                                   step_scalars)
 from jaxclutter.core.linalg import spd_solve
 from jaxclutter.robot import Array, Robot, check_q
 
 GRAVITY = (0.0, 0.0, -9.81)
-
-
-def _local(R: Array, v: Array) -> Array:
-    """``R^T v`` for R (..., 3, 3) and v (..., 3), element-wise."""
-    return R[..., 0, :] * v[..., 0:1] + R[..., 1, :] * v[..., 1:2] + R[..., 2, :] * v[..., 2:3]
-
-
-def _base(R: Array, v: Array) -> Array:
-    """``R v`` for R (..., 3, 3) and v (..., 3), element-wise."""
-    return R[..., :, 0] * v[..., None, 0] + R[..., :, 1] * v[..., None, 1] + R[..., :, 2] * v[..., None, 2]
 
 
 def check_pi(robot: Robot, pi_full: Array, name: str = "pi_full") -> Array:
@@ -221,9 +216,8 @@ def _joint_torques(form: ChainForm, z: V3, p: V3, fw: V3, nw: V3) -> Array:
     return jnp.where(np.asarray(form.revolute), moment, dot3(z, F))
 
 
-def _rnea_scan(robot: Robot, P: Array, q: Array, qd: Array, qdd: Array, g0: Array) -> Array:
+def _rnea_scan(form: ChainForm, P: Array, q: Array, qd: Array, qdd: Array, g0: Array) -> Array:
     """RNEA with the forward pass as one ``lax.scan`` on three-scalar vectors (fastest under ``vmap``)."""
-    form = chain_form(robot)
     xs = dict(motion=motion_inputs(form, q, qd, qdd), P=P)
 
     def forward(carry, x):
@@ -236,51 +230,110 @@ def _rnea_scan(robot: Robot, P: Array, q: Array, qd: Array, qdd: Array, g0: Arra
     return _joint_torques(form, z, p, fw, nw)
 
 
-def _rnea_links(robot: Robot, P: Array, q: Array, qd: Array, qdd: Array, g0: Array) -> Array:
-    """RNEA with the forward pass written over all links at once: the step frames (one scan), then
-    velocities and accelerations as cumulative sums over the links (fastest for one configuration)."""
-    dtype = q.dtype
-    form = chain_form(robot)
-    R, pos = step_frames(robot, q, form)
+def _rows(x: Array) -> tuple[Array, Array, Array]:
+    """The three columns of an (n, 3) array."""
+    return x[:, 0], x[:, 1], x[:, 2]
+
+
+def _cross_n(u: Array, v: Array) -> Array:
+    """Row-wise cross product of (n, 3) arrays, element-wise (fuses; ``jnp.cross`` does not always)."""
+    ux, uy, uz = _rows(u)
+    vx, vy, vz = _rows(v)
+    return jnp.stack([uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx], axis=1)
+
+
+def _rot(R: Array, v: Array) -> Array:
+    """``R v`` row-wise for R (n, 3, 3) and v (n, 3)."""
+    return R[:, :, 0] * v[:, 0:1] + R[:, :, 1] * v[:, 1:2] + R[:, :, 2] * v[:, 2:3]
+
+
+def _rot_t(R: Array, v: Array) -> Array:
+    """``R^T v`` row-wise for R (n, 3, 3) and v (n, 3)."""
+    return R[:, 0, :] * v[:, 0:1] + R[:, 1, :] * v[:, 1:2] + R[:, 2, :] * v[:, 2:3]
+
+
+class _Spatial(NamedTuple):
+    """What the spatial (world-frame Plucker, about the world origin) forms of RNEA and CRBA share.
+
+    Attributes:
+      w, v: (n, 3) angular and linear parts of the joint motion axes ``s_i``: ``(z_i, p_i x z_i)``
+        for a revolute joint, ``(0, z_i)`` for a prismatic one [world frame, about the origin].
+      R, p: (n, 3, 3), (n, 3) link frames [world frame].
+    """
+
+    w: Array
+    v: Array
+    R: Array
+    p: Array
+
+
+def _spatial_axes(form: ChainForm, q: Array) -> _Spatial:
+    """Joint motion axes and link frames at q (one scan of the step frames, then (n, 3) arrays)."""
+    R, pos = step_frames(None, q, form)
     RL, pL = link_frames(form, R, pos)
-    z = V3(R[:-1, 0, 2], R[:-1, 1, 2], R[:-1, 2, 2])
-    p0, p1 = (V3(x[:, 0], x[:, 1], x[:, 2]) for x in (pos[:-1], pos[1:]))
-    rev = np.asarray(form.revolute)
-    qdr, qddr = (qd, qdd) if form.all_revolute else (jnp.where(rev, qd, 0.0), jnp.where(rev, qdd, 0.0))
-    cum = lambda v: V3(*(jnp.cumsum(c) for c in v))  # noqa: E731
-    before = lambda v: V3(*(jnp.concatenate([jnp.zeros((1,), dtype), c[:-1]]) for c in v))  # noqa: E731
-    w = cum(z * qdr)
-    wd = cum(z * qddr + cross3(before(w), z) * qdr)
-    r = p1 - p0
-    inc = cross3(wd, r) + cross3(w, cross3(w, r))
+    z, p0 = R[:-1, :, 2], pos[:-1]
+    w, v = z, _cross_n(p0, z)
     if not form.all_revolute:
-        inc = inc + (cross3(w, z) * (2 * qd) + z * qdd) * jnp.asarray(~rev, dtype)
-    acc = cum(inc) - V3(g0[0], g0[1], g0[2])  # at the origins of N_1 .. N_n
-    cols = [V3(RL[:, 0, c], RL[:, 1, c], RL[:, 2, c]) for c in range(3)]
-    link = LinkFrame(*cols, V3(pL[:, 0], pL[:, 1], pL[:, 2]))
-    rG = link.p - p1
-    acc = acc + cross3(wd, rG) + cross3(w, cross3(w, rG))
-    loc = lambda v: V3(dot3(link.x, v), dot3(link.y, v), dot3(link.z, v))  # noqa: E731
-    fl, nl = _link_wrench(tuple(P[:, k] for k in range(10)), loc(w), loc(wd), loc(acc))
-    fw = to_base(link, fl)
-    return _joint_torques(form, z, p0, fw, to_base(link, nl) + cross3(link.p, fw))
+        rev = np.asarray(form.revolute)[:, None]
+        w, v = jnp.where(rev, z, 0.0), jnp.where(rev, v, z)
+    return _Spatial(w, v, RL, pL)
 
 
-@jax.custom_jvp
-@custom_vmap
-def _rnea(robot, P, q, qd, qdd, g0):
-    return _rnea_links(robot, P, q, qd, qdd, g0)
+def _inertia_apply(sp: _Spatial, P: Array, w: Array, v: Array) -> tuple[Array, Array]:
+    """Spatial momentum ``(n_O, f)`` of every link for a spatial motion ``(w, v_O)`` per link, all
+    about the world origin: the link's 10 parameters act in its own frame on the velocity of its
+    frame origin ``v_O + w x p``."""
+    wl = _rot_t(sp.R, w)
+    vl = _rot_t(sp.R, v + _cross_n(w, sp.p))
+    m, h = P[:, 0:1], P[:, 1:4]
+    xx, xy, xz, yy, yz, zz = (P[:, k] for k in range(4, 10))
+    wx, wy, wz = _rows(wl)
+    Lw = jnp.stack([xx * wx + xy * wy + xz * wz, xy * wx + yy * wy + yz * wz, xz * wx + yz * wy + zz * wz], axis=1)
+    f = _rot(sp.R, m * vl - _cross_n(h, wl))
+    n = _rot(sp.R, Lw + _cross_n(h, vl)) + _cross_n(sp.p, f)
+    return n, f
 
 
-@_rnea.def_vmap
-def _rnea_vmap(axis_size, in_batched, robot, P, q, qd, qdd, g0):
-    axes = jax.tree_util.tree_map(lambda b: 0 if b else None, in_batched)
-    return jax.vmap(_rnea_scan, in_axes=tuple(axes))(robot, P, q, qd, qdd, g0), True
+def _rnea_links(form: ChainForm, P: Array, q: Array, qd: Array, qdd: Array, g0: Array) -> Array:
+    """RNEA in spatial form over all links at once (fastest for one configuration): after one scan of
+    the step frames, link velocities and accelerations are cumulative sums of the joint motions
+    (``V_i = sum_{j <= i} s_j qd_j``, ``A_i = A_0 + sum_{j <= i} s_j qdd_j + V_j x s_j qd_j``,
+    ``A_0 = (0, -g0)``), the link wrenches ``f_i = I_i A_i + V_i x* I_i V_i`` and
+    ``tau_j = s_j . sum_{i >= j} f_i`` (a reverse cumulative sum)."""
+    sp = _spatial_axes(form, q)
+    sw, sv = sp.w * qd[:, None], sp.v * qd[:, None]
+    V = jnp.cumsum(jnp.concatenate([sw, sv], axis=1), axis=0)
+    Vw, Vv = V[:, :3], V[:, 3:]
+    dA = jnp.concatenate([sp.w * qdd[:, None] + _cross_n(Vw, sw),
+                          sp.v * qdd[:, None] + _cross_n(Vw, sv) + _cross_n(Vv, sw)], axis=1)
+    A = jnp.cumsum(dA, axis=0)
+    Aw, Av = A[:, :3], A[:, 3:] - g0[None, :]
+    n_a, f_a = _inertia_apply(sp, P, Aw, Av)
+    n_v, f_v = _inertia_apply(sp, P, Vw, Vv)
+    f = jnp.concatenate([n_a + _cross_n(Vw, n_v) + _cross_n(Vv, f_v), f_a + _cross_n(Vw, f_v)], axis=1)
+    F = jnp.cumsum(f[::-1], axis=0)[::-1]
+    return jnp.sum(sp.w * F[:, :3] + sp.v * F[:, 3:], axis=1)
 
 
-@_rnea.defjvp
-def _rnea_jvp(primals, tangents):
-    return jax.jvp(_rnea_scan, primals, tangents)
+def _rnea_dispatch(form: ChainForm):
+    """RNEA on the chain ``form`` (its constants closed over, so they fold at trace time): the
+    link-vectorised form on one configuration, the scan form under ``vmap`` and for derivatives."""
+
+    @jax.custom_jvp
+    @custom_vmap
+    def f(P, q, qd, qdd, g0):
+        return _rnea_links(form, P, q, qd, qdd, g0)
+
+    @f.def_vmap
+    def f_vmap(axis_size, in_batched, P, q, qd, qdd, g0):
+        axes = tuple(0 if b else None for b in in_batched)
+        return jax.vmap(lambda *a: _rnea_scan(form, *a), in_axes=axes)(P, q, qd, qdd, g0), True
+
+    @f.defjvp
+    def f_jvp(primals, tangents):
+        return jax.jvp(lambda *a: _rnea_scan(form, *a), primals, tangents)
+
+    return f
 
 
 def rnea(robot: Robot, pi_full: Array, q: Array, qd: Array, qdd: Array, g0: Array | None = None) -> Array:
@@ -288,12 +341,12 @@ def rnea(robot: Robot, pi_full: Array, q: Array, qd: Array, qdd: Array, g0: Arra
 
     Two implementations of the same recursion, picked by how the function is transformed
     (``jax.custom_batching.custom_vmap``): under ``vmap`` the forward pass is one ``lax.scan`` on
-    3-vectors held as three scalars, so every operation is element-wise on contiguous (B,) arrays
-    (1.3e6 Panda evaluations/s at batch 10k on 2 CPU cores, four times the other form); called on
-    one configuration, the velocities and accelerations are cumulative sums over all links at once
-    after one scan of the frames (about 25 us per jitted call against 100 us for the scan form). Both
-    end in the same backward pass (reverse cumulative sums). Derivatives (``jvp``, ``grad``) go
-    through the scan form.
+    3-vectors held as three scalars, so every operation is element-wise on contiguous (B,) arrays;
+    called on one configuration, the spatial form over all links at once (:func:`_rnea_links`: one
+    scan of the frames, then cumulative sums of (n, 6) arrays), which has far fewer, larger
+    operations. Both take the chain's constants as trace-time constants (the concrete
+    :func:`~jaxclutter.core.chain.chain_form`). Derivatives (``jvp``, ``grad``) and a traced robot
+    (a ``jit`` argument, ``vmap`` over robots) go through the scan form.
 
     Args:
       robot: the chain.
@@ -310,7 +363,11 @@ def rnea(robot: Robot, pi_full: Array, q: Array, qd: Array, qdd: Array, g0: Arra
     q, qd, qdd = check_state(robot, q, qd, qdd)
     dtype = q.dtype
     P = check_pi(robot, pi_full).astype(dtype).reshape(robot.n, 10)
-    return _rnea(robot, P, q, qd, qdd, check_g0(g0, dtype))
+    g0 = check_g0(g0, dtype)
+    form = chain_form(robot)
+    if not is_concrete(robot):  # traced robot (differentiated or batched over robots): the scan form
+        return _rnea_scan(form, P, q, qd, qdd, g0)
+    return _rnea_dispatch(form)(P, q, qd, qdd, g0)
 
 
 def bias_forces(robot: Robot, pi_full: Array, q: Array, qd: Array, g0: Array | None = None) -> Array:
@@ -353,35 +410,29 @@ def coriolis(robot: Robot, pi_full: Array, q: Array, qd: Array) -> Array:
     return rnea(robot, pi_full, q, qd, jnp.zeros_like(q), jnp.zeros(3, q.dtype))
 
 
-def link_jacobians(z: Array, p0: Array, R_L: Array, p_L: Array, revolute: tuple[bool, ...]) -> tuple[Array, Array]:
-    """Jacobians of the link-frame origins, each in its own link frame.
-
-    Args:
-      z: (n, 3) joint axes and p0: (n, 3) points on them; R_L: (n, 3, 3) and p_L: (n, 3) link frames
-        [world frame]. revolute: (n,) static joint types.
-
-    Returns:
-      (Jv, Jw): (n, n, 3) each; ``Jv[i, j]`` is the linear velocity of the origin of link frame i + 1
-      per unit ``qd_j`` in that frame, zero for j > i (later joints do not move link i + 1).
-    """
-    n = z.shape[0]
-    mask = (jnp.arange(n)[None, :] <= jnp.arange(n)[:, None])[..., None]
-    lin = jnp.cross(z[None, :, :], p_L[:, None, :] - p0[None, :, :])
-    ang = jnp.broadcast_to(z[None], (n, n, 3))
-    if not all(revolute):
-        rev = np.asarray(revolute)[None, :, None]
-        lin, ang = jnp.where(rev, lin, ang), jnp.where(rev, ang, 0.0)
-    Jv = jnp.where(mask, _local(R_L[:, None], lin), 0)
-    Jw = jnp.where(mask, _local(R_L[:, None], ang), 0)
-    return Jv, Jw
+def _world_inertias(sp: _Spatial, P: Array) -> tuple[Array, Array, Array]:
+    """Every link's inertia about the world origin in world axes: mass (n,), first moment ``m c``
+    (n, 3) and rotational inertia (n, 3, 3), ``I_O = R L R^T - m S(p)^2 - S(p) S(Rh) - S(Rh) S(p)``."""
+    m, R, p = P[:, 0], sp.R, sp.p
+    c = m[:, None] * p + _rot(R, P[:, 1:4])
+    L = _inertia_matrices(P)
+    RL = jnp.stack([_rot(R, L[:, :, k]) for k in range(3)], axis=2)  # R L
+    RLRt = jnp.stack([_rot(RL, R[:, k, :]) for k in range(3)], axis=2)  # (R L) R^T
+    # -m S(p)^2 - S(p) S(Rh) - S(Rh) S(p) = (2 p.(Rh) + m |p|^2) I - (p (Rh)^T + (Rh) p^T + m p p^T)
+    rh = c - m[:, None] * p
+    s = 2.0 * jnp.sum(p * rh, axis=1) + m * jnp.sum(p * p, axis=1)
+    outer = p[:, :, None] * rh[:, None, :] + rh[:, :, None] * p[:, None, :] + m[:, None, None] * p[:, :, None] * p[:, None, :]
+    I = RLRt + s[:, None, None] * jnp.eye(3, dtype=P.dtype) - outer
+    return m, c, I
 
 
 def mass_matrix(robot: Robot, pi_full: Array, q: Array) -> Array:
-    """Joint-space inertia matrix ``M(q)`` (Eq. 2.33) as ``sum_i J_i^T M_i J_i``.
+    """Joint-space inertia matrix ``M(q)`` (Eq. 2.33) by the composite-rigid-body algorithm.
 
-    ``M_i = [[m I, -S(h)], [S(h), L]]`` is the spatial inertia of link i about the origin of its
-    link frame and ``J_i`` the (6, n) Jacobian of that origin, both in the link frame (so no
-    inertia is rotated).
+    In spatial form about the world origin (world axes): the composite inertia ``I^c_k = sum_{i >= k} I_i``
+    of the links that joint k carries (a reverse cumulative sum of every link's mass, first moment and
+    rotational inertia about the origin), then ``M[j, k] = s_j . I^c_k s_k`` for ``j <= k`` with the
+    joint motion axes ``s`` (the symmetric half by transposition).
 
     Args:
       robot: the chain. pi_full: (10 n,) inertial parameters. q: (n,) [rad or m].
@@ -393,13 +444,16 @@ def mass_matrix(robot: Robot, pi_full: Array, q: Array) -> Array:
     q = check_q(robot, q, "q")
     P = check_pi(robot, pi_full).astype(q.dtype).reshape(robot.n, 10)
     form = chain_form(robot)
-    R, p = step_frames(robot, q, form)
-    Jv, Jw = link_jacobians(R[:-1, :, 2], p[:-1], *link_frames(form, R, p), form.revolute)
-    m, h, L = P[:, 0], P[:, 1:4], _inertia_matrices(P)
-    Wh = jnp.cross(Jw, h[:, None, :])
-    LJw = _base(L[:, None], Jw)
-    X = jnp.einsum("ijc,ikc->jk", Jv, Wh)
-    return (jnp.einsum("i,ijc,ikc->jk", m, Jv, Jv) + X + X.T + jnp.einsum("ijc,ikc->jk", Jw, LJw))
+    sp = _spatial_axes(form, q)
+    m, c, I = _world_inertias(sp, P)
+    tail = lambda x: jnp.cumsum(x[::-1], axis=0)[::-1]  # noqa: E731
+    m, c, I = tail(m), tail(c), tail(I)
+    # momentum of the composite body k moving along s_k: (I_O w + c x v, m v - c x w)
+    n_k = _rot(I, sp.w) + _cross_n(c, sp.v)
+    f_k = m[:, None] * sp.v - _cross_n(c, sp.w)
+    K = sp.w @ n_k.T + sp.v @ f_k.T  # K[j, k] = s_j . I^c_k s_k
+    upper = np.arange(robot.n)[:, None] <= np.arange(robot.n)[None, :]
+    return jnp.where(upper, K, K.T)
 
 
 def forward_dynamics(robot: Robot, pi_full: Array, q: Array, qd: Array, tau: Array,
