@@ -69,12 +69,16 @@ CHECK_TOL = 1e-9
 """Largest difference allowed between frax and jaxclutter (FK, J, M, RNEA; float64) before timing."""
 
 
-def _timer(fn: Callable[[], Any], cfg: BenchConfig) -> Callable[[], float]:
+def _timer(fn: Callable[[], Any], cfg: BenchConfig, clock=None) -> Callable[[], float]:
+    """Median time of ``fn`` (wall time, or ``clock``, e.g. ``time.process_time`` for CPU time)."""
+    import time
+
     import jax
 
     from jaxclutter.utils.bench import median_time
 
-    return lambda: median_time(fn, cfg.repeats, cfg.min_sample_s, jax.block_until_ready)
+    clock = time.perf_counter if clock is None else clock
+    return lambda: median_time(fn, cfg.repeats, cfg.min_sample_s, jax.block_until_ready, clock=clock)
 
 
 def _maxdiff(a, b) -> float:
@@ -185,6 +189,7 @@ def _frax_panda():
 
 def bench_frax(cfg: BenchConfig, log) -> list[dict]:
     import dataclasses as dc
+    import time
 
     import jax
     import jax.numpy as jnp
@@ -226,18 +231,23 @@ def bench_frax(cfg: BenchConfig, log) -> list[dict]:
             args = [x[0] for x in X] if B == 1 else X
             row: dict[str, Any] = dict(robot="panda (frax's URDF)", op=op, batch=B, dtype="float64",
                                        check_maxdiff=check[op])
-            timers, outs = {}, {}
+            timers, outs, calls = {}, {}, {}
             for name, f in (("frax", f_frax), ("jaxclutter", f_ours)):
                 g = f if B == 1 else jax.vmap(f)
                 c, row[f"{name}_compile_s"] = compile_time(g, *args)
                 out = c(*args)
                 outs[name] = out if isinstance(out, tuple) else (out,)
-                timers[name] = _timer((lambda c: lambda: c(*args))(c), cfg)
+                calls[name] = (lambda c: lambda: c(*args))(c)
+                timers[name] = _timer(calls[name], cfg)
             row["maxdiff"] = _maxdiff(outs["frax"], outs["jaxclutter"])
             for name, secs in interleaved(timers, cfg.rounds).items():
                 row[f"{name}_s"] = secs
                 row[f"{name}_per_s"] = throughput(B, secs)
             row["jaxclutter_over_frax"] = row["jaxclutter_per_s"] / row["frax_per_s"]
+            if B == 1:  # CPU time too: a microsecond call's wall time on a loaded machine is mostly waiting
+                cpu = interleaved({k: _timer(t, cfg, time.process_time) for k, t in calls.items()}, cfg.rounds)
+                row["jaxclutter_cpu_s"], row["frax_cpu_s"] = cpu["jaxclutter"], cpu["frax"]
+                row["cpu_jaxclutter_over_frax"] = cpu["frax"] / cpu["jaxclutter"]
             rows.append(row)
             unit = (f"{row['jaxclutter_s'] * 1e6:.1f} us vs {row['frax_s'] * 1e6:.1f} us" if B == 1 else
                     f"{row['jaxclutter_per_s']:.3g}/s vs {row['frax_per_s']:.3g}/s")
@@ -309,10 +319,11 @@ def render_markdown(result: dict) -> str:
                                  "maxdiff_q"]))
     for k in sorted(x for x in result if x.startswith("frax")):
         parts.append(f"## jaxclutter vs frax 0.1.0 on frax's Panda URDF, float64 ({k.replace('_', ' ')})\n\n"
-                     "Batch 1: one jitted call [s]; otherwise vmap [configs/s]. `jaxclutter_over_frax` > 1: ours "
-                     "faster.\n\n" + _table(
+                     "Batch 1: one jitted call [s] (wall time; `*_cpu_s`: CPU time of the process); otherwise "
+                     "vmap [configs/s]. `jaxclutter_over_frax` > 1: ours faster.\n\n" + _table(
                          result[k], ["op", "batch", "jaxclutter_s", "frax_s", "jaxclutter_per_s", "frax_per_s",
-                                     "jaxclutter_over_frax", "maxdiff", "check_maxdiff"]))
+                                     "jaxclutter_over_frax", "jaxclutter_cpu_s", "frax_cpu_s",
+                                     "cpu_jaxclutter_over_frax", "check_maxdiff"]))
     parts.append("## Public arms, float64 (configs/s, vmap)\n\n" + _table(
         result.get("arms", []), ["robot", "n", "joints", "batch", "fk_jacobian", "mass_matrix", "rnea"]))
     return "\n\n".join(parts) + "\n"
@@ -338,7 +349,7 @@ def run(cfg: BenchConfig, out: str | os.PathLike, log=print) -> dict:
     sections = [("dh_baseline", bench_dh_baseline)]
     if cfg.frax:
         sections.append(("frax_pass1", bench_frax))
-    sections += [("clik", bench_clik), ("arms", bench_arms)]
+    sections += [("arms", bench_arms), ("clik", bench_clik)]  # CLIK (the slowest to compile) last but one
     if cfg.frax:
         sections += [(f"frax_pass{k + 1}", bench_frax) for k in range(1, cfg.frax_passes)]
     for key, fn in sections:

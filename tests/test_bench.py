@@ -37,6 +37,14 @@ def test_median_time_syncs_the_last_result():
     assert synced and set(synced) == {7}
 
 
+def test_median_time_cpu_clock_leaves_out_sleeping():
+    # time.sleep uses no CPU: the process clock sees (almost) none of it, the wall clock all of it
+    wall = bench.median_time(lambda: time.sleep(SLEEP_S), repeats=3, min_sample_s=0.0, warmup=0)
+    cpu = bench.median_time(lambda: time.sleep(SLEEP_S), repeats=3, min_sample_s=0.0, warmup=0,
+                            clock=time.process_time)
+    assert wall > SLEEP_LO and cpu < 0.5 * SLEEP_LO
+
+
 @pytest.mark.parametrize("kwargs,match", [({"repeats": 0}, "repeats"), ({"warmup": -1}, "warmup")])
 def test_median_time_rejects_bad_counts(kwargs, match):
     with pytest.raises(ValueError, match=match):

@@ -33,8 +33,9 @@ import numpy as np
 
 
 def median_time(fn: Callable[[], Any], repeats: int = 5, min_sample_s: float = 0.02,
-                sync: Callable[[Any], Any] | None = None, warmup: int = 1) -> float:
-    """Median wall time of one call of ``fn`` [s].
+                sync: Callable[[Any], Any] | None = None, warmup: int = 1,
+                clock: Callable[[], float] = time.perf_counter) -> float:
+    """Median time of one call of ``fn`` [s] (wall time unless ``clock`` says otherwise).
 
     Args:
       fn: the call to time (no arguments).
@@ -44,6 +45,9 @@ def median_time(fn: Callable[[], Any], repeats: int = 5, min_sample_s: float = 0
       sync: applied to the last result of a sample before the clock stops
         (``jax.block_until_ready`` for JAX); None for host code that is done when it returns.
       warmup: calls before timing (compilation, caches).
+      clock: the clock read before and after each sample: wall time (default), or
+        ``time.process_time`` for the CPU time of this process (on a loaded machine it leaves out the
+        time spent waiting for a core, which wall time of a microsecond call is mostly made of).
     """
     if repeats < 1:
         raise ValueError(f"repeats must be >= 1, got {repeats}")
@@ -54,21 +58,21 @@ def median_time(fn: Callable[[], Any], repeats: int = 5, min_sample_s: float = 0
         sync(fn())
     k = 1
     while True:
-        t0 = time.perf_counter()
+        t0 = clock()
         for _ in range(k):
             out = fn()
         sync(out)
-        dt = time.perf_counter() - t0
+        dt = clock() - t0
         if dt >= min_sample_s or k >= 1 << 16:
             break
         k *= 2
     samples = [dt / k]
     for _ in range(repeats - 1):
-        t0 = time.perf_counter()
+        t0 = clock()
         for _ in range(k):
             out = fn()
         sync(out)
-        samples.append((time.perf_counter() - t0) / k)
+        samples.append((clock() - t0) / k)
     samples.sort()
     return samples[len(samples) // 2]
 
