@@ -382,19 +382,23 @@ def step_vectors(f: Frame, ct, st, tx, ty, tz, *rot) -> Frame:
 
 
 def step_frames(robot: Robot, q: Array, form: ChainForm | None = None) -> tuple[Array, Array]:
-    """Rotations (n + 1, 3, 3) and origins (n + 1, 3) of the step frames N_0 .. N_n at q [world frame]."""
+    """Rotations (n + 1, 3, 3) and origins (n + 1, 3) of the step frames N_0 .. N_n at q [world frame].
+
+    The scan carries the frame as one (12,) array (x, y, z columns, then p): each step is one fused
+    kernel and one row written, which is what one configuration's time is made of."""
     form = chain_form(robot) if form is None else form
     dtype = q.dtype
     S = jnp.asarray(form.start, dtype)
-    f0 = Frame(S[:3, 0], S[:3, 1], S[:3, 2], S[:3, 3])
+    f0 = jnp.concatenate([S[:3, 0], S[:3, 1], S[:3, 2], S[:3, 3]])
 
     def step(f, row):
-        f = step_vectors(f, *row)
+        g = step_vectors(Frame(f[0:3], f[3:6], f[6:9], f[9:12]), *row)
+        f = jnp.concatenate([g.x, g.y, g.z, g.p])
         return f, f
 
     _, fs = lax.scan(step, f0, step_inputs(form, q))
-    R = jnp.concatenate([S[None, :3, :3], jnp.stack([fs.x, fs.y, fs.z], axis=-1)])
-    return R, jnp.concatenate([S[None, :3, 3], fs.p])
+    R = jnp.concatenate([S[None, :3, :3], fs[:, :9].reshape(-1, 3, 3).transpose(0, 2, 1)])
+    return R, jnp.concatenate([S[None, :3, 3], fs[:, 9:]])
 
 
 def link_frames(form: ChainForm, R: Array, p: Array) -> tuple[Array, Array]:

@@ -446,12 +446,13 @@ def mass_matrix(robot: Robot, pi_full: Array, q: Array) -> Array:
     form = chain_form(robot)
     sp = _spatial_axes(form, q)
     m, c, I = _world_inertias(sp, P)
-    tail = lambda x: jnp.cumsum(x[::-1], axis=0)[::-1]  # noqa: E731
-    m, c, I = tail(m), tail(c), tail(I)
+    n = robot.n
+    # one reverse cumulative sum of (m, c, I) per link: the composite bodies
+    Xc = jnp.cumsum(jnp.concatenate([m[:, None], c, I.reshape(n, 9)], axis=1)[::-1], axis=0)[::-1]
+    m, c, I = Xc[:, 0:1], Xc[:, 1:4], Xc[:, 4:].reshape(n, 3, 3)
     # momentum of the composite body k moving along s_k: (I_O w + c x v, m v - c x w)
-    n_k = _rot(I, sp.w) + _cross_n(c, sp.v)
-    f_k = m[:, None] * sp.v - _cross_n(c, sp.w)
-    K = sp.w @ n_k.T + sp.v @ f_k.T  # K[j, k] = s_j . I^c_k s_k
+    F = jnp.concatenate([_rot(I, sp.w) + _cross_n(c, sp.v), m * sp.v - _cross_n(c, sp.w)], axis=1)
+    K = jnp.concatenate([sp.w, sp.v], axis=1) @ F.T  # K[j, k] = s_j . I^c_k s_k
     upper = np.arange(robot.n)[:, None] <= np.arange(robot.n)[None, :]
     return jnp.where(upper, K, K.T)
 
