@@ -4,6 +4,7 @@ end-to-end run on recordings that MuJoCo made (not our regressor) of an arm that
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -313,7 +314,10 @@ def test_predictions_one_row_per_kept_input_row(mujoco_run):
     # Scoring the file against the recording (its filtered torques at those rows) gives the reported error.
     from jaxclutter.identification.validation import joint_errors
 
-    s = rc.preprocess(rc.load_recording(sim["recordings"][1], 7, 10), cutoff_hz=m["config"]["cutoff_hz"])
+    header = Path(sim["recordings"][1]).read_text().splitlines()[0].split(",")
+    names = [h[2:] for h in header if h.startswith("q_")] or None  # the recording names its joints
+    s = rc.preprocess(rc.load_recording(sim["recordings"][1], 7, 10, joint_names=names),
+                      cutoff_hz=m["config"]["cutoff_hz"])
     pred = np.loadtxt(out / "predictions" / "CLS-3_val.csv", delimiter=",", skiprows=1)
     np.testing.assert_allclose(joint_errors(s.tau, pred[:, 1:])["error_rel"],
                                m["methods"]["CLS-3"]["val_joint_error_rel"], rtol=1e-6)
