@@ -36,6 +36,30 @@ def _x64_on():
     yield
 
 
+MAPS_LIMIT = 30_000
+"""Memory mappings of the test process above which the compiled-function caches are dropped after a
+test module: every XLA:CPU executable holds mappings, and a whole-suite process that keeps all of them
+reaches the kernel's ``vm.max_map_count`` (65,530 by default), where the next compilation's mmap fails
+and the process dies with a segmentation fault."""
+
+
+def _mappings() -> int:
+    try:
+        with open("/proc/self/maps", "rb") as fh:
+            return sum(1 for _ in fh)
+    except OSError:  # not Linux: no such limit to watch
+        return 0
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _bounded_mappings():
+    """After each test module, drops JAX's caches of compiled functions once the process holds more than
+    MAPS_LIMIT memory mappings (later modules recompile what they need)."""
+    yield
+    if _mappings() > MAPS_LIMIT:
+        jax.clear_caches()
+
+
 @pytest.fixture(scope="session")
 def jaco2_64():
     """Jaco2 (Table 2.1) in float64."""
